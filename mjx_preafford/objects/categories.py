@@ -1,0 +1,257 @@
+"""The 18 object categories: procedural generators at real-world sizes, and their metadata.
+
+Split by category (test categories are unseen in training), as in the paper:
+  hard-to-grasp train: phone, laptop (closed), keyboard, book, cap
+  easy-to-grasp train: bowl, bucket, pot, basket, mug
+  hard-to-grasp test:  tablet, plate, inverted_bowl, cutting_board
+  easy-to-grasp test:  box, bottle, can, display
+Hard: lying flat or concave-down, nothing a two-finger gripper with a 70 mm stroke can close on
+without help from the environment (every flat object is wider than 70 mm and thinner than the
+fingertip clearance). Easy: a rim, handle, lug or a side narrower than 70 mm.
+
+Each generator draws its dimensions from a seeded `numpy.random.Generator` (uniform ranges of
+real products, metres) and returns (visual mesh, convex parts). Parts are exact convex pieces
+by construction (a box, a sector of a wall, a pie slice of a plate), so procedural objects need
+no convex decomposition; loaded meshes get theirs from coacd (`decompose.py`). At most 8 parts
+per object, so that every object fits a 1-, 4- or 8-box signature.
+
+Densities (kg/m^3) are effective densities of the whole object, chosen so the masses land on
+real products: phone 2000 (a 150x71x8 mm phone: 170 g), tablet 1900 (~550 g), closed laptop
+1100 (~1.5 kg), keyboard 500 (hollow: ~0.7 kg), book 800 (~0.8 kg), cap 550 (fabric shell:
+~100 g), bowl and mug and plate 2300 (ceramic walls: 0.3-0.5 kg), bucket 950 (polyethylene walls),
+pot 2700 (aluminium, 3 mm walls: ~0.8 kg), basket 400 (wicker), cutting board 700 (wood),
+box 300 (a filled carton), bottle 900 and can 900 (filled), display 450 (~3 kg).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import numpy as np
+import trimesh
+
+from mjx_preafford.errors import ObjectError
+from mjx_preafford.objects import shapes as S
+
+Generator = Callable[[np.random.Generator], tuple[trimesh.Trimesh, list[np.ndarray]]]
+
+
+@dataclasses.dataclass(frozen=True)
+class Category:
+    """Metadata of one category.
+
+    extent_range: range (m) of the object's largest dimension, used to scale loaded meshes.
+    rest: how a loaded mesh is put on the table: "flat" (smallest extent vertical), "upright"
+      (the model's own up axis vertical), "inverted" (upright, then upside down).
+    synsets: ShapeNetCore.v2 synset ids whose models map to this category.
+    """
+
+    name: str
+    split: str
+    difficulty: str
+    density: float
+    generator: Generator
+    extent_range: tuple[float, float]
+    rest: str
+    synsets: tuple[str, ...] = ()
+
+
+def u(rng: np.random.Generator, lo: float, hi: float) -> float:
+    return float(rng.uniform(lo, hi))
+
+
+def _slab(rng, length, width, thick):
+    """A flat rectangular object lying on its large face (phone, tablet, book, board)."""
+    half = (u(rng, *length) / 2, u(rng, *width) / 2, u(rng, *thick) / 2)
+    pts = S.box_points(half, (0, 0, half[2]))
+    return S.hull_mesh(pts), [pts]
+
+
+def phone(rng):
+    return _slab(rng, (0.135, 0.165), (0.065, 0.078), (0.0075, 0.0095))
+
+
+def tablet(rng):
+    return _slab(rng, (0.20, 0.28), (0.14, 0.19), (0.006, 0.009))
+
+
+def book(rng):
+    return _slab(rng, (0.18, 0.26), (0.13, 0.19), (0.015, 0.045))
+
+
+def cutting_board(rng):
+    return _slab(rng, (0.30, 0.40), (0.20, 0.26), (0.012, 0.020))
+
+
+def laptop(rng):
+    """A closed laptop: base and a slightly smaller, thinner lid on top."""
+    lx, ly = u(rng, 0.30, 0.36) / 2, u(rng, 0.21, 0.25) / 2
+    tb, tl = u(rng, 0.008, 0.012), u(rng, 0.006, 0.009)
+    base = S.box_points((lx, ly, tb / 2), (0, 0, tb / 2))
+    lid = S.box_points((lx - 0.002, ly - 0.002, tl / 2), (0, 0, tb + tl / 2))
+    return S.union_mesh([S.hull_mesh(base), S.hull_mesh(lid)]), [base, lid]
+
+
+def keyboard(rng):
+    """A wedge: higher at the back (+y) than at the front, as keyboards are."""
+    lx, ly = u(rng, 0.36, 0.46) / 2, u(rng, 0.12, 0.16) / 2
+    hb, hf = u(rng, 0.025, 0.035), u(rng, 0.012, 0.018)
+    pts = np.array([[sx * lx, sy * ly, z] for sx in (-1, 1) for sy, top in ((-1, hf), (1, hb)) for z in (0.0, top)])
+    return S.hull_mesh(pts), [pts]
+
+
+def cap(rng):
+    """A baseball cap lying crown-up: a half-spheroid shell and a flat brim in front (+x)."""
+    r, t = u(rng, 0.085, 0.10), 0.003
+    h = r * u(rng, 0.65, 0.80)
+    a = np.linspace(0.0, np.pi / 2, 10)
+    outer = np.c_[r * np.cos(a), h * np.sin(a)]
+    inner = np.c_[(r - t) * np.cos(a[::-1]), (h - t) * np.sin(a[::-1])]
+    shell = S.revolve_mesh(np.concatenate([outer, inner[:-1]]))
+    brim_depth, brim_half_width, tb = u(rng, 0.06, 0.075), 0.8 * r, 0.004
+    b = np.linspace(-np.pi / 2, np.pi / 2, 7)
+    outline = np.c_[r * 0.9 + brim_depth * np.cos(b), brim_half_width * np.sin(b)]
+    brim = np.concatenate([np.c_[outline, np.zeros(7)], np.c_[outline, np.full(7, tb)]])
+    # Collision: the crown as 6 solid slices (nothing enters a cap lying on a table).
+    crown = S.revolved_parts(np.concatenate([outer[::3], [[0.0, 0.0]]]), 6, n_sub=2)
+    return S.union_mesh([shell, S.hull_mesh(brim)]), crown + [brim]
+
+
+def _container(rng, r_top, taper, height, wall, n_walls, sections=48):
+    """An open vessel: a frustum wall on a flat base. Returns (profile pieces, visual, parts)."""
+    rt = u(rng, *r_top)
+    rb = rt * u(rng, *taper)
+    h, t = u(rng, *height), u(rng, *wall)
+    visual = S.revolve_mesh([(0, 0), (rb, 0), (rt, h), (rt - t, h), (rb - t, t), (0, t)], sections)
+    base = S.cylinder_points(rb, 0.0, t)
+    walls = S.revolved_parts([(rb, 0), (rt, h), (rt - t, h), (rb - t, t)], n_walls)
+    return rt, rb, h, t, visual, [base] + walls
+
+
+def bowl(rng):
+    *_, visual, parts = _container(rng, (0.06, 0.09), (0.50, 0.65), (0.05, 0.075), (0.004, 0.006), 6)
+    return visual, parts
+
+
+def inverted_bowl(rng):
+    """A bowl upside down: its rim on the table, the inside unreachable."""
+    *_, visual, parts = _container(rng, (0.06, 0.09), (0.50, 0.65), (0.05, 0.075), (0.004, 0.006), 6)
+    flip = np.diag([1.0, -1.0, -1.0])
+    v = visual.copy()
+    v.apply_transform(np.diag([1.0, -1.0, -1.0, 1.0]))
+    return v, [p @ flip.T for p in parts]
+
+
+def bucket(rng):
+    *_, visual, parts = _container(rng, (0.10, 0.13), (0.75, 0.85), (0.18, 0.25), (0.003, 0.004), 6)
+    return visual, parts
+
+
+def pot(rng):
+    """A cooking pot: straight wall, base, two side lugs below the rim."""
+    rt, _, h, _, visual, parts = _container(rng, (0.08, 0.11), (0.97, 1.0), (0.08, 0.13), (0.003, 0.004), 5)
+    lug_len, lug_w, lug_t = 0.03, 0.045, 0.012
+    zc = h - 0.015
+    lugs = [S.box_points((lug_len / 2 + 0.005, lug_w / 2, lug_t / 2), (s * (rt + lug_len / 2 - 0.005), 0, zc)) for s in (-1, 1)]
+    return S.union_mesh([visual] + [S.hull_mesh(p) for p in lugs]), parts + lugs
+
+
+def mug(rng):
+    """A mug: a cylinder wall, base, a handle block on +x."""
+    rt, _, h, _, visual, parts = _container(rng, (0.038, 0.048), (0.97, 1.0), (0.085, 0.11), (0.004, 0.006), 6)
+    handle = S.box_points((0.016, 0.006, 0.32 * h), (rt + 0.012, 0, 0.5 * h))
+    return S.union_mesh([visual, S.hull_mesh(handle)]), parts + [handle]
+
+
+def basket(rng):
+    """A rectangular basket: base, four walls and a handle bar on two posts above it."""
+    lx, ly, h = u(rng, 0.22, 0.30) / 2, u(rng, 0.15, 0.22) / 2, u(rng, 0.08, 0.14)
+    t, arch = 0.006, u(rng, 0.08, 0.12)
+    parts = [S.box_points((lx, ly, t / 2), (0, 0, t / 2)),
+             S.box_points((t / 2, ly, h / 2), (lx - t / 2, 0, h / 2)),
+             S.box_points((t / 2, ly, h / 2), (-lx + t / 2, 0, h / 2)),
+             S.box_points((lx - t, t / 2, h / 2), (0, ly - t / 2, h / 2)),
+             S.box_points((lx - t, t / 2, h / 2), (0, -ly + t / 2, h / 2)),
+             S.box_points((0.008, ly, 0.008), (0, 0, h + arch)),
+             S.box_points((0.008, 0.006, arch / 2), (0, ly - 0.006, h + arch / 2)),
+             S.box_points((0.008, 0.006, arch / 2), (0, -ly + 0.006, h + arch / 2))]
+    return S.union_mesh([S.hull_mesh(p) for p in parts]), parts
+
+
+def plate(rng):
+    """A dinner plate: a shallow dish on a foot ring; collision as 8 solid pie slices."""
+    r, h = u(rng, 0.10, 0.135), u(rng, 0.015, 0.025)
+    profile = [(0, 0), (0.6 * r, 0), (r, h), (r - 0.01, h), (0.6 * r, 0.005), (0, 0.005)]
+    slices = S.revolved_parts([(0, 0), (0.6 * r, 0), (r, h), (r - 0.01, h), (0, h * 0.5)], 8, n_sub=2)
+    return S.revolve_mesh(profile), slices
+
+
+def box(rng):
+    """An upright carton, its narrow side (40-65 mm) fits the 70 mm stroke."""
+    half = (u(rng, 0.04, 0.065) / 2, u(rng, 0.06, 0.10) / 2, u(rng, 0.10, 0.18) / 2)
+    pts = S.box_points(half, (0, 0, half[2]), yaw=u(rng, 0, np.pi))
+    return S.hull_mesh(pts), [pts]
+
+
+def bottle(rng):
+    r, hb = u(rng, 0.028, 0.033), u(rng, 0.14, 0.18)
+    hs, rn, hn = u(rng, 0.03, 0.05), u(rng, 0.012, 0.015), u(rng, 0.03, 0.05)
+    profile = [(0, 0), (r, 0), (r, hb), (rn, hb + hs), (rn, hb + hs + hn), (0, hb + hs + hn)]
+    parts = [S.cylinder_points(r, 0, hb), S.frustum_points(r, rn, hb, hb + hs), S.cylinder_points(rn, hb + hs, hb + hs + hn)]
+    return S.revolve_mesh(profile), parts
+
+
+def can(rng):
+    r, h = u(rng, 0.026, 0.033), u(rng, 0.10, 0.13)
+    return S.revolve_mesh([(0, 0), (r, 0), (r, h), (0, h)]), [S.cylinder_points(r, 0, h)]
+
+
+def display(rng):
+    """A monitor on a stand: base plate, neck, and a panel whose top edge a gripper can pinch."""
+    wp, hp, tp = u(rng, 0.40, 0.55) / 2, u(rng, 0.25, 0.34) / 2, u(rng, 0.02, 0.04) / 2
+    z_panel = u(rng, 0.06, 0.10)
+    base = S.box_points((0.10, 0.125, 0.01), (0, 0, 0.01))
+    neck = S.box_points((0.01, 0.02, (z_panel + 0.05 - 0.02) / 2), (-tp - 0.01, 0, 0.02 + (z_panel + 0.05 - 0.02) / 2))
+    panel = S.box_points((tp, wp, hp), (0, 0, z_panel + hp))
+    return S.union_mesh([S.hull_mesh(p) for p in (base, neck, panel)]), [base, neck, panel]
+
+
+CATEGORIES: dict[str, Category] = {c.name: c for c in [
+    Category("phone", "train", "hard", 2000.0, phone, (0.135, 0.165), "flat", ("04401088",)),
+    Category("laptop", "train", "hard", 1100.0, laptop, (0.30, 0.36), "flat", ("03642806",)),
+    Category("keyboard", "train", "hard", 500.0, keyboard, (0.36, 0.46), "flat", ("03085013",)),
+    Category("book", "train", "hard", 800.0, book, (0.18, 0.26), "flat"),
+    Category("cap", "train", "hard", 550.0, cap, (0.23, 0.28), "upright", ("02954340",)),
+    Category("bowl", "train", "easy", 2300.0, bowl, (0.12, 0.18), "upright", ("02880940",)),
+    Category("bucket", "train", "easy", 950.0, bucket, (0.20, 0.26), "upright", ("02747177",)),
+    Category("pot", "train", "easy", 2700.0, pot, (0.20, 0.28), "upright", ("03991062",)),
+    Category("basket", "train", "easy", 400.0, basket, (0.22, 0.30), "upright", ("02801938",)),
+    Category("mug", "train", "easy", 2300.0, mug, (0.09, 0.12), "upright", ("03797390",)),
+    Category("tablet", "test", "hard", 1900.0, tablet, (0.20, 0.28), "flat"),
+    Category("plate", "test", "hard", 2300.0, plate, (0.20, 0.27), "flat"),
+    Category("inverted_bowl", "test", "hard", 2300.0, inverted_bowl, (0.12, 0.18), "inverted"),
+    Category("cutting_board", "test", "hard", 700.0, cutting_board, (0.30, 0.40), "flat"),
+    Category("box", "test", "easy", 300.0, box, (0.10, 0.18), "upright"),
+    Category("bottle", "test", "easy", 900.0, bottle, (0.20, 0.28), "upright", ("02876657",)),
+    Category("can", "test", "easy", 900.0, can, (0.10, 0.13), "upright", ("02946921",)),
+    Category("display", "test", "easy", 450.0, display, (0.40, 0.55), "upright", ("03211117",)),
+]}
+
+
+def get_category(name: str) -> Category:
+    """The category of that name; an ObjectError listing the known names otherwise."""
+    try:
+        return CATEGORIES[name]
+    except KeyError:
+        raise ObjectError(f"unknown object category {name!r}; known: {', '.join(CATEGORIES)}") from None
+
+
+def categories(split: str | None = None, difficulty: str | None = None) -> list[str]:
+    """Category names filtered by split ("train"/"test") and difficulty ("hard"/"easy")."""
+    if split not in (None, "train", "test"):
+        raise ObjectError(f"unknown split {split!r}; expected 'train' or 'test'")
+    if difficulty not in (None, "hard", "easy"):
+        raise ObjectError(f"unknown difficulty {difficulty!r}; expected 'hard' or 'easy'")
+    return [c.name for c in CATEGORIES.values()
+            if (split is None or c.split == split) and (difficulty is None or c.difficulty == difficulty)]

@@ -1,0 +1,77 @@
+"""Convex decomposition of loaded meshes with coacd, cached on disk.
+
+The cache key is a SHA-256 of the mesh's vertex and face bytes and of every decomposition
+parameter, so a changed mesh or parameter never returns a stale decomposition. Cache files are
+small .npz archives; the folder is `$MJX_PREAFFORD_CACHE/coacd` (default
+`~/.cache/mjx_preafford/coacd`), or the `cache_dir` argument.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import pathlib
+import tempfile
+
+import numpy as np
+
+from mjx_preafford.objects.record import validate_mesh
+
+
+@dataclasses.dataclass(frozen=True)
+class DecompositionParams:
+    """coacd settings. The caps keep MJX cheap: each hull is a collision call, and cost grows
+    with vertices per hull (MJX-NOTES: < 32 vertices for convex-convex)."""
+
+    threshold: float = 0.05  # coacd concavity threshold (0.01 fine ... 1 coarse)
+    max_hulls: int = 8  # hull count cap (coacd merges down to it)
+    max_hull_vertices: int = 32  # vertex cap per hull
+    resolution: int = 2000  # coacd sampling resolution
+    preprocess_resolution: int = 50  # manifold preprocessing voxel resolution
+    seed: int = 0
+
+
+def default_cache_dir() -> pathlib.Path:
+    root = os.environ.get("MJX_PREAFFORD_CACHE")
+    base = pathlib.Path(root) if root else pathlib.Path.home() / ".cache" / "mjx_preafford"
+    return base / "coacd"
+
+
+def cache_key(vertices: np.ndarray, faces: np.ndarray, params: DecompositionParams) -> str:
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
+    h.update(json.dumps(dataclasses.asdict(params), sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def decompose(vertices, faces, params: DecompositionParams = DecompositionParams(), cache_dir=None,
+              what: str = "mesh") -> tuple[list[np.ndarray], bool]:
+    """Convex hulls of a mesh. -> (hull vertex arrays, each (Vi, 3) float64; cache hit?).
+
+    Raises ObjectError (naming `what`) for empty or non-finite meshes before coacd sees them.
+    """
+    v, f = validate_mesh(vertices, faces, what)
+    key = cache_key(v, f, params)
+    folder = pathlib.Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    path = folder / f"{key}.npz"
+    if path.exists():
+        with np.load(path) as data:
+            counts = data["counts"]
+            flat = data["vertices"]
+        return np.split(flat, np.cumsum(counts)[:-1]), True
+    import coacd  # imported here: only loaded meshes need it
+
+    coacd.set_log_level("error")
+    result = coacd.run_coacd(coacd.Mesh(v, f), threshold=params.threshold, max_convex_hull=params.max_hulls,
+                             max_ch_vertex=params.max_hull_vertices, resolution=params.resolution,
+                             preprocess_resolution=params.preprocess_resolution, seed=params.seed)
+    hulls = [np.asarray(hv, dtype=np.float64) for hv, _ in result if len(hv) >= 4]
+    folder.mkdir(parents=True, exist_ok=True)
+    # Write to a temporary file and rename, so a killed process never leaves a torn cache entry.
+    with tempfile.NamedTemporaryFile(dir=folder, suffix=".npz", delete=False) as tmp:
+        np.savez_compressed(tmp, counts=np.array([len(h) for h in hulls]), vertices=np.concatenate(hulls))
+    os.replace(tmp.name, path)
+    return hulls, False

@@ -1,0 +1,210 @@
+"""Scene assembly: (scene, gripper, object) -> one MuJoCo model, built with mujoco.MjSpec.
+
+The scene files in `scenes_xml/` hold the table, its feature and the gripper (included from
+gripper.xml). `build_spec` adds the object as a free body named "object" with its collision
+geometry in one of two representations:
+
+  "boxes": one oriented box per convex part, padded to a fixed count k with tiny boxes inside
+           the object. All objects with the same k share one MJX program: geometry, mass and
+           inertia become per-episode data (`mjx_preafford.batched`).
+  "hulls": one convex mesh per part, the faithful representation; MJX unrolls one collision
+           call per distinct mesh, so every object is its own program.
+
+Both carry the same explicit mass, centre of mass and full inertia (from the object record), so
+the representations differ only in contact geometry. `ModelIndex` resolves every id the
+simulator needs once, on the host.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pathlib
+
+import mujoco
+import numpy as np
+
+from mjx_preafford.errors import SceneError
+from mjx_preafford.objects.record import ObjectAsset
+
+SCENES = ("edge", "wall", "slope", "slot", "multi")
+REPRESENTATIONS = ("boxes", "hulls")
+# Box counts of the shared-program signatures: every procedural object has 1 to 8 parts.
+SIGNATURES = (1, 4, 8)
+
+GRIPPER_JOINTS = ("gripper_x", "gripper_y", "gripper_z", "gripper_yaw", "gripper_pitch", "gripper_roll")
+FINGER_JOINTS = ("finger_left", "finger_right")
+GRIPPER_GEOMS = ("palm", "finger_left", "finger_right")
+# Gripper pose in "home": TCP (x, y, z) m, Euler z-y-x rad, fingers open 35 mm each.
+HOME_GRIPPER = (0.0, 0.0, 1.25, 0.0, 0.0, 0.0, 0.035, 0.035)
+
+# Object contact: friction 0.5 against the scenery (plastic, ceramic, wood on laminate);
+# MuJoCo takes the larger friction of a pair, so the pads' 1.2 rules pad contacts.
+OBJECT_FRICTION = (0.5, 0.005, 0.0001)
+OBJECT_CONTYPE, OBJECT_CONAFFINITY = 2, 1 | 4 | 8
+
+
+def scenes_dir() -> pathlib.Path:
+    """The folder of scene XMLs: $MJX_PREAFFORD_SCENES, else scenes_xml/ beside the package."""
+    env = os.environ.get("MJX_PREAFFORD_SCENES")
+    path = pathlib.Path(env) if env else pathlib.Path(__file__).resolve().parent.parent / "scenes_xml"
+    if not (path / "gripper.xml").exists():
+        raise SceneError(f"scene folder {path} has no gripper.xml; set MJX_PREAFFORD_SCENES to the scenes_xml folder")
+    return path
+
+
+def scene_path(scene: str) -> pathlib.Path:
+    if scene not in SCENES:
+        raise SceneError(f"unknown scene {scene!r}; known: {', '.join(SCENES)}")
+    return scenes_dir() / f"{scene}.xml"
+
+
+def signature_for(num_parts: int) -> int:
+    """The smallest box signature that holds `num_parts` boxes."""
+    for k in SIGNATURES:
+        if num_parts <= k:
+            return k
+    raise SceneError(f"an object with {num_parts} parts exceeds the largest signature {SIGNATURES[-1]}")
+
+
+def _quat_from_yaw(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+def build_spec(scene: str, obj: ObjectAsset, representation: str = "boxes", *, k: int | None = None,
+               object_pos=(0.0, 0.0), object_yaw: float = 0.0, visual: bool = False) -> mujoco.MjSpec:
+    """The MjSpec of `scene` with the gripper and `obj` resting on the table at object_pos (x, y).
+
+    k: box count for "boxes" (default: the smallest signature that fits the object).
+    visual: also add the object's visual mesh as a non-colliding geom (for the viewer; MJX does
+      not need it and would process its hull).
+    """
+    if representation not in REPRESENTATIONS:
+        raise SceneError(f"unknown collision representation {representation!r}; expected one of {REPRESENTATIONS}")
+    spec = mujoco.MjSpec.from_file(str(scene_path(scene)))
+    table_top = _table_top(spec)
+    for key in list(spec.keys):
+        spec.delete(key)
+    pos = np.array([object_pos[0], object_pos[1], table_top + obj.rest_height(representation)])
+    body = spec.worldbody.add_body(name="object", pos=pos, quat=_quat_from_yaw(object_yaw))
+    body.add_freejoint(name="object_free")
+    body.explicitinertial = True
+    body.mass = obj.mass
+    body.ipos = obj.com
+    i = obj.inertia
+    body.fullinertia = [i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
+    common = dict(contype=OBJECT_CONTYPE, conaffinity=OBJECT_CONAFFINITY, friction=OBJECT_FRICTION,
+                  condim=3, density=0.0, material="object_mat")
+    if representation == "boxes":
+        k = signature_for(obj.num_parts) if k is None else k
+        for j, b in enumerate(obj.padded_boxes(k)):
+            body.add_geom(name=f"object_part{j}", type=mujoco.mjtGeom.mjGEOM_BOX, pos=b[:3], quat=b[3:7],
+                          size=b[7:10], **common)
+    else:
+        for j, hull in enumerate(obj.hulls):
+            spec.add_mesh(name=f"object_hull{j}", uservert=hull.reshape(-1).tolist())
+            body.add_geom(name=f"object_part{j}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"object_hull{j}", **common)
+    if visual:
+        spec.add_mesh(name="object_visual", uservert=obj.visual_vertices.reshape(-1).tolist(),
+                      userface=obj.visual_faces.reshape(-1).tolist())
+        body.add_geom(name="object_visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="object_visual",
+                      contype=0, conaffinity=0, group=2, density=0.0, material="object_mat")
+    qpos = np.concatenate([HOME_GRIPPER, pos, _quat_from_yaw(object_yaw)])
+    spec.add_key(name="home", qpos=qpos.tolist(), ctrl=list(HOME_GRIPPER))
+    return spec
+
+
+def build_model(scene: str, obj: ObjectAsset, representation: str = "boxes", **kwargs) -> mujoco.MjModel:
+    """Compiled MjModel of (scene, gripper, obj); see `build_spec`."""
+    spec = build_spec(scene, obj, representation, **kwargs)
+    try:
+        return spec.compile()
+    except ValueError as exc:
+        raise SceneError(f"scene {scene!r} with object {obj.name!r} ({representation}) did not compile: {exc}") from exc
+
+
+def _table_top(spec: mujoco.MjSpec) -> float:
+    table = spec.geom("table")
+    if table is None:
+        raise SceneError("scene has no geom named 'table'")
+    return float(table.pos[2] + table.size[2])
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelIndex:
+    """Ids and addresses of an assembled model, resolved once on the host (plain ints/arrays).
+
+    gripper_qpos / gripper_dof: (6,) addresses of the TCP slides and Euler hinges;
+    finger_qpos: (2,); object_qpos: start of the object's 7 free-joint coordinates (pos, quat);
+    object_dof: start of its 6 velocities; object_body; object_geoms: (k,) geom ids;
+    gripper_geoms: palm, left and right finger geom ids; feature_geoms: wall and slope geom ids
+    present in this scene (contacts with them are "unsafe", the paper's p_s); env_geoms: all
+    static scenery except the floor; table_top: z of the table surface (m); table_x, table_y:
+    (min, max) of the table's extent (m).
+    """
+
+    scene: str
+    gripper_qpos: np.ndarray
+    gripper_dof: np.ndarray
+    finger_qpos: np.ndarray
+    gripper_act: np.ndarray
+    finger_act: np.ndarray
+    object_body: int
+    object_qpos: int
+    object_dof: int
+    object_geoms: np.ndarray
+    gripper_geoms: np.ndarray
+    feature_geoms: np.ndarray
+    env_geoms: np.ndarray
+    floor_geom: int
+    table_top: float
+    table_x: tuple[float, float]
+    table_y: tuple[float, float]
+
+    @classmethod
+    def from_model(cls, m: mujoco.MjModel, scene: str) -> "ModelIndex":
+        def jid(name):
+            i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if i < 0:
+                raise SceneError(f"model has no joint named {name!r}")
+            return i
+
+        def gid(name):
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
+
+        def aid(name):
+            i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+            if i < 0:
+                raise SceneError(f"model has no actuator named {name!r}")
+            return i
+
+        obj_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object")
+        if obj_body < 0:
+            raise SceneError("model has no body named 'object'")
+        free = jid("object_free")
+        object_geoms = np.flatnonzero((m.geom_bodyid == obj_body) & (m.geom_contype != 0))
+        env_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(m.ngeom)
+                     if m.geom_bodyid[g] == 0 and m.geom_contype[g] == 1]
+        table_ids = [gid(n) for n in ("table", "table_far") if gid(n) >= 0]
+        lo = np.min([m.geom_pos[g] - m.geom_size[g] for g in table_ids], axis=0)
+        hi = np.max([m.geom_pos[g] + m.geom_size[g] for g in table_ids], axis=0)
+        t = gid("table")
+        return cls(
+            scene=scene,
+            gripper_qpos=np.array([m.jnt_qposadr[jid(n)] for n in GRIPPER_JOINTS]),
+            gripper_dof=np.array([m.jnt_dofadr[jid(n)] for n in GRIPPER_JOINTS]),
+            finger_qpos=np.array([m.jnt_qposadr[jid(n)] for n in FINGER_JOINTS]),
+            gripper_act=np.array([aid(n) for n in GRIPPER_JOINTS]),
+            finger_act=np.array([aid(n) for n in FINGER_JOINTS]),
+            object_body=obj_body,
+            object_qpos=int(m.jnt_qposadr[free]),
+            object_dof=int(m.jnt_dofadr[free]),
+            object_geoms=object_geoms,
+            gripper_geoms=np.array([gid(n) for n in GRIPPER_GEOMS]),
+            feature_geoms=np.array([gid(n) for n in ("wall", "slope") if gid(n) >= 0], dtype=np.int64),
+            env_geoms=np.array([gid(n) for n in env_names]),
+            floor_geom=gid("floor"),
+            table_top=float(m.geom_pos[t][2] + m.geom_size[t][2]),
+            table_x=(float(lo[0]), float(hi[0])),
+            table_y=(float(lo[1]), float(hi[1])),
+        )
