@@ -93,6 +93,11 @@ def stack_models(mj_models: list[mujoco.MjModel], names: list[str], impl: str = 
     """
     if not mj_models:
         raise SceneError("stack_models needs at least one model")
+    for name, m in zip(names[1:], mj_models[1:]):
+        same = all(getattr(m, f) == getattr(mj_models[0], f) for f in ("nq", "nv", "nu", "nbody", "ngeom", "nmesh"))
+        if not same or not np.array_equal(m.geom_type, mj_models[0].geom_type):
+            raise SceneError(f"object {name!r} has a different model structure from {names[0]!r} "
+                             "(another box count, scene or representation): it needs its own ObjectBank")
     mj_models = _general_frames(mj_models)
     mx = _unify_static([mjx.put_model(m, impl=impl) for m in mj_models])
     leaves0, treedef0 = _leaves(mx[0])

@@ -42,6 +42,10 @@ HOME_GRIPPER = (0.0, 0.0, 1.25, 0.0, 0.0, 0.0, 0.035, 0.035)
 # MuJoCo takes the larger friction of a pair, so the pads' 1.2 rules pad contacts.
 OBJECT_FRICTION = (0.5, 0.005, 0.0001)
 OBJECT_CONTYPE, OBJECT_CONAFFINITY = 2, 1 | 4 | 8
+# Stiffer than MuJoCo's default contact (time constant 0.02 s): a light object squeezed by the
+# 25 N pads would otherwise sink ~1.6 mm into them, letting a 70 mm stroke close on a 73 mm
+# phone. 0.005 s (2.5 steps of 2 ms, above the 2-step stability floor) cuts that to ~0.1 mm.
+OBJECT_SOLREF = (0.005, 1.0)
 
 
 def scenes_dir() -> pathlib.Path:
@@ -94,7 +98,7 @@ def build_spec(scene: str, obj: ObjectAsset, representation: str = "boxes", *, k
     i = obj.inertia
     body.fullinertia = [i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
     common = dict(contype=OBJECT_CONTYPE, conaffinity=OBJECT_CONAFFINITY, friction=OBJECT_FRICTION,
-                  condim=3, density=0.0, material="object_mat")
+                  condim=3, density=0.0, material="object_mat", solref=OBJECT_SOLREF)
     if representation == "boxes":
         k = signature_for(obj.num_parts) if k is None else k
         for j, b in enumerate(obj.padded_boxes(k)):

@@ -26,12 +26,13 @@
     the table around an object 60 mm tall while the palm stays clear of it;
     palm 60 x 100 x 40 mm, so the palm covers the fingers at full opening.
   Pads have friction 1.2 (rubber pads); MuJoCo takes the larger of the two geoms' frictions.
+  Contacts are stiffer than the default (solref time constant 5 ms, as for objects): see scene.py.
 -->
 <mujoco model="gripper">
   <compiler angle="radian" autolimits="true"/>
   <default>
     <default class="gripper">
-      <geom type="box" contype="4" conaffinity="1" condim="3" friction="1.2 0.005 0.0001"
+      <geom type="box" contype="4" conaffinity="1" condim="3" friction="1.2 0.005 0.0001" solref="0.005 1"
             rgba="0.15 0.16 0.18 1"/>
       <default class="gripper_slide">
         <joint type="slide" damping="60" armature="0" limited="false"/>

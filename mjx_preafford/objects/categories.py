@@ -69,7 +69,7 @@ def _slab(rng, length, width, thick):
 
 
 def phone(rng):
-    return _slab(rng, (0.135, 0.165), (0.065, 0.078), (0.0075, 0.0095))
+    return _slab(rng, (0.135, 0.165), (0.071, 0.080), (0.0075, 0.0095))
 
 
 def tablet(rng):

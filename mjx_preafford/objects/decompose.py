@@ -33,6 +33,27 @@ class DecompositionParams:
     seed: int = 0
 
 
+def cap_vertices(points: np.ndarray, cap: int) -> np.ndarray:
+    """Hull vertices of `points`, reduced to at most `cap` by farthest point sampling.
+
+    coacd's own vertex cap is not applied to pieces it leaves whole (a convex input comes back
+    untouched). Farthest point sampling keeps the extreme vertices first, so the reduced hull
+    is inscribed in the original and loses only thin slivers near dropped vertices.
+    """
+    import trimesh
+
+    pts = np.asarray(trimesh.convex.convex_hull(points).vertices)
+    if len(pts) <= cap:
+        return pts
+    chosen = [int(np.argmax(np.linalg.norm(pts - pts.mean(axis=0), axis=1)))]
+    dist = np.linalg.norm(pts - pts[chosen[0]], axis=1)
+    while len(chosen) < cap:
+        nxt = int(np.argmax(dist))
+        chosen.append(nxt)
+        dist = np.minimum(dist, np.linalg.norm(pts - pts[nxt], axis=1))
+    return np.asarray(trimesh.convex.convex_hull(pts[chosen]).vertices)
+
+
 def default_cache_dir() -> pathlib.Path:
     root = os.environ.get("MJX_PREAFFORD_CACHE")
     base = pathlib.Path(root) if root else pathlib.Path.home() / ".cache" / "mjx_preafford"
@@ -68,7 +89,7 @@ def decompose(vertices, faces, params: DecompositionParams = DecompositionParams
     result = coacd.run_coacd(coacd.Mesh(v, f), threshold=params.threshold, max_convex_hull=params.max_hulls,
                              max_ch_vertex=params.max_hull_vertices, resolution=params.resolution,
                              preprocess_resolution=params.preprocess_resolution, seed=params.seed)
-    hulls = [np.asarray(hv, dtype=np.float64) for hv, _ in result if len(hv) >= 4]
+    hulls = [cap_vertices(np.asarray(hv, dtype=np.float64), params.max_hull_vertices) for hv, _ in result if len(hv) >= 4]
     folder.mkdir(parents=True, exist_ok=True)
     # Write to a temporary file and rename, so a killed process never leaves a torn cache entry.
     with tempfile.NamedTemporaryFile(dir=folder, suffix=".npz", delete=False) as tmp:

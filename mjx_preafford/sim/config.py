@@ -1,0 +1,75 @@
+"""Physics configuration of the push and grasp primitives (frozen; never inside traced pytrees).
+
+Times in seconds, lengths in metres, angles in degrees where the name says so. The simulator
+timestep (2 ms) lives in the scene XML; step counts below are derived from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+
+@dataclasses.dataclass(frozen=True)
+class PushConfig:
+    """The push primitive (paper eq. 1): P = (p1, dx, dy).
+
+    The gripper, fingers closed, starts `standoff` behind p1 along an approach axis tilted
+    `approach_angle_deg` below the horizontal in the push direction (the original code: 30
+    degrees, from 0.33 m back; 0.10 m is clear of every flat object here and saves 60% of the
+    approach steps), moves its fingertip to p1, translates by (dx, dy) at constant speed over
+    `push_time`, retreats `retreat_distance` back along the approach axis, and the object settles.
+    """
+
+    approach_angle_deg: float = 30.0
+    standoff: float = 0.10
+    approach_time: float = 0.4
+    push_time: float = 1.0
+    retreat_distance: float = 0.05
+    retreat_time: float = 0.2
+    settle_time: float = 0.4
+    # The fingertip's lowest point stays this far above the table top while pushing, so the
+    # tilted fingertip does not plough into the table.
+    tip_clearance: float = 0.001
+    # Largest horizontal push (m); longer (dx, dy) are an input error.
+    max_push: float = 0.35
+
+
+@dataclasses.dataclass(frozen=True)
+class GraspConfig:
+    """The grasp primitive (paper eq. 2): G = (p2, alpha, beta, gamma).
+
+    Euler angles are the gripper's intrinsic z-y-x angles (yaw, pitch, roll), the hinge order
+    of gripper.xml; at zero the fingers point down. The gripper starts `standoff` back along its
+    approach axis (local -z), moves the TCP to `depth` past p2, closes, lifts `lift_height`
+    and holds. The original code lifted 0.45 m and held 2 s; 0.20 m and 0.5 s tell the same
+    story (a slipping grasp drops the object within the first few centimetres) in a third of
+    the steps. Success: the object rose at least `min_lift_fraction` of the lift, turned less
+    than `max_rotation_deg` and drifted less than `max_drift` in the gripper frame between the
+    end of closing and the end of the hold (the original: >= 0.40 of 0.45 m, < 45 deg, < 0.08 m).
+    """
+
+    standoff: float = 0.10
+    approach_time: float = 0.4
+    depth: float = 0.01
+    close_time: float = 0.4
+    lift_height: float = 0.20
+    lift_time: float = 0.5
+    hold_time: float = 0.5
+    min_lift_fraction: float = 0.75
+    max_rotation_deg: float = 45.0
+    max_drift: float = 0.08
+
+
+@dataclasses.dataclass(frozen=True)
+class OutcomeConfig:
+    """Thresholds shared by both primitives."""
+
+    # An object whose origin ends this far below the table top fell off (the floor is 0.75 m down).
+    fell_drop: float = 0.10
+    # Initial penetration deeper than this (m) makes an episode invalid.
+    penetration_tolerance: float = 0.002
+
+
+def steps(seconds: float, dt: float) -> int:
+    """Number of simulator steps covering `seconds` (at least one)."""
+    return max(1, int(round(seconds / dt)))

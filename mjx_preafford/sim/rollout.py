@@ -1,0 +1,266 @@
+"""Batched push and grasp rollouts in MJX with outcome labels.
+
+`Simulator` owns one compiled program per (scene, object signature): an ObjectBank of objects
+that share a model structure (scene.py, batched.py), the MuJoCo ids resolved once on the host
+(ModelIndex), and the primitive configs. `sim.push(episodes)` and `sim.grasp(episodes)` are
+jit-compiled over a batch: vmap over episodes, lax.scan over steps. A second batch of the
+same size reuses the program (tests count traces).
+
+Invalid episodes: non-finite or runaway state at any step, initial penetration deeper than
+the tolerance, or a gripper that starts in contact with anything. They are flagged `invalid`
+and must be dropped: an invalid episode is never a success, and its failure is not a label.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from mjx_preafford.batched import ObjectBank
+from mjx_preafford.scene import ModelIndex
+from mjx_preafford.sim import primitives as prim
+from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig, steps
+from mjx_preafford.sim.kinematics import euler_zyx_to_mat, quat_angle, quat_to_mat
+
+# A joint speed above this (m/s or rad/s) is a physics blow-up, not motion: the gripper
+# moves at < 0.5 m/s and a falling object reaches 4 m/s after a 0.75 m drop.
+MAX_SPEED = 100.0
+
+
+class Episodes(NamedTuple):
+    """A batch of episodes (leading axis B).
+
+    object_id: (B,) int32, index into the simulator's ObjectBank;
+    object_pos: (B, 3) float32, world position of the object frame (m);
+    object_quat: (B, 4) float32, its orientation (wxyz);
+    action: (B, 5) push (p1 xyz, dx, dy) or (B, 6) grasp (p2 xyz, yaw, pitch, roll), m / rad.
+    """
+
+    object_id: jnp.ndarray
+    object_pos: jnp.ndarray
+    object_quat: jnp.ndarray
+    action: jnp.ndarray
+
+
+class Trace(NamedTuple):
+    """What one simulated episode records for its labels.
+
+    snapshots: (S, nq) qpos after the snapshot step counts; nonfinite / unstable: bool, at any
+    step; unsafe: bool, a gripper geom touched a wall or slope at any step; penetration: (m)
+    deepest initial penetration; gripper_contact: bool, the gripper started touching something.
+    """
+
+    snapshots: jnp.ndarray
+    nonfinite: jnp.ndarray
+    unstable: jnp.ndarray
+    unsafe: jnp.ndarray
+    penetration: jnp.ndarray
+    gripper_contact: jnp.ndarray
+
+
+class PushOutcome(NamedTuple):
+    """Per-episode push results, each with leading axis B. Positions m, angles rad.
+
+    object_displacement: after - before (3,); gripper_displacement: the TCP's actual motion
+    during the push phase (3,); their difference is the paper's Delta x_go (for p_d);
+    rotation: angle between the object's orientations before and after (for p_r);
+    fell: the object ended below the table; unsafe: the gripper touched the wall or slope (p_s).
+    """
+
+    object_pos_before: jnp.ndarray
+    object_quat_before: jnp.ndarray
+    object_pos_after: jnp.ndarray
+    object_quat_after: jnp.ndarray
+    object_displacement: jnp.ndarray
+    gripper_displacement: jnp.ndarray
+    rotation: jnp.ndarray
+    fell: jnp.ndarray
+    unsafe: jnp.ndarray
+    invalid: jnp.ndarray
+
+
+class GraspOutcome(NamedTuple):
+    """Per-episode grasp results (leading axis B).
+
+    lift: object rise (m) from the end of closing to the end of the hold; rotation: its turn
+    (rad) over that time; drift: its motion (m) in the gripper frame over that time.
+    """
+
+    object_pos_before: jnp.ndarray
+    object_quat_before: jnp.ndarray
+    object_pos_after: jnp.ndarray
+    object_quat_after: jnp.ndarray
+    lift: jnp.ndarray
+    rotation: jnp.ndarray
+    drift: jnp.ndarray
+    success: jnp.ndarray
+    fell: jnp.ndarray
+    unsafe: jnp.ndarray
+    invalid: jnp.ndarray
+
+
+def _pair_mask(geom: jnp.ndarray, a: np.ndarray, b: np.ndarray) -> jnp.ndarray:
+    """Contacts (C, 2 geom ids) between a geom of set a and one of set b, either order."""
+    in_a = lambda g: jnp.isin(g, jnp.asarray(a)) if len(a) else jnp.zeros(g.shape, bool)
+    in_b = lambda g: jnp.isin(g, jnp.asarray(b)) if len(b) else jnp.zeros(g.shape, bool)
+    return (in_a(geom[:, 0]) & in_b(geom[:, 1])) | (in_b(geom[:, 0]) & in_a(geom[:, 1]))
+
+
+class Simulator:
+    """Push and grasp rollouts for one scene and one ObjectBank (one compiled program each).
+
+    Args:
+      mj_model: any one of the bank's MjModels (all share the structure): the data template.
+      bank: the objects; index: ids of that model (ModelIndex.from_model).
+    """
+
+    def __init__(self, mj_model: mujoco.MjModel, bank: ObjectBank, index: ModelIndex,
+                 push: PushConfig = PushConfig(), grasp: GraspConfig = GraspConfig(),
+                 outcome: OutcomeConfig = OutcomeConfig()):
+        self.bank, self.index = bank, index
+        self.push_cfg, self.grasp_cfg, self.outcome_cfg = push, grasp, outcome
+        self.dt = float(mj_model.opt.timestep)
+        self.nq, self.nu = mj_model.nq, mj_model.nu
+        self._data0 = mjx.make_data(mj_model)
+        self.traces = {"push": 0, "grasp": 0}  # Python-side trace counts (recompilation checks)
+        dt = self.dt
+        self.push_steps = steps(prim.push_duration(push), dt)
+        self.grasp_steps = steps(prim.grasp_duration(grasp), dt)
+        # Snapshot step counts: push -> start of the push phase, its end, the end of the episode;
+        # grasp -> end of closing, end of the episode.
+        self.push_snaps = (0, steps(push.approach_time, dt), steps(push.approach_time + push.push_time, dt),
+                           self.push_steps)
+        self.grasp_snaps = (0, steps(grasp.approach_time + grasp.close_time, dt), self.grasp_steps)
+        self.push = jax.jit(self._push_batch)
+        self.grasp = jax.jit(self._grasp_batch)
+
+    # ---- pure pieces ---------------------------------------------------------------------
+    def ctrl(self, plan: prim.Plan, t: jnp.ndarray) -> jnp.ndarray:
+        """Actuator targets (nu,) at time t (s)."""
+        pos, finger = prim.targets(plan, t)
+        u = jnp.zeros(self.nu)
+        u = u.at[self.index.gripper_act].set(jnp.concatenate([pos, plan.euler]))
+        return u.at[self.index.finger_act].set(finger)
+
+    def controls(self, plan: prim.Plan, n_steps: int) -> jnp.ndarray:
+        """The whole control sequence (n_steps, nu): what MuJoCo C replays for the same episode."""
+        return jax.vmap(lambda i: self.ctrl(plan, i * self.dt))(jnp.arange(n_steps))
+
+    def initial_qpos(self, plan: prim.Plan, object_pos: jnp.ndarray, object_quat: jnp.ndarray) -> jnp.ndarray:
+        idx = self.index
+        q = jnp.zeros(self.nq)
+        q = q.at[idx.gripper_qpos].set(jnp.concatenate([plan.waypoints[0], plan.euler]))
+        q = q.at[idx.finger_qpos].set(plan.finger_start)
+        return q.at[idx.object_qpos:idx.object_qpos + 7].set(jnp.concatenate([object_pos, object_quat]))
+
+    def simulate(self, model: mjx.Model, qpos0: jnp.ndarray, plan: prim.Plan, n_steps: int,
+                 snaps: tuple[int, ...]) -> Trace:
+        """One episode: lax.scan over n_steps mjx.step calls, recording `snaps` and flags."""
+        idx = self.index
+        gripper, obj = idx.gripper_geoms, idx.object_geoms
+        scenery = np.concatenate([idx.env_geoms, [idx.floor_geom]])
+        d = self._data0.replace(qpos=qpos0, qvel=jnp.zeros_like(self._data0.qvel), ctrl=self.ctrl(plan, 0.0))
+        d = mjx.forward(model, d)
+        con = d._impl.contact
+        pen_pairs = _pair_mask(con.geom, obj, np.concatenate([scenery, gripper])) | _pair_mask(con.geom, gripper, scenery)
+        penetration = jnp.maximum(0.0, -jnp.min(jnp.where(pen_pairs, con.dist, jnp.inf), initial=jnp.inf))
+        grip_pairs = _pair_mask(con.geom, gripper, np.concatenate([scenery, obj]))
+        gripper_contact = jnp.any(grip_pairs & (con.dist < 0))
+        snap_steps = jnp.asarray(snaps)
+        snapshots = jnp.where((snap_steps == 0)[:, None], qpos0[None], jnp.zeros((len(snaps), self.nq)))
+
+        def body(carry, i):
+            d, snapshots, nonfinite, unstable, unsafe = carry
+            d = mjx.step(model, d.replace(ctrl=self.ctrl(plan, i * self.dt)))
+            c = d._impl.contact
+            unsafe |= jnp.any(_pair_mask(c.geom, gripper, idx.feature_geoms) & (c.dist < 0))
+            nonfinite |= ~(jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel)))
+            unstable |= jnp.any(jnp.abs(d.qvel) > MAX_SPEED)
+            snapshots = jnp.where((snap_steps == i + 1)[:, None], d.qpos[None], snapshots)
+            return (d, snapshots, nonfinite, unstable, unsafe), None
+
+        init = (d, snapshots, jnp.array(False), jnp.array(False), jnp.array(False))
+        (_, snapshots, nonfinite, unstable, unsafe), _ = jax.lax.scan(body, init, jnp.arange(n_steps))
+        return Trace(snapshots, nonfinite, unstable, unsafe, penetration, gripper_contact)
+
+    def invalid(self, trace: Trace) -> jnp.ndarray:
+        tol = self.outcome_cfg.penetration_tolerance
+        return trace.nonfinite | trace.unstable | (trace.penetration > tol) | trace.gripper_contact
+
+    def push_labels(self, trace: Trace) -> PushOutcome:
+        """Push outcome from a trace (MJX or MuJoCo C: the same function labels both)."""
+        o, g = self.index.object_qpos, self.index.gripper_qpos[:3]
+        before, push_start, push_end, after = (trace.snapshots[i] for i in range(4))
+        invalid = self.invalid(trace)
+        fell = after[o + 2] < self.index.table_top - self.outcome_cfg.fell_drop
+        return PushOutcome(
+            object_pos_before=before[o:o + 3], object_quat_before=before[o + 3:o + 7],
+            object_pos_after=after[o:o + 3], object_quat_after=after[o + 3:o + 7],
+            object_displacement=after[o:o + 3] - before[o:o + 3],
+            gripper_displacement=push_end[g] - push_start[g],
+            rotation=quat_angle(before[o + 3:o + 7], after[o + 3:o + 7]),
+            fell=fell & ~invalid, unsafe=trace.unsafe & ~invalid, invalid=invalid)
+
+    def grasp_labels(self, trace: Trace) -> GraspOutcome:
+        cfg = self.grasp_cfg
+        o, g = self.index.object_qpos, self.index.gripper_qpos
+        before, closed, after = (trace.snapshots[i] for i in range(3))
+        invalid = self.invalid(trace)
+
+        def in_gripper(q):
+            rot = euler_zyx_to_mat(q[g[3:]])
+            return rot.T @ (q[o:o + 3] - q[g[:3]])
+
+        lift = after[o + 2] - closed[o + 2]
+        rotation = quat_angle(closed[o + 3:o + 7], after[o + 3:o + 7])
+        drift = jnp.linalg.norm(in_gripper(after) - in_gripper(closed))
+        success = ((lift >= cfg.min_lift_fraction * cfg.lift_height) & (rotation < jnp.deg2rad(cfg.max_rotation_deg))
+                   & (drift < cfg.max_drift) & ~invalid)
+        fell = after[o + 2] < self.index.table_top - self.outcome_cfg.fell_drop
+        return GraspOutcome(
+            object_pos_before=before[o:o + 3], object_quat_before=before[o + 3:o + 7],
+            object_pos_after=after[o:o + 3], object_quat_after=after[o + 3:o + 7],
+            lift=lift, rotation=rotation, drift=drift, success=success, fell=fell & ~invalid,
+            unsafe=trace.unsafe & ~invalid, invalid=invalid)
+
+    # ---- one episode, then the batch ------------------------------------------------------
+    def push_plan(self, action):
+        return prim.push_plan(action, self.index.table_top, self.push_cfg)
+
+    def grasp_plan(self, action):
+        return prim.grasp_plan(action, self.grasp_cfg)
+
+    def _push_one(self, model, object_pos, object_quat, action) -> PushOutcome:
+        plan = self.push_plan(action)
+        trace = self.simulate(model, self.initial_qpos(plan, object_pos, object_quat), plan, self.push_steps,
+                              self.push_snaps)
+        return self.push_labels(trace)
+
+    def _grasp_one(self, model, object_pos, object_quat, action) -> GraspOutcome:
+        plan = self.grasp_plan(action)
+        trace = self.simulate(model, self.initial_qpos(plan, object_pos, object_quat), plan, self.grasp_steps,
+                              self.grasp_snaps)
+        return self.grasp_labels(trace)
+
+    def _batch(self, one, ep: Episodes):
+        models = self.bank.take(ep.object_id)
+        return jax.vmap(one, in_axes=(self.bank.axes, 0, 0, 0))(models, ep.object_pos, ep.object_quat, ep.action)
+
+    def _push_batch(self, ep: Episodes) -> PushOutcome:
+        self.traces["push"] += 1
+        return self._batch(self._push_one, ep)
+
+    def _grasp_batch(self, ep: Episodes) -> GraspOutcome:
+        self.traces["grasp"] += 1
+        return self._batch(self._grasp_one, ep)
+
+
+def object_rotation(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of object quaternions, on the host (numpy)."""
+    return np.asarray(quat_to_mat(jnp.asarray(quat)))

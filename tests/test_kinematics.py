@@ -1,0 +1,37 @@
+"""Rotation helpers against scipy and hand-computed cases."""
+
+import jax.numpy as jnp
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mjx_preafford.sim.kinematics import (approach_axis, euler_zyx_to_mat, look_rotation, mat_to_euler_zyx,
+                                          quat_angle, quat_to_mat)
+
+
+def test_euler_matches_scipy_intrinsic_zyx():
+    rng = np.random.default_rng(0)
+    e = rng.uniform(-1.5, 1.5, (64, 3))
+    ref = Rotation.from_euler("ZYX", e).as_matrix()  # capitals: intrinsic
+    np.testing.assert_allclose(np.asarray(euler_zyx_to_mat(jnp.asarray(e, jnp.float32))), ref, atol=1e-5)
+    back = np.asarray(mat_to_euler_zyx(jnp.asarray(ref, jnp.float32)))
+    np.testing.assert_allclose(back, e, atol=1e-4)
+
+
+def test_quaternions_match_scipy():
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(32, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    ref = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
+    np.testing.assert_allclose(np.asarray(quat_to_mat(jnp.asarray(q, jnp.float32))), ref, atol=1e-5)
+    r1, r2 = Rotation.from_quat(q[:16, [1, 2, 3, 0]]), Rotation.from_quat(q[16:, [1, 2, 3, 0]])
+    angle = (r1.inv() * r2).magnitude()
+    np.testing.assert_allclose(np.asarray(quat_angle(jnp.asarray(q[:16]), jnp.asarray(q[16:]))), angle, atol=1e-3)
+
+
+def test_zero_euler_points_down_and_look_rotation_is_proper():
+    np.testing.assert_allclose(np.asarray(approach_axis(jnp.zeros(3))), [0, 0, -1], atol=1e-7)
+    rot = np.asarray(look_rotation(jnp.array([-1.0, 0.0, 0.0]), jnp.array([0.0, 0.2, 1.0])))
+    np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-6)
+    assert np.linalg.det(rot) > 0.999
+    np.testing.assert_allclose(-rot[:, 2], [-1, 0, 0], atol=1e-6)  # approach
+    assert rot[2, 1] > 0.97  # fingers open (nearly) vertically

@@ -1,0 +1,165 @@
+"""Procedural categories, mesh / ShapeNet loaders, decomposition cache, input errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from mjx_preafford.errors import ObjectError
+from mjx_preafford.objects import (CATEGORIES, DecompositionParams, categories, decompose, get_category,
+                                   load_mesh_object, load_shapenet, make_object)
+from mjx_preafford.objects.record import fit_box
+
+FAST = DecompositionParams(resolution=500, preprocess_resolution=20, max_hulls=4)
+
+
+def test_split_is_by_category_with_the_paper_counts():
+    assert len(CATEGORIES) == 18
+    assert len(categories("train", "hard")) == 5 and len(categories("train", "easy")) == 5
+    assert len(categories("test", "hard")) == 4 and len(categories("test", "easy")) == 4
+    assert not set(categories("train")) & set(categories("test"))
+
+
+@pytest.mark.parametrize("category", list(CATEGORIES))
+def test_each_category_yields_10_distinct_valid_seeded_instances(category):
+    objs = [make_object(category, s) for s in range(10)]
+    sizes = {tuple(np.round(o.extents, 6)) for o in objs}
+    assert len(sizes) == 10, "instances must differ"
+    again = make_object(category, 7)
+    np.testing.assert_array_equal(again.visual_vertices, objs[7].visual_vertices)
+    np.testing.assert_array_equal(again.boxes, objs[7].boxes)
+    for o in objs:
+        assert o.category == category and o.split == CATEGORIES[category].split
+        assert 1 <= o.num_parts <= 8
+        assert all(len(h) <= 32 for h in o.hulls)
+        assert np.isfinite(o.visual_vertices).all() and o.visual_mesh().is_watertight
+        assert o.visual_vertices[:, 2].min() == pytest.approx(0.0, abs=1e-12)  # rests at z = 0
+        assert 0.02 < o.mass < 5.0, f"{o.name}: {o.mass} kg is not a real {category}"
+        assert np.all(np.linalg.eigvalsh(o.inertia) > 0)
+        lo, hi = CATEGORIES[category].extent_range
+        assert lo * 0.6 <= o.extents.max() <= hi * 1.3
+        # Every hull lies inside its fitted box (the box representation never shrinks a part).
+        for h, b in zip(o.hulls, o.boxes):
+            rot = trimesh.transformations.quaternion_matrix(b[3:7])[:3, :3]
+            local = (h - b[:3]) @ rot
+            assert np.all(np.abs(local) <= b[7:10] + 1e-7)
+
+
+def test_hard_flat_objects_are_too_wide_and_too_thin_for_the_gripper():
+    for category in ("phone", "tablet", "laptop", "keyboard", "book", "cutting_board", "plate"):
+        for seed in range(5):
+            e = np.sort(make_object(category, seed).extents)
+            assert e[1] > 0.070, f"{category}_{seed} fits the 70 mm stroke across its width"
+            assert e[0] < 0.05
+
+
+def test_fit_box_of_a_rotated_box_recovers_it():
+    half = np.array([0.05, 0.02, 0.01])
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+    rot = trimesh.transformations.euler_matrix(0.3, -0.2, 0.5)[:3, :3]
+    box = fit_box(corners @ rot.T + [0.1, 0.2, 0.3])
+    np.testing.assert_allclose(box[:3], [0.1, 0.2, 0.3], atol=1e-9)
+    np.testing.assert_allclose(np.sort(box[7:]), np.sort(half), atol=1e-9)
+
+
+def test_decomposition_is_cached(tmp_path):
+    mesh = trimesh.creation.annulus(0.05, 0.06, 0.04)
+    hulls, hit = decompose(mesh.vertices, mesh.faces, FAST, tmp_path)
+    assert not hit and 1 <= len(hulls) <= FAST.max_hulls
+    assert all(len(h) <= FAST.max_hull_vertices for h in hulls)
+    again, hit = decompose(mesh.vertices, mesh.faces, FAST, tmp_path)
+    assert hit
+    for a, b in zip(hulls, again):
+        np.testing.assert_array_equal(a, b)
+    # Another parameter is another key.
+    _, hit = decompose(mesh.vertices, mesh.faces, DecompositionParams(resolution=400, preprocess_resolution=20,
+                                                                      max_hulls=4), tmp_path)
+    assert not hit
+    # The hulls cover the ring: its outer radius is reached, nothing sticks far out.
+    pts = np.concatenate(hulls)
+    r = np.linalg.norm(pts[:, :2], axis=1)
+    assert 0.055 < r.max() < 0.066
+
+
+def _write_shapenet(root, synset, model_id, mesh: trimesh.Trimesh):
+    folder = root / synset / model_id / "models"
+    folder.mkdir(parents=True)
+    mesh.export(folder / "model_normalized.obj")
+
+
+def test_shapenet_round_trip(tmp_path, tmp_cache):
+    root = tmp_path / "ShapeNetCore.v2"
+    # ShapeNet is y-up and normalised to a unit diagonal. A phone standing upright (long axis
+    # along y) and a mug (a cylinder along y) with an unmapped synset beside them.
+    phone = trimesh.creation.box([0.45, 0.9, 0.05])
+    mug = trimesh.creation.cylinder(radius=0.35, height=0.7, sections=24)
+    mug.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))  # z-up -> y-up
+    _write_shapenet(root, "04401088", "phone_a", phone)
+    _write_shapenet(root, "03797390", "mug_a", mug)
+    _write_shapenet(root, "99999999", "other", phone)
+    objs = {o.category: o for o in load_shapenet(root, params=FAST, cache_dir=tmp_cache)}
+    assert set(objs) == {"phone", "mug"}
+    p = objs["phone"]
+    lo, hi = get_category("phone").extent_range
+    assert lo <= p.extents.max() <= hi + 1e-9
+    ext = np.sort(p.extents)
+    assert p.extents[2] == pytest.approx(ext[0])  # lies flat: thinnest dimension vertical
+    assert ext[0] / ext[2] == pytest.approx(0.05 / 0.9, rel=1e-3)  # proportions kept
+    m = objs["mug"]
+    assert m.extents[2] == pytest.approx(m.extents.max() * 0.7 / 0.7, rel=1e-3)  # upright: 0.7 tall, 0.7 wide
+    assert m.split == "train" and p.difficulty == "hard"
+    assert 0.02 < p.mass < 1.0
+    # Same code path downstream as procedural objects.
+    from mjx_preafford.scene import build_model
+    build_model("edge", p, "hulls")
+    build_model("edge", m, "boxes")
+    assert len(load_shapenet(root, ["mug"], params=FAST, cache_dir=tmp_cache)) == 1
+
+
+def test_load_any_mesh_file(tmp_path, tmp_cache):
+    path = tmp_path / "plate.stl"
+    trimesh.creation.cylinder(radius=0.12, height=0.02, sections=32).export(path)
+    obj = load_mesh_object(path, "plate", size=0.24, params=FAST, cache_dir=tmp_cache)
+    assert obj.extents.max() == pytest.approx(0.24)
+    assert obj.extents[2] == pytest.approx(0.02, rel=1e-2)  # up to the 32-gon turning in the plane
+    assert obj.source == str(path)
+
+
+@pytest.mark.parametrize("content, message", [
+    (None, "mesh file not found"),
+    ("", "empty|no triangles|could not read"),
+])
+def test_missing_and_empty_files_are_clear_errors(tmp_path, content, message):
+    path = tmp_path / "thing.obj"
+    if content is not None:
+        path.write_text(content)
+    with pytest.raises(ObjectError, match=message):
+        load_mesh_object(path, "phone")
+
+
+def test_empty_and_non_finite_meshes_are_clear_errors(tmp_cache):
+    with pytest.raises(ObjectError, match="empty"):
+        decompose(np.zeros((0, 3)), np.zeros((0, 3), dtype=int), cache_dir=tmp_cache)
+    v = trimesh.creation.box().vertices.copy()
+    v[5, 1] = np.nan
+    with pytest.raises(ObjectError, match=r"not finite \(first: vertex 5"):
+        decompose(v, trimesh.creation.box().faces, cache_dir=tmp_cache, what="bad.obj")
+
+
+def test_unknown_category_is_a_clear_error(tmp_path):
+    with pytest.raises(ObjectError, match="unknown object category 'spoon'; known: phone"):
+        make_object("spoon", 0)
+    path = tmp_path / "a.stl"
+    trimesh.creation.box().export(path)
+    with pytest.raises(ObjectError, match="unknown object category 'spoon'"):
+        load_mesh_object(path, "spoon")
+
+
+def test_shapenet_root_without_the_layout_is_a_clear_error(tmp_path):
+    with pytest.raises(ObjectError, match="does not exist"):
+        load_shapenet(tmp_path / "nowhere")
+    (tmp_path / "04401088" / "abc").mkdir(parents=True)
+    (tmp_path / "04401088" / "abc" / "model.obj").write_text("v 0 0 0\n")
+    with pytest.raises(ObjectError, match=r"no models in the layout <root>/<synset>/<model_id>/models/model_normalized.obj"):
+        load_shapenet(tmp_path)

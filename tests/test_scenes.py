@@ -1,0 +1,118 @@
+"""Scene XMLs, the gripper, and (scene, gripper, object) assembly in MuJoCo C."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from mjx_preafford.errors import SceneError
+from mjx_preafford.objects import make_object
+from mjx_preafford.scene import SCENES, ModelIndex, build_model, scene_path, scenes_dir
+
+
+@pytest.mark.parametrize("name", list(SCENES) + ["gripper"])
+def test_every_xml_loads_and_holds_its_home_pose(name):
+    m = mujoco.MjModel.from_xml_path(str(scenes_dir() / f"{name}.xml"))
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    start = d.qpos.copy()
+    mujoco.mj_step(m, d, 500)  # 1 s: gravity compensation and the home targets hold the gripper
+    assert np.isfinite(d.qpos).all()
+    np.testing.assert_allclose(d.qpos, start, atol=1e-6)
+    assert m.opt.timestep == pytest.approx(0.002)
+    assert m.nmat > 0 or name == "gripper"  # mjx.ray needs a material
+
+
+def test_scene_features_are_where_the_docs_say():
+    edge = ModelIndex.from_model(build_model("edge", make_object("phone", 0)), "edge")
+    assert edge.table_top == pytest.approx(0.75)
+    assert edge.table_x == pytest.approx((-0.45, 0.45))
+    assert len(edge.feature_geoms) == 0
+    multi = build_model("multi", make_object("phone", 0))
+    idx = ModelIndex.from_model(multi, "multi")
+    names = {mujoco.mj_id2name(multi, mujoco.mjtObj.mjOBJ_GEOM, g) for g in idx.env_geoms}
+    assert names == {"table", "table_far", "slot_bottom", "wall", "slope"}
+    wall = multi.geom("wall")
+    assert wall.pos[0] + wall.size[0] == pytest.approx(-0.30)  # wall face
+    assert wall.pos[2] - wall.size[2] == pytest.approx(0.75)  # stands on the table
+    # The slope's top face starts at the table surface at y = 0.15 and rises 20 degrees.
+    slope = multi.geom("slope")
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, slope.quat)
+    rot = rot.reshape(3, 3)
+    top_start = slope.pos + rot @ np.array([0.0, -slope.size[1], slope.size[2]])
+    ridge = slope.pos + rot @ np.array([0.0, slope.size[1], slope.size[2]])
+    np.testing.assert_allclose(top_start[1:], [0.15, 0.75], atol=1e-4)
+    assert np.degrees(np.arctan2(ridge[2] - top_start[2], ridge[1] - top_start[1])) == pytest.approx(20.0, abs=1e-3)
+    assert ridge[2] - 0.75 == pytest.approx(0.07, abs=1e-4)
+    # The slot is 0.12 m wide and 0.08 m deep.
+    far, bottom, table = multi.geom("table_far"), multi.geom("slot_bottom"), multi.geom("table")
+    assert (table.pos[1] - table.size[1]) - (far.pos[1] + far.size[1]) == pytest.approx(0.12)
+    assert 0.75 - (bottom.pos[2] + bottom.size[2]) == pytest.approx(0.08)
+
+
+def test_gripper_follows_position_targets_and_opens_70mm():
+    m = build_model("edge", make_object("phone", 0))
+    idx = ModelIndex.from_model(m, "edge")
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    target = np.array([0.1, -0.05, 1.0, 0.3, 0.4, -0.2])
+    d.ctrl[idx.gripper_act] = target
+    d.ctrl[idx.finger_act] = 0.0
+    mujoco.mj_step(m, d, 1000)
+    np.testing.assert_allclose(d.qpos[idx.gripper_qpos], target, atol=1e-3)
+    np.testing.assert_allclose(d.qpos[idx.finger_qpos], 0.0, atol=1e-3)
+    assert m.jnt_range[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "finger_left"), 1] * 2 == pytest.approx(0.070)
+    # The TCP site is where the slides say, rotated by intrinsic z-y-x Euler angles.
+    site = d.site("tcp")
+    np.testing.assert_allclose(site.xpos, d.qpos[idx.gripper_qpos[:3]], atol=1e-9)
+    yaw, pitch, roll = d.qpos[idx.gripper_qpos[3:]]
+    rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    ry = np.array([[np.cos(pitch), 0, np.sin(pitch)], [0, 1, 0], [-np.sin(pitch), 0, np.cos(pitch)]])
+    rx = np.array([[1, 0, 0], [0, np.cos(roll), -np.sin(roll)], [0, np.sin(roll), np.cos(roll)]])
+    np.testing.assert_allclose(site.xmat.reshape(3, 3), rz @ ry @ rx, atol=1e-9)
+
+
+@pytest.mark.parametrize("representation", ["boxes", "hulls"])
+def test_phone_lying_flat_stays_within_1mm_for_2s(representation):
+    m = build_model("edge", make_object("phone", 3), representation)
+    idx = ModelIndex.from_model(m, "edge")
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    start = d.qpos[idx.object_qpos:idx.object_qpos + 3].copy()
+    path = []
+    for _ in range(1000):  # 2 s at dt = 2 ms
+        mujoco.mj_step(m, d)
+        path.append(d.qpos[idx.object_qpos:idx.object_qpos + 3].copy())
+    assert np.abs(np.array(path) - start).max() < 1e-3
+    assert d.ncon > 0  # it rests on the table, it does not float
+
+
+def test_gripper_driven_into_the_wall_touches_it_and_stays_stable():
+    """Ten seconds of pressing the fingers into the wall at dt = 2 ms: no blow-up, bounded force."""
+    m = build_model("wall", make_object("phone", 0), object_pos=(0.2, 0.0))
+    idx = ModelIndex.from_model(m, "wall")
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    d.ctrl[idx.gripper_act] = [-0.26, 0.0, 0.80, 0.0, 0.0, 0.0]
+    d.ctrl[idx.finger_act] = 0.0
+    mujoco.mj_step(m, d, 1000)
+    d.ctrl[idx.gripper_act[0]] = -0.40  # 10 cm past the wall face: pressed against it
+    touched = False
+    wall = idx.feature_geoms[0]
+    for _ in range(5000):
+        mujoco.mj_step(m, d)
+        touched |= any(wall in (c.geom1, c.geom2) for c in d.contact[:d.ncon])
+    assert touched
+    assert np.isfinite(d.qpos).all()
+    x = d.qpos[idx.gripper_qpos[0]]
+    assert -0.31 < x < -0.27  # the pads (12 mm) rest on the face at x = -0.30, not through it
+    assert np.abs(d.qvel[idx.gripper_dof]).max() < 1e-2
+
+
+def test_unknown_scene_is_a_clear_error():
+    with pytest.raises(SceneError, match="unknown scene 'ramp'"):
+        scene_path("ramp")
+    with pytest.raises(SceneError, match="representation 'spheres'"):
+        build_model("edge", make_object("phone", 0), "spheres")

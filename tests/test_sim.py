@@ -1,0 +1,196 @@
+"""Push and grasp rollouts in MJX: physics sanity, invalid episodes, MuJoCo C agreement, no
+recompilation. Small batches (16): MJX on a 2-core CPU has hung at batch 64 (MJX-NOTES)."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_preafford.sim import Episodes
+from mjx_preafford.sim.kinematics import look_rotation, mat_to_euler_zyx
+from mjx_preafford.sim.reference import c_outcomes
+
+TOP = 0.75
+B = 16
+
+
+def euler(approach, opening):
+    return np.asarray(mat_to_euler_zyx(look_rotation(jnp.asarray(approach, jnp.float32),
+                                                     jnp.asarray(opening, jnp.float32))))
+
+
+def _rotz(v, yaw):
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+
+
+def grasp_episodes(case, seed=0):
+    """16 grasps: 5 of a flat phone from above, 4 from a phone's overhang, 4 of an upright
+    carton from above, then 3 invalid starts. -> (Episodes, kinds)."""
+    rng = np.random.default_rng(seed)
+    phones, carton = case.objects[:3], case.objects[3]
+    ids, pos, act, kinds = [], [], [], []
+    for i in range(5):
+        j = i % 3
+        L, W, T = phones[j].extents
+        p = [rng.uniform(-0.3, 0.3) * L, rng.uniform(-0.3, 0.3) * W, TOP + T]
+        app = [rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), -1.0]
+        ids.append(j), pos.append([0.0, 0.0, TOP]), act.append([*p, *euler(app, _rotz([0, 1, 0], rng.uniform(0, np.pi)))])
+        kinds.append("flat")
+    for i in range(4):
+        j = i % 3
+        L, W, T = phones[j].extents
+        x = 0.45 - L / 2 + L / 3  # a third of the phone overhangs the table border at x = 0.45
+        end = x + L / 2
+        p = [end - rng.uniform(0.015, 0.03), rng.uniform(-0.01, 0.01), TOP + T / 2]
+        app = [-1.0, rng.uniform(-0.15, 0.15), rng.uniform(-0.15, 0.1)]
+        ids.append(j), pos.append([x, 0.0, TOP]), act.append([*p, *euler(app, [0, 0, 1])])
+        kinds.append("overhang")
+    box = carton.boxes[0]
+    narrow = np.argmin(box[7:9])
+    import trimesh
+    axis = trimesh.transformations.quaternion_matrix(box[3:7])[:3, narrow]
+    for i in range(4):
+        h = carton.extents[2]
+        p = [rng.uniform(-0.005, 0.005), rng.uniform(-0.005, 0.005), TOP + h - 0.02]
+        yaw = rng.uniform(-0.15, 0.15)
+        ids.append(3), pos.append([0.0, 0.0, TOP]), act.append([*p, *euler([0, 0, -1], _rotz(axis, yaw))])
+        kinds.append("carton")
+    # Invalid: a non-finite object position; an object 5 mm inside the table; a gripper that
+    # would start under the table (approach from below).
+    T = phones[0].extents[2]
+    ids += [0, 0, 0]
+    pos += [[np.nan, 0.0, TOP], [0.0, 0.0, TOP - 0.005], [0.0, 0.0, TOP]]
+    act += [[0, 0, TOP + T, 0, 0, 0], [0, 0, TOP + T, 0, 0, 0], [0, 0, TOP, *euler([0, 0, 1], [0, 1, 0])]]
+    kinds += ["invalid"] * 3
+    ep = Episodes(jnp.asarray(ids, jnp.int32), jnp.asarray(pos, jnp.float32),
+                  jnp.tile(jnp.array([1.0, 0, 0, 0]), (B, 1)), jnp.asarray(act, jnp.float32))
+    return ep, np.array(kinds)
+
+
+@pytest.fixture(scope="module")
+def grasps(edge_case):
+    ep, kinds = grasp_episodes(edge_case)
+    out = edge_case.sim.grasp(ep)
+    return ep, kinds, {k: np.asarray(v) for k, v in out._asdict().items()}
+
+
+def test_flat_phone_in_the_middle_cannot_be_grasped(grasps):
+    _, kinds, out = grasps
+    flat = kinds == "flat"
+    assert not out["invalid"][flat].any()
+    assert out["success"][flat].sum() == 0, out["lift"][flat]
+
+
+def test_phone_overhanging_the_edge_is_grasped_from_the_overhang(grasps):
+    _, kinds, out = grasps
+    over = kinds == "overhang"
+    assert out["success"][over].sum() >= 3, (out["lift"][over], out["rotation"][over], out["drift"][over])
+
+
+def test_upright_carton_is_grasped_from_above(grasps):
+    _, kinds, out = grasps
+    carton = kinds == "carton"
+    assert out["success"][carton].sum() >= 3, (out["lift"][carton], out["drift"][carton])
+    assert (out["lift"][carton] > 0.15).sum() >= 3
+
+
+def test_invalid_starts_are_flagged_and_never_labelled(grasps):
+    _, kinds, out = grasps
+    bad = kinds == "invalid"
+    assert out["invalid"][bad].all()
+    assert not out["invalid"][~bad].any()
+    assert not out["success"][bad].any() and not out["fell"][bad].any()
+
+
+def test_grasp_labels_agree_with_mujoco_c(edge_case, grasps):
+    ep, kinds, out = grasps
+    ref = c_outcomes(edge_case.sim, edge_case.models, ep, "grasp")
+    np.testing.assert_array_equal(ref.invalid, out["invalid"])
+    valid = ~out["invalid"]
+    agree = (ref.success[valid] == out["success"][valid]).mean()
+    assert agree >= 0.95, (ref.success, out["success"])
+
+
+def test_a_second_batch_does_not_recompile(edge_case, grasps):
+    sim = edge_case.sim
+    traces = sim.traces["grasp"]
+    ep, _ = grasp_episodes(edge_case, seed=1)
+    out = sim.grasp(ep)
+    assert np.isfinite(np.asarray(out.lift)[:13]).all()
+    assert sim.traces["grasp"] == traces == 1
+
+
+def push_episodes(case):
+    """8 pushes of phones: 3 toward the edge by 8-12 cm, 2 off the table, 3 sideways."""
+    phones = case.objects[:3]
+    ids, pos, act = [], [], []
+    for i, d in enumerate([0.08, 0.10, 0.12]):
+        L, W, T = phones[i].extents
+        ids.append(i), pos.append([0.0, 0.0, TOP]), act.append([-L / 2, 0.0, TOP + T / 2, d, 0.0])
+    for i in range(2):
+        L, W, T = phones[i].extents
+        ids.append(i), pos.append([0.3, 0.0, TOP]), act.append([0.3 - L / 2, 0.0, TOP + T / 2, 0.3, 0.0])
+    for i in range(3):
+        L, W, T = phones[i].extents
+        ids.append(i), pos.append([0.0, 0.0, TOP]), act.append([0.0, -W / 2, TOP + T / 2, 0.0, 0.06 + 0.02 * i])
+    ep = Episodes(jnp.asarray(ids, jnp.int32), jnp.asarray(pos, jnp.float32),
+                  jnp.tile(jnp.array([1.0, 0, 0, 0]), (8, 1)), jnp.asarray(act, jnp.float32))
+    return ep
+
+
+@pytest.fixture(scope="module")
+def pushes(edge_case):
+    ep = push_episodes(edge_case)
+    return ep, {k: np.asarray(v) for k, v in edge_case.sim.push(ep)._asdict().items()}
+
+
+def test_pushing_a_phone_moves_it_by_about_the_push_length_without_flipping(pushes):
+    ep, out = pushes
+    act = np.asarray(ep.action)
+    for e in [0, 1, 2, 5, 6, 7]:
+        push = act[e, 3:5]
+        moved = out["object_displacement"][e, :2]
+        # The fingertip starts at the face, so the object moves by the push less a few mm.
+        assert np.linalg.norm(moved - push) < 0.015, (e, moved, push)
+        assert out["rotation"][e] < np.deg2rad(10)
+        assert abs(out["object_pos_after"][e, 2] - TOP) < 1e-3  # still flat on the table
+    assert not out["fell"][[0, 1, 2, 5, 6, 7]].any()
+    np.testing.assert_allclose(out["gripper_displacement"][:3, 0], act[:3, 3], atol=0.01)
+
+
+def test_pushing_a_phone_off_the_table_sets_fell(pushes):
+    _, out = pushes
+    assert out["fell"][3:5].all()
+    assert (out["object_pos_after"][3:5, 2] < 0.2).all()  # on the floor
+    assert not out["invalid"].any()
+
+
+def test_push_agrees_with_mujoco_c(edge_case, pushes):
+    ep, out = pushes
+    ref = c_outcomes(edge_case.sim, edge_case.models, ep, "push")
+    np.testing.assert_array_equal(ref.fell, out["fell"])
+    # A fall to the floor is chaotic (where it lands differs); on the table the two engines
+    # agree to millimetres (MJX-NOTES: ~1 mm median after 100 steps of pushing).
+    stay = ~out["fell"]
+    np.testing.assert_allclose(ref.object_displacement[stay], out["object_displacement"][stay], atol=0.01)
+
+
+def test_driving_the_gripper_into_the_wall_sets_the_collision_flag():
+    from mjx_preafford.objects import make_object
+    from tests.conftest import SimCase
+
+    case = SimCase("wall", [make_object("phone", 0)])
+    T = case.objects[0].extents[2]
+    # Episodes 0-3 push at a point in front of the wall face (x = -0.30) with no object in
+    # between: the fingers hit the wall. Episodes 4-7 push the phone away from the wall.
+    act = [[-0.22, y, TOP + 0.01, -0.15, 0.0] for y in (-0.1, -0.03, 0.03, 0.1)]
+    L = case.objects[0].extents[0]
+    act += [[-L / 2, 0.0, TOP + T / 2, d, 0.0] for d in (0.05, 0.08, 0.1, 0.12)]
+    ep = Episodes(jnp.zeros(8, jnp.int32), jnp.tile(jnp.array([0.0, 0.0, TOP]), (8, 1)),
+                  jnp.tile(jnp.array([1.0, 0, 0, 0]), (8, 1)), jnp.asarray(act, jnp.float32))
+    out = case.sim.push(ep)
+    unsafe = np.asarray(out.unsafe)
+    assert unsafe[:4].all() and not unsafe[4:].any()
+    assert not np.asarray(out.invalid).any()
