@@ -10,6 +10,7 @@ fell and poses, not the wall/slope-contact flag.
 from __future__ import annotations
 
 import os
+import time
 
 import jax
 import jax.numpy as jnp
@@ -35,10 +36,11 @@ def _initial_state(m: mujoco.MjModel, d: mujoco.MjData, qpos: np.ndarray,
 
 
 def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: str,
-             nthread: int | None = None) -> Trace:
+             nthread: int | None = None, timings: dict | None = None) -> Trace:
     """Traces (leading axis B) of the episodes `ep` in MuJoCo C.
 
     models: the bank's MjModels, indexed by ep.object_id. kind: "push" or "grasp".
+    timings: if given, receives "rollout_s", the wall time of the multi-threaded rollout alone.
     """
     if kind not in ("push", "grasp"):
         raise ValueError(f"kind must be 'push' or 'grasp', got {kind!r}")
@@ -71,15 +73,18 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
         gripper_contact.append(touch)
     nthread = nthread or os.cpu_count() or 1
     datas = [mujoco.MjData(batch_models[0]) for _ in range(nthread)]
+    t0 = time.perf_counter()
     out, _ = mujoco.rollout.rollout(batch_models, datas, np.stack(states), controls)
+    if timings is not None:
+        timings["rollout_s"] = time.perf_counter() - t0
     nq, nv = sim.nq, batch_models[0].nv
     qpos = out[:, :, 1:1 + nq]
     qvel = out[:, :, 1 + nq:1 + nq + nv]
     snapshots = np.stack([qpos0 if s == 0 else qpos[:, s - 1] for s in snaps], axis=1)
     # MuJoCo C does not propagate NaN: it warns and resets the data, after which time restarts
     # at 0. A reset (time going backwards) or a non-finite start is the C form of "nonfinite".
-    time = out[:, :, 0]
-    reset = (np.diff(time, axis=1) < 0).any(axis=1) | (time[:, 0] < 0.5 * sim.dt)
+    clock = out[:, :, 0]
+    reset = (np.diff(clock, axis=1) < 0).any(axis=1) | (clock[:, 0] < 0.5 * sim.dt)
     finite = np.isfinite(out).all(axis=(1, 2)) & np.isfinite(qpos0).all(axis=1) & ~reset
     return Trace(snapshots=snapshots.astype(np.float32), nonfinite=~finite,
                  unstable=~(np.abs(np.nan_to_num(qvel, nan=np.inf)) <= MAX_SPEED).all(axis=(1, 2)),

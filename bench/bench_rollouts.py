@@ -1,0 +1,136 @@
+"""Push and grasp rollouts/s in MJX against MuJoCo C on all CPU cores of the same machine.
+
+For each primitive, collision representation ("boxes": one shared program per box count;
+"hulls": convex meshes, one program per object), object signature (1, 4 or 8 collision geoms:
+phone, bottle, pot) and batch size: the compile time of the program, the median run time,
+rollouts/s and env-steps/s; MuJoCo C (`mujoco.rollout`, one thread per core) replays the first
+`--c-episodes` of the same episodes for its rollouts/s; label agreement between the two.
+
+  python bench/bench_rollouts.py --smoke                        # CPU check, tiny
+  python bench/bench_rollouts.py --json out/rollouts.json       # GPU sweep
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from common import header, print_table, write_json  # noqa: E402
+
+from mjx_preafford.batched import stack_models  # noqa: E402
+from mjx_preafford.objects import make_object  # noqa: E402
+from mjx_preafford.scene import ModelIndex, build_model  # noqa: E402
+from mjx_preafford.sim import Episodes, Simulator  # noqa: E402
+from mjx_preafford.sim.kinematics import look_rotation, mat_to_euler_zyx  # noqa: E402
+from mjx_preafford.sim.reference import c_traces  # noqa: E402
+
+CATEGORY_FOR_GEOMS = {1: "phone", 4: "bottle", 8: "pot"}
+TOP = 0.75
+
+
+def episodes(objs, primitive: str, batch: int, seed: int) -> Episodes:
+    """Realistic episodes on the objects of a bank: pushes from the -x side, grasps from above."""
+    rng = np.random.default_rng(seed)
+    ids = rng.integers(0, len(objs), batch)
+    ext = np.stack([o.extents for o in objs])[ids]
+    xy = rng.uniform(-0.05, 0.05, (batch, 2))
+    pos = np.c_[xy, np.full(batch, TOP)]
+    quat = np.tile([1.0, 0, 0, 0], (batch, 1))
+    if primitive == "push":
+        p1 = np.c_[xy[:, 0] - ext[:, 0] / 2, xy[:, 1] + rng.uniform(-0.3, 0.3, batch) * ext[:, 1],
+                   TOP + np.minimum(ext[:, 2] / 2, 0.02)]
+        d = np.c_[rng.uniform(0.05, 0.15, batch), rng.uniform(-0.05, 0.05, batch)]
+        act = np.c_[p1, d]
+    else:
+        p2 = np.c_[xy + rng.uniform(-0.2, 0.2, (batch, 2)) * ext[:, :2], TOP + ext[:, 2]]
+        app = np.c_[rng.uniform(-0.3, 0.3, (batch, 2)), -np.ones(batch)]
+        yaw = rng.uniform(0, np.pi, batch)
+        opening = np.c_[-np.sin(yaw), np.cos(yaw), np.zeros(batch)]
+        eul = np.asarray(mat_to_euler_zyx(look_rotation(jnp.asarray(app, jnp.float32), jnp.asarray(opening, jnp.float32))))
+        act = np.c_[p2, eul]
+    f = lambda a, dt=jnp.float32: jnp.asarray(a, dt)
+    return Episodes(f(ids, jnp.int32), f(pos), f(quat), f(act))
+
+
+def build(geoms: int, representation: str, instances: int):
+    cat = CATEGORY_FOR_GEOMS[geoms]
+    objs = [make_object(cat, s) for s in range(instances if representation == "boxes" else 1)]
+    models = [build_model("edge", o, representation, **({"k": geoms} if representation == "boxes" else {})) for o in objs]
+    idx = ModelIndex.from_model(models[0], "edge")
+    return objs, models, Simulator(models[0], stack_models(models, [o.name for o in objs]), idx)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--batches", type=int, nargs="+", default=[1024, 4096, 16384])
+    ap.add_argument("--geoms", type=int, nargs="+", default=[1, 4, 8])
+    ap.add_argument("--representations", nargs="+", default=["boxes", "hulls"])
+    ap.add_argument("--primitives", nargs="+", default=["push", "grasp"])
+    ap.add_argument("--instances", type=int, default=8, help="objects per boxes bank")
+    ap.add_argument("--c-episodes", type=int, default=512, help="episodes MuJoCo C replays per config")
+    ap.add_argument("--max-batch-hulls", type=int, default=4096, help="largest batch timed for hulls")
+    ap.add_argument("--budget-s", type=float, default=1e9, help="skip configs once this much time has passed")
+    ap.add_argument("--smoke", action="store_true", help="tiny CPU run")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    if args.smoke:
+        args.batches, args.geoms, args.c_episodes, args.instances = [8], [1], 8, 2
+    info = header("push/grasp rollouts: MJX vs MuJoCo C")
+    start, rows = time.perf_counter(), []
+    for representation in args.representations:
+        for geoms in args.geoms:
+            objs, models, sim = build(geoms, representation, args.instances)
+            for primitive in args.primitives:
+                for batch in args.batches:
+                    if representation == "hulls" and batch > args.max_batch_hulls:
+                        continue
+                    if time.perf_counter() - start > args.budget_s:
+                        print(f"# skipped {primitive}/{representation}/{geoms}/{batch}: time budget", flush=True)
+                        continue
+                    ep = episodes(objs, primitive, batch, seed=batch + geoms)
+                    fn = sim.push if primitive == "push" else sim.grasp
+                    t0 = time.perf_counter()
+                    compiled = fn.lower(ep).compile()
+                    compile_s = time.perf_counter() - t0
+                    jax.block_until_ready(compiled(ep))
+                    runs = []
+                    for _ in range(2 if batch >= 8192 else 3):
+                        t0 = time.perf_counter()
+                        out = jax.block_until_ready(compiled(ep))
+                        runs.append(time.perf_counter() - t0)
+                    run_s = float(np.median(runs))
+                    n_steps = sim.push_steps if primitive == "push" else sim.grasp_steps
+                    nc = min(batch, args.c_episodes)
+                    ep_c = jax.tree_util.tree_map(lambda x: np.asarray(x)[:nc], ep)
+                    timing = {}
+                    trace = c_traces(sim, models, ep_c, primitive, timings=timing)
+                    label = sim.push_labels if primitive == "push" else sim.grasp_labels
+                    ref = jax.vmap(label)(jax.tree_util.tree_map(jnp.asarray, trace))
+                    key = "fell" if primitive == "push" else "success"
+                    mine = np.asarray(getattr(out, key))[:nc]
+                    valid = ~np.asarray(out.invalid)[:nc] & ~np.asarray(ref.invalid)
+                    agree = float((mine[valid] == np.asarray(getattr(ref, key))[valid]).mean()) if valid.any() else None
+                    c_rate = nc / timing["rollout_s"]
+                    row = dict(primitive=primitive, repr=representation, geoms=geoms, batch=batch,
+                               steps=n_steps, compile_s=compile_s, run_s=run_s, rollouts_per_s=batch / run_s,
+                               env_steps_per_s=batch * n_steps / run_s, c_rollouts_per_s=c_rate,
+                               speedup=(batch / run_s) / c_rate, label=key,
+                               rate=float(np.asarray(getattr(out, key)).mean()), agreement=agree,
+                               invalid=float(np.asarray(out.invalid).mean()))
+                    rows.append(row)
+                    print(row, flush=True)
+    print()
+    print_table(rows, ["primitive", "repr", "geoms", "batch", "compile_s", "run_s", "rollouts_per_s",
+                       "env_steps_per_s", "c_rollouts_per_s", "speedup", "label", "rate", "agreement", "invalid"])
+    write_json(args.json, info, rows)
+
+
+if __name__ == "__main__":
+    main()
