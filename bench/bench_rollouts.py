@@ -29,7 +29,7 @@ from mjx_preafford.objects import make_object  # noqa: E402
 from mjx_preafford.scene import ModelIndex, build_model  # noqa: E402
 from mjx_preafford.sim import Episodes, Simulator  # noqa: E402
 from mjx_preafford.sim.kinematics import look_rotation, mat_to_euler_zyx  # noqa: E402
-from mjx_preafford.sim.reference import c_traces  # noqa: E402
+from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
 CATEGORY_FOR_GEOMS = {1: "phone", 4: "bottle", 8: "pot"}
 TOP = 0.75
@@ -106,13 +106,11 @@ def main(argv=None):
                         out = jax.block_until_ready(compiled(ep))
                         runs.append(time.perf_counter() - t0)
                     run_s = float(np.median(runs))
-                    n_steps = sim.push_steps if primitive == "push" else sim.grasp_steps
+                    n_steps = sim.settle_steps + (sim.push_steps if primitive == "push" else sim.grasp_steps)
                     nc = min(batch, args.c_episodes)
                     ep_c = jax.tree_util.tree_map(lambda x: np.asarray(x)[:nc], ep)
                     timing = {}
-                    trace = c_traces(sim, models, ep_c, primitive, timings=timing)
-                    label = sim.push_labels if primitive == "push" else sim.grasp_labels
-                    ref = jax.vmap(label)(jax.tree_util.tree_map(jnp.asarray, trace))
+                    ref = c_outcomes(sim, models, ep_c, primitive, timings=timing)
                     key = "fell" if primitive == "push" else "success"
                     mine = np.asarray(getattr(out, key))[:nc]
                     valid = ~np.asarray(out.invalid)[:nc] & ~np.asarray(ref.invalid)

@@ -139,7 +139,7 @@ class ModelIndex:
     """Ids and addresses of an assembled model, resolved once on the host (plain ints/arrays).
 
     gripper_qpos / gripper_dof: (6,) addresses of the TCP slides and Euler hinges;
-    finger_qpos: (2,); object_qpos: start of the object's 7 free-joint coordinates (pos, quat);
+    finger_qpos / finger_dof: (2,); object_qpos: start of the object's 7 free-joint coordinates (pos, quat);
     object_dof: start of its 6 velocities; object_body; object_geoms: (k,) geom ids;
     gripper_geoms: palm, left and right finger geom ids; feature_geoms: wall and slope geom ids
     present in this scene (contacts with them are "unsafe", the paper's p_s); env_geoms: all
@@ -151,6 +151,7 @@ class ModelIndex:
     gripper_qpos: np.ndarray
     gripper_dof: np.ndarray
     finger_qpos: np.ndarray
+    finger_dof: np.ndarray
     gripper_act: np.ndarray
     finger_act: np.ndarray
     object_body: int
@@ -198,6 +199,7 @@ class ModelIndex:
             gripper_qpos=np.array([m.jnt_qposadr[jid(n)] for n in GRIPPER_JOINTS]),
             gripper_dof=np.array([m.jnt_dofadr[jid(n)] for n in GRIPPER_JOINTS]),
             finger_qpos=np.array([m.jnt_qposadr[jid(n)] for n in FINGER_JOINTS]),
+            finger_dof=np.array([m.jnt_dofadr[jid(n)] for n in FINGER_JOINTS]),
             gripper_act=np.array([aid(n) for n in GRIPPER_JOINTS]),
             finger_act=np.array([aid(n) for n in FINGER_JOINTS]),
             object_body=obj_body,

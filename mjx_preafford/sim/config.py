@@ -68,6 +68,10 @@ class OutcomeConfig:
     fell_drop: float = 0.10
     # Initial penetration deeper than this (m) makes an episode invalid.
     penetration_tolerance: float = 0.002
+    # Before every primitive the object settles this long (s) with the gripper parked above
+    # the table, so a pose placed upon or against a feature (leaning on the wall, tilted in the
+    # slot) becomes a resting pose. The action, sampled on the object as placed, moves with it.
+    settle_time: float = 0.2
 
 
 def steps(seconds: float, dt: float) -> int:

@@ -1,10 +1,12 @@
 """The same episodes in MuJoCo C (`mujoco.rollout`, multi-threaded): the reference for label
 agreement tests and the CPU baseline of the benchmarks.
 
-Controls are the MJX simulator's own (`Simulator.controls`), so both engines replay identical
-episodes; labels come from the same `push_labels` / `grasp_labels` functions. MuJoCo C state
-trajectories hold no contacts, so the C trace reports `unsafe` as False: compare success,
-fell and poses, not the wall/slope-contact flag.
+Each episode runs as in MJX: the object is placed and settles with the gripper parked (one
+rollout), the action is carried along with the object, the gripper is put at the primitive's
+start and the primitive's controls (`Simulator.controls`, the MJX simulator's own) are
+replayed (a second rollout). Labels come from the same `push_labels` / `grasp_labels`.
+MuJoCo C state trajectories hold no contacts, so the C trace reports `unsafe` as False:
+compare success, fell and poses, not the wall/slope-contact flag.
 """
 
 from __future__ import annotations
@@ -18,83 +20,123 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from mjx_preafford.sim.rollout import MAX_SPEED, Episodes, GraspOutcome, PushOutcome, Simulator, Trace
+from mjx_preafford.scene import HOME_GRIPPER
+from mjx_preafford.sim.rollout import MAX_SPEED, Episodes, GraspOutcome, PushOutcome, Simulator, Trace, carry_action
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
-def _initial_state(m: mujoco.MjModel, d: mujoco.MjData, qpos: np.ndarray,
-                   ctrl0: np.ndarray) -> tuple[np.ndarray, mujoco.MjData]:
-    """Full physics state for qpos at rest, and the data after mj_forward (its contacts)."""
-    mujoco.mj_resetData(m, d)
-    d.qpos[:] = qpos
-    d.ctrl[:] = ctrl0
-    mujoco.mj_forward(m, d)
+def _get_state(m, d) -> np.ndarray:
     state = np.empty(mujoco.mj_stateSize(m, STATE_SPEC))
     mujoco.mj_getState(m, d, state, STATE_SPEC)
-    return state, d
+    return state
+
+
+def _contacts(d, a: set, b: set) -> list:
+    return [c for c in d.contact[:d.ncon] if ({int(c.geom[0])} & a and {int(c.geom[1])} & b)
+            or ({int(c.geom[1])} & a and {int(c.geom[0])} & b)]
+
+
+def _rollout(models, states, controls, nthread, clock: list):
+    datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
+    t0 = time.perf_counter()
+    out, _ = mujoco.rollout.rollout(models, datas, np.stack(states), controls)
+    clock.append(time.perf_counter() - t0)
+    return out
+
+
+def _reset(out: np.ndarray, dt: float) -> np.ndarray:
+    # MuJoCo C does not propagate NaN: it warns and resets the data, after which time restarts.
+    t = out[:, :, 0]
+    return (np.diff(t, axis=1) < 0).any(axis=1) | (t[:, 0] < t[:, 0].max() - 0.5 * dt)
 
 
 def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: str,
-             nthread: int | None = None, timings: dict | None = None) -> Trace:
-    """Traces (leading axis B) of the episodes `ep` in MuJoCo C.
+             nthread: int | None = None, timings: dict | None = None) -> tuple[Trace, np.ndarray]:
+    """Traces (leading axis B) of the episodes `ep` in MuJoCo C, and the executed actions.
 
     models: the bank's MjModels, indexed by ep.object_id. kind: "push" or "grasp".
-    timings: if given, receives "rollout_s", the wall time of the multi-threaded rollout alone.
+    timings: if given, receives "rollout_s", the wall time of the multi-threaded rollouts alone.
     """
     if kind not in ("push", "grasp"):
         raise ValueError(f"kind must be 'push' or 'grasp', got {kind!r}")
-    plan_fn = sim.push_plan if kind == "push" else sim.grasp_plan
-    n_steps = sim.push_steps if kind == "push" else sim.grasp_steps
-    snaps = sim.push_snaps if kind == "push" else sim.grasp_snaps
-    plans = jax.vmap(plan_fn)(jnp.asarray(ep.action))
-    controls = np.asarray(jax.vmap(lambda p: sim.controls(p, n_steps))(plans), dtype=np.float64)
-    qpos0 = np.asarray(jax.vmap(sim.initial_qpos)(plans, jnp.asarray(ep.object_pos), jnp.asarray(ep.object_quat)),
-                       dtype=np.float64)
-    ids = np.asarray(ep.object_id)
-    batch_models = [models[i] for i in ids]
+    nthread = nthread or os.cpu_count() or 1
     idx = sim.index
-    gripper = set(idx.gripper_geoms.tolist())
-    obj = set(idx.object_geoms.tolist())
+    batch_models = [models[i] for i in np.asarray(ep.object_id)]
+    n = len(batch_models)
+    obj, gripper = set(idx.object_geoms.tolist()), set(idx.gripper_geoms.tolist())
     scenery = set(idx.env_geoms.tolist()) | {idx.floor_geom}
-    states, penetration, gripper_contact = [], [], []
+    pos0, quat0 = np.asarray(ep.object_pos, np.float64), np.asarray(ep.object_quat, np.float64)
+    clock: list[float] = []
+    # Stage 1: place, check penetration, settle with the gripper parked.
+    home = np.asarray(HOME_GRIPPER)
+    states, penetration, bad_start = [], [], []
     for e, m in enumerate(batch_models):
         d = mujoco.MjData(m)
-        state, d = _initial_state(m, d, qpos0[e], controls[e, 0])
-        states.append(state)
-        deepest, touch = 0.0, False
-        for c in d.contact[:d.ncon]:
-            g = {int(c.geom[0]), int(c.geom[1])}
-            if (g & obj and g & (scenery | gripper)) or (g & gripper and g & scenery):
-                deepest = max(deepest, -float(c.dist))
-            if g & gripper and g & (scenery | obj) and c.dist < 0:
-                touch = True
-        penetration.append(deepest)
-        gripper_contact.append(touch)
-    nthread = nthread or os.cpu_count() or 1
-    datas = [mujoco.MjData(batch_models[0]) for _ in range(nthread)]
-    t0 = time.perf_counter()
-    out, _ = mujoco.rollout.rollout(batch_models, datas, np.stack(states), controls)
-    if timings is not None:
-        timings["rollout_s"] = time.perf_counter() - t0
+        d.qpos[idx.gripper_qpos], d.qpos[idx.finger_qpos] = home[:6], home[6:]
+        d.qpos[idx.object_qpos:idx.object_qpos + 7] = np.r_[pos0[e], quat0[e]]
+        d.ctrl[idx.gripper_act], d.ctrl[idx.finger_act] = home[:6], home[6:]
+        bad_start.append(not np.isfinite(d.qpos).all())
+        mujoco.mj_forward(m, d)
+        penetration.append(max([0.0] + [-float(c.dist) for c in _contacts(d, obj, scenery)]))
+        states.append(_get_state(m, d))
+    ctrl_home = np.stack([mujoco.MjData(batch_models[0]).ctrl * 0 + _home_ctrl(sim)] * n)[:, None]
+    settle = _rollout(batch_models, states, np.repeat(ctrl_home, sim.settle_steps, axis=1), nthread, clock)
     nq, nv = sim.nq, batch_models[0].nv
-    qpos = out[:, :, 1:1 + nq]
-    qvel = out[:, :, 1 + nq:1 + nq + nv]
-    snapshots = np.stack([qpos0 if s == 0 else qpos[:, s - 1] for s in snaps], axis=1)
-    # MuJoCo C does not propagate NaN: it warns and resets the data, after which time restarts
-    # at 0. A reset (time going backwards) or a non-finite start is the C form of "nonfinite".
-    clock = out[:, :, 0]
-    reset = (np.diff(clock, axis=1) < 0).any(axis=1) | (clock[:, 0] < 0.5 * sim.dt)
-    finite = np.isfinite(out).all(axis=(1, 2)) & np.isfinite(qpos0).all(axis=1) & ~reset
-    return Trace(snapshots=snapshots.astype(np.float32), nonfinite=~finite,
-                 unstable=~(np.abs(np.nan_to_num(qvel, nan=np.inf)) <= MAX_SPEED).all(axis=(1, 2)),
-                 unsafe=np.zeros(len(ids), bool), penetration=np.array(penetration, np.float32),
-                 gripper_contact=np.array(gripper_contact))
+    settled = settle[:, -1]
+    o = idx.object_qpos
+    q_settled = settled[:, 1:1 + nq]
+    carry = jax.vmap(lambda a, p0, q0, p1, q1: carry_action(a, p0, q0, p1, q1, kind))
+    action = np.asarray(carry(jnp.asarray(ep.action), jnp.asarray(pos0, jnp.float32), jnp.asarray(quat0, jnp.float32),
+                              jnp.asarray(q_settled[:, o:o + 3], jnp.float32),
+                              jnp.asarray(q_settled[:, o + 3:o + 7], jnp.float32)))
+    # Stage 2: the gripper at the primitive's start, then the primitive's controls.
+    plan_fn = sim.push_plan if kind == "push" else sim.grasp_plan
+    n_steps, snaps = (sim.push_steps, sim.push_snaps) if kind == "push" else (sim.grasp_steps, sim.grasp_snaps)
+    plans = jax.vmap(plan_fn)(jnp.asarray(action))
+    controls = np.asarray(jax.vmap(lambda p: sim.controls(p, n_steps))(plans), dtype=np.float64)
+    start = np.asarray(jax.vmap(lambda p: jnp.concatenate([p.waypoints[0], p.euler]))(plans), dtype=np.float64)
+    fingers = np.asarray(plans.finger_start, dtype=np.float64)
+    states2, gripper_contact, qpos_start = [], [], []
+    for e, m in enumerate(batch_models):
+        d = mujoco.MjData(m)
+        mujoco.mj_setState(m, d, settled[e], STATE_SPEC)
+        d.qpos[idx.gripper_qpos] = start[e]
+        d.qpos[idx.finger_qpos] = fingers[e]
+        d.qvel[idx.gripper_dof] = 0.0
+        d.qvel[idx.finger_dof] = 0.0
+        d.ctrl[:] = controls[e, 0]
+        mujoco.mj_forward(m, d)
+        gripper_contact.append(any(c.dist < 0 for c in _contacts(d, gripper, scenery | obj)))
+        qpos_start.append(d.qpos.copy())
+        states2.append(_get_state(m, d))
+    out = _rollout(batch_models, states2, controls, nthread, clock)
+    if timings is not None:
+        timings["rollout_s"] = sum(clock)
+    qpos, qvel = out[:, :, 1:1 + nq], out[:, :, 1 + nq:1 + nq + nv]
+    q0 = np.stack(qpos_start)
+    snapshots = np.stack([q0 if s == 0 else qpos[:, s - 1] for s in snaps], axis=1)
+    finite = (np.isfinite(out).all(axis=(1, 2)) & np.isfinite(settle).all(axis=(1, 2)) & ~np.array(bad_start)
+              & ~_reset(out, sim.dt) & ~_reset(settle, sim.dt))
+    speeds = np.concatenate([np.abs(settle[:, :, 1 + nq:1 + nq + nv]), np.abs(qvel)], axis=1)
+    trace = Trace(snapshots=snapshots.astype(np.float32), nonfinite=~finite,
+                  unstable=~(np.nan_to_num(speeds, nan=np.inf) <= MAX_SPEED).all(axis=(1, 2)),
+                  unsafe=np.zeros(n, bool), penetration=np.array(penetration, np.float32),
+                  gripper_contact=np.array(gripper_contact))
+    return trace, action
+
+
+def _home_ctrl(sim: Simulator) -> np.ndarray:
+    idx = sim.index
+    u = np.zeros(sim.nu)
+    u[idx.gripper_act], u[idx.finger_act] = HOME_GRIPPER[:6], HOME_GRIPPER[6:]
+    return u
 
 
 def c_outcomes(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: str,
-               nthread: int | None = None) -> PushOutcome | GraspOutcome:
+               nthread: int | None = None, timings: dict | None = None) -> PushOutcome | GraspOutcome:
     """Outcomes of the episodes in MuJoCo C, labelled by the simulator's own label functions."""
-    trace = c_traces(sim, models, ep, kind, nthread)
+    trace, action = c_traces(sim, models, ep, kind, nthread, timings)
     label = sim.push_labels if kind == "push" else sim.grasp_labels
-    return jax.tree_util.tree_map(np.asarray, jax.vmap(label)(jax.tree_util.tree_map(jnp.asarray, trace)))
+    out = jax.vmap(label)(jax.tree_util.tree_map(jnp.asarray, trace), jnp.asarray(action))
+    return jax.tree_util.tree_map(np.asarray, out)

@@ -23,10 +23,10 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_preafford.batched import ObjectBank
-from mjx_preafford.scene import ModelIndex
+from mjx_preafford.scene import HOME_GRIPPER, ModelIndex
 from mjx_preafford.sim import primitives as prim
 from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig, steps
-from mjx_preafford.sim.kinematics import euler_zyx_to_mat, quat_angle, quat_to_mat
+from mjx_preafford.sim.kinematics import euler_zyx_to_mat, mat_to_euler_zyx, quat_angle, quat_to_mat
 
 # A joint speed above this (m/s or rad/s) is a physics blow-up, not motion: the gripper
 # moves at < 0.5 m/s and a falling object reaches 4 m/s after a 0.75 m drop.
@@ -51,9 +51,10 @@ class Episodes(NamedTuple):
 class Trace(NamedTuple):
     """What one simulated episode records for its labels.
 
-    snapshots: (S, nq) qpos after the snapshot step counts; nonfinite / unstable: bool, at any
-    step; unsafe: bool, a gripper geom touched a wall or slope at any step; penetration: (m)
-    deepest initial penetration; gripper_contact: bool, the gripper started touching something.
+    snapshots: (S, nq) qpos after the snapshot step counts of the primitive (0 = its start, after
+    settling); nonfinite / unstable: bool, at any step; unsafe: bool, a gripper geom touched a
+    wall or slope at any step; penetration: (m) deepest object-scenery penetration as placed;
+    gripper_contact: bool, the gripper started the primitive touching something.
     """
 
     snapshots: jnp.ndarray
@@ -71,6 +72,8 @@ class PushOutcome(NamedTuple):
     during the push phase (3,); their difference is the paper's Delta x_go (for p_d);
     rotation: angle between the object's orientations before and after (for p_r);
     fell: the object ended below the table; unsafe: the gripper touched the wall or slope (p_s).
+    "before" is the settled pose the push starts from; action: (5,) the push as executed, in
+    the world frame (the input action carried along with the object while it settled).
     """
 
     object_pos_before: jnp.ndarray
@@ -83,13 +86,15 @@ class PushOutcome(NamedTuple):
     fell: jnp.ndarray
     unsafe: jnp.ndarray
     invalid: jnp.ndarray
+    action: jnp.ndarray
 
 
 class GraspOutcome(NamedTuple):
     """Per-episode grasp results (leading axis B).
 
     lift: object rise (m) from the end of closing to the end of the hold; rotation: its turn
-    (rad) over that time; drift: its motion (m) in the gripper frame over that time.
+    (rad) over that time; drift: its motion (m) in the gripper frame over that time;
+    action: (6,) the grasp as executed (world frame, after settling).
     """
 
     object_pos_before: jnp.ndarray
@@ -103,6 +108,7 @@ class GraspOutcome(NamedTuple):
     fell: jnp.ndarray
     unsafe: jnp.ndarray
     invalid: jnp.ndarray
+    action: jnp.ndarray
 
 
 def _pair_mask(geom: jnp.ndarray, a: np.ndarray, b: np.ndarray) -> jnp.ndarray:
@@ -130,6 +136,7 @@ class Simulator:
         self._data0 = mjx.make_data(mj_model)
         self.traces = {"push": 0, "grasp": 0}  # Python-side trace counts (recompilation checks)
         dt = self.dt
+        self.settle_steps = steps(outcome.settle_time, dt)
         self.push_steps = steps(prim.push_duration(push), dt)
         self.grasp_steps = steps(prim.grasp_duration(grasp), dt)
         # Snapshot step counts: push -> start of the push phase, its end, the end of the episode;
@@ -152,28 +159,53 @@ class Simulator:
         """The whole control sequence (n_steps, nu): what MuJoCo C replays for the same episode."""
         return jax.vmap(lambda i: self.ctrl(plan, i * self.dt))(jnp.arange(n_steps))
 
-    def initial_qpos(self, plan: prim.Plan, object_pos: jnp.ndarray, object_quat: jnp.ndarray) -> jnp.ndarray:
-        idx = self.index
-        q = jnp.zeros(self.nq)
-        q = q.at[idx.gripper_qpos].set(jnp.concatenate([plan.waypoints[0], plan.euler]))
-        q = q.at[idx.finger_qpos].set(plan.finger_start)
-        return q.at[idx.object_qpos:idx.object_qpos + 7].set(jnp.concatenate([object_pos, object_quat]))
+    def settle(self, model: mjx.Model, object_pos: jnp.ndarray, object_quat: jnp.ndarray):
+        """Places the object, checks penetration, lets it settle with the gripper parked.
 
-    def simulate(self, model: mjx.Model, qpos0: jnp.ndarray, plan: prim.Plan, n_steps: int,
-                 snaps: tuple[int, ...]) -> Trace:
-        """One episode: lax.scan over n_steps mjx.step calls, recording `snaps` and flags."""
+        -> (data after settling, penetration (m), nonfinite, unstable).
+        """
+        idx = self.index
+        obj = idx.object_geoms
+        scenery = np.concatenate([idx.env_geoms, [idx.floor_geom]])
+        home = jnp.asarray(HOME_GRIPPER)
+        q = jnp.zeros(self.nq).at[idx.gripper_qpos].set(home[:6]).at[idx.finger_qpos].set(home[6:])
+        q = q.at[idx.object_qpos:idx.object_qpos + 7].set(jnp.concatenate([object_pos, object_quat]))
+        ctrl = jnp.zeros(self.nu).at[idx.gripper_act].set(home[:6]).at[idx.finger_act].set(home[6:])
+        d = self._data0.replace(qpos=q, qvel=jnp.zeros_like(self._data0.qvel), ctrl=ctrl)
+        d = mjx.forward(model, d)
+        con = d._impl.contact
+        pairs = _pair_mask(con.geom, obj, scenery)
+        penetration = jnp.maximum(0.0, -jnp.min(jnp.where(pairs, con.dist, jnp.inf), initial=jnp.inf))
+
+        def body(carry, _):
+            d, nonfinite, unstable = carry
+            d = mjx.step(model, d)
+            nonfinite |= ~(jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel)))
+            unstable |= jnp.any(jnp.abs(d.qvel) > MAX_SPEED)
+            return (d, nonfinite, unstable), None
+
+        init = (d, ~jnp.all(jnp.isfinite(q)), jnp.array(False))
+        (d, nonfinite, unstable), _ = jax.lax.scan(body, init, None, length=self.settle_steps)
+        return d, penetration, nonfinite, unstable
+
+    def simulate(self, model: mjx.Model, d: mjx.Data, plan: prim.Plan, n_steps: int,
+                 snaps: tuple[int, ...]) -> tuple[jnp.ndarray, ...]:
+        """The primitive from a settled state: the gripper is put at the plan's start, then
+        lax.scan over n_steps mjx.step calls records `snaps` (qpos after that many steps) and flags.
+
+        -> (snapshots (S, nq), gripper started in contact, nonfinite, unstable, unsafe).
+        """
         idx = self.index
         gripper, obj = idx.gripper_geoms, idx.object_geoms
         scenery = np.concatenate([idx.env_geoms, [idx.floor_geom]])
-        d = self._data0.replace(qpos=qpos0, qvel=jnp.zeros_like(self._data0.qvel), ctrl=self.ctrl(plan, 0.0))
-        d = mjx.forward(model, d)
+        q0 = d.qpos.at[idx.gripper_qpos].set(jnp.concatenate([plan.waypoints[0], plan.euler]))
+        q0 = q0.at[idx.finger_qpos].set(plan.finger_start)
+        v0 = d.qvel.at[idx.gripper_dof].set(0.0).at[idx.finger_dof].set(0.0)
+        d = mjx.forward(model, d.replace(qpos=q0, qvel=v0, ctrl=self.ctrl(plan, 0.0)))
         con = d._impl.contact
-        pen_pairs = _pair_mask(con.geom, obj, np.concatenate([scenery, gripper])) | _pair_mask(con.geom, gripper, scenery)
-        penetration = jnp.maximum(0.0, -jnp.min(jnp.where(pen_pairs, con.dist, jnp.inf), initial=jnp.inf))
-        grip_pairs = _pair_mask(con.geom, gripper, np.concatenate([scenery, obj]))
-        gripper_contact = jnp.any(grip_pairs & (con.dist < 0))
+        gripper_contact = jnp.any(_pair_mask(con.geom, gripper, np.concatenate([scenery, obj])) & (con.dist < 0))
         snap_steps = jnp.asarray(snaps)
-        snapshots = jnp.where((snap_steps == 0)[:, None], qpos0[None], jnp.zeros((len(snaps), self.nq)))
+        snapshots = jnp.where((snap_steps == 0)[:, None], q0[None], jnp.zeros((len(snaps), self.nq)))
 
         def body(carry, i):
             d, snapshots, nonfinite, unstable, unsafe = carry
@@ -187,13 +219,24 @@ class Simulator:
 
         init = (d, snapshots, jnp.array(False), jnp.array(False), jnp.array(False))
         (_, snapshots, nonfinite, unstable, unsafe), _ = jax.lax.scan(body, init, jnp.arange(n_steps))
-        return Trace(snapshots, nonfinite, unstable, unsafe, penetration, gripper_contact)
+        return snapshots, gripper_contact, nonfinite, unstable, unsafe
+
+    def episode(self, model, object_pos, object_quat, action, kind: str) -> tuple[Trace, jnp.ndarray]:
+        """Settle, carry the action along with the object, run the primitive. -> (trace, world action)."""
+        d, penetration, nf0, us0 = self.settle(model, object_pos, object_quat)
+        o = self.index.object_qpos
+        action = carry_action(action, object_pos, object_quat, d.qpos[o:o + 3], d.qpos[o + 3:o + 7], kind)
+        plan = self.push_plan(action) if kind == "push" else self.grasp_plan(action)
+        n_steps, snaps = (self.push_steps, self.push_snaps) if kind == "push" else (self.grasp_steps, self.grasp_snaps)
+        snapshots, gripper_contact, nf1, us1, unsafe = self.simulate(model, d, plan, n_steps, snaps)
+        trace = Trace(snapshots, nf0 | nf1, us0 | us1, unsafe, penetration, gripper_contact)
+        return trace, action
 
     def invalid(self, trace: Trace) -> jnp.ndarray:
         tol = self.outcome_cfg.penetration_tolerance
         return trace.nonfinite | trace.unstable | (trace.penetration > tol) | trace.gripper_contact
 
-    def push_labels(self, trace: Trace) -> PushOutcome:
+    def push_labels(self, trace: Trace, action: jnp.ndarray) -> PushOutcome:
         """Push outcome from a trace (MJX or MuJoCo C: the same function labels both)."""
         o, g = self.index.object_qpos, self.index.gripper_qpos[:3]
         before, push_start, push_end, after = (trace.snapshots[i] for i in range(4))
@@ -205,9 +248,9 @@ class Simulator:
             object_displacement=after[o:o + 3] - before[o:o + 3],
             gripper_displacement=push_end[g] - push_start[g],
             rotation=quat_angle(before[o + 3:o + 7], after[o + 3:o + 7]),
-            fell=fell & ~invalid, unsafe=trace.unsafe & ~invalid, invalid=invalid)
+            fell=fell & ~invalid, unsafe=trace.unsafe & ~invalid, invalid=invalid, action=action)
 
-    def grasp_labels(self, trace: Trace) -> GraspOutcome:
+    def grasp_labels(self, trace: Trace, action: jnp.ndarray) -> GraspOutcome:
         cfg = self.grasp_cfg
         o, g = self.index.object_qpos, self.index.gripper_qpos
         before, closed, after = (trace.snapshots[i] for i in range(3))
@@ -227,7 +270,7 @@ class Simulator:
             object_pos_before=before[o:o + 3], object_quat_before=before[o + 3:o + 7],
             object_pos_after=after[o:o + 3], object_quat_after=after[o + 3:o + 7],
             lift=lift, rotation=rotation, drift=drift, success=success, fell=fell & ~invalid,
-            unsafe=trace.unsafe & ~invalid, invalid=invalid)
+            unsafe=trace.unsafe & ~invalid, invalid=invalid, action=action)
 
     # ---- one episode, then the batch ------------------------------------------------------
     def push_plan(self, action):
@@ -237,16 +280,12 @@ class Simulator:
         return prim.grasp_plan(action, self.grasp_cfg)
 
     def _push_one(self, model, object_pos, object_quat, action) -> PushOutcome:
-        plan = self.push_plan(action)
-        trace = self.simulate(model, self.initial_qpos(plan, object_pos, object_quat), plan, self.push_steps,
-                              self.push_snaps)
-        return self.push_labels(trace)
+        trace, action = self.episode(model, object_pos, object_quat, action, "push")
+        return self.push_labels(trace, action)
 
     def _grasp_one(self, model, object_pos, object_quat, action) -> GraspOutcome:
-        plan = self.grasp_plan(action)
-        trace = self.simulate(model, self.initial_qpos(plan, object_pos, object_quat), plan, self.grasp_steps,
-                              self.grasp_snaps)
-        return self.grasp_labels(trace)
+        trace, action = self.episode(model, object_pos, object_quat, action, "grasp")
+        return self.grasp_labels(trace, action)
 
     def _batch(self, one, ep: Episodes):
         models = self.bank.take(ep.object_id)
@@ -259,6 +298,22 @@ class Simulator:
     def _grasp_batch(self, ep: Episodes) -> GraspOutcome:
         self.traces["grasp"] += 1
         return self._batch(self._grasp_one, ep)
+
+
+def carry_action(action: jnp.ndarray, pos0, quat0, pos1, quat1, kind: str) -> jnp.ndarray:
+    """Moves an action sampled on the object at pose 0 with the object to pose 1.
+
+    The contact point moves rigidly with the object. A push keeps its length and turns its
+    horizontal direction with the object's turn; a grasp orientation turns with the object.
+    """
+    rel = quat_to_mat(quat1) @ quat_to_mat(quat0).T
+    point = rel @ (action[:3] - pos0) + pos1
+    if kind == "push":
+        d = jnp.concatenate([action[3:5], jnp.zeros(1)])
+        turned = (rel @ d)[:2]
+        turned = turned * jnp.linalg.norm(action[3:5]) / jnp.maximum(jnp.linalg.norm(turned), 1e-9)
+        return jnp.concatenate([point, turned])
+    return jnp.concatenate([point, mat_to_euler_zyx(rel @ euler_zyx_to_mat(action[3:6]))])
 
 
 def object_rotation(quat: np.ndarray) -> np.ndarray:
