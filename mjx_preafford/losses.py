@@ -1,0 +1,294 @@
+"""PreAfford training objectives (paper eqs. 6-10) and optax train steps.
+
+Pure loss functions (shapes in the docstrings), then :func:`make_train_step`,
+which trains one module's backbone, critic, proposal and affordance jointly
+(like the original where2act/PreAfford code) with one optimiser:
+
+    L = w_c * L_critic + w_geo * L_geo + w_kl * L_KL + w_a * L_aff
+
+* critic: C2 (grasp) binary cross-entropy on the success label (eq. 6);
+  C1 (push) L1 to the relay target (eq. 7);
+* proposal: geometric loss + KL (eq. 8-9).  Push: ``||pred - target||_2^1.6``
+  (the original's ``sum((pred-gt)**2)**0.8``; for a 1-d error it is
+  ``|d|^1.6``).  Grasp: geodesic angle between the Gram-Schmidt rotations;
+* affordance: L1 to the mean critic score over ``n`` proposals sampled from the
+  current cVAE at the same contact point (stop-gradient target, eq. 10).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Optional
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from mjx_preafford.networks import (ModuleNetConfig, ModuleNets, init_params,
+                                    rotation_6d_to_matrix)
+from mjx_preafford.pointnet2 import gather_points
+
+__all__ = [
+    "LossWeights",
+    "TrainConfig",
+    "affordance_loss",
+    "affordance_target",
+    "bce_with_logits",
+    "critic_loss",
+    "geodesic_angle",
+    "init_train_state",
+    "kl_divergence",
+    "l1_loss",
+    "make_loss_fn",
+    "make_optimizer",
+    "make_train_step",
+    "proposal_geometric_loss",
+    "push_geometric_loss",
+    "rotation_geometric_loss",
+    "weighted_mean",
+]
+
+TERMS = ("critic", "proposal", "affordance")
+
+
+# --------------------------------------------------------------------------- #
+# Pure losses
+# --------------------------------------------------------------------------- #
+
+
+def weighted_mean(x: jax.Array, weight: Optional[jax.Array] = None) -> jax.Array:
+    """``sum(w * x) / sum(w)`` over all elements (plain mean if ``weight`` is None).
+
+    ``x, weight``: same shape.  Returns 0 when all weights are 0.
+    """
+    if weight is None:
+        return jnp.mean(x)
+    weight = jnp.asarray(weight, x.dtype)
+    return jnp.sum(weight * x) / jnp.maximum(jnp.sum(weight), 1e-8)
+
+
+def bce_with_logits(logits: jax.Array, labels: jax.Array) -> jax.Array:
+    """Element-wise binary cross-entropy on logits, numerically stable.
+
+    ``logits, labels (...)`` -> ``(...)``: ``-y log s(x) - (1-y) log(1-s(x))``.
+    """
+    return jnp.maximum(logits, 0.0) - logits * labels + jnp.log1p(jnp.exp(-jnp.abs(logits)))
+
+
+def l1_loss(pred: jax.Array, target: jax.Array,
+            weight: Optional[jax.Array] = None) -> jax.Array:
+    """Mean absolute error: ``(...), (...) -> ()``."""
+    return weighted_mean(jnp.abs(pred - target), weight)
+
+
+def critic_loss(critic_out: jax.Array, target: jax.Array, kind: str) -> jax.Array:
+    """Critic loss ``(B,), (B,) -> ()``.
+
+    Grasp (C2, eq. 6): BCE of the logit vs the success label in {0, 1}.
+    Push (C1, eq. 7): L1 between the (unsquashed) output and the relay target.
+    """
+    if kind == "grasp":
+        return jnp.mean(bce_with_logits(critic_out, target))
+    return l1_loss(critic_out, target)
+
+
+def push_geometric_loss(pred: jax.Array, target: jax.Array,
+                        power: float = 1.6) -> jax.Array:
+    """``||pred - target||_2 ** power``: ``(..., D), (..., D) -> (...)``, metres^power.
+
+    Gradient-safe at zero error (the gradient there is 0 for ``power > 1``).
+    """
+    d = pred - target
+    sq = jnp.sum(d * d, axis=-1)
+    pos = sq > 0
+    safe = jnp.where(pos, sq, 1.0)  # double-where: no inf * 0 in the backward pass
+    return jnp.where(pos, safe ** (0.5 * power), 0.0)
+
+
+def geodesic_angle(rot_a: jax.Array, rot_b: jax.Array, eps: float = 1e-6) -> jax.Array:
+    """Rotation angle of ``rot_a^T rot_b``: ``(..., 3, 3) x2 -> (...)`` radians.
+
+    ``arccos(clip((tr - 1) / 2, -1 + eps, 1 - eps))`` as in the original code:
+    the clip keeps the gradient finite at identical rotations (bias ~1.4e-3 rad).
+    """
+    tr = jnp.sum(rot_a * rot_b, axis=(-2, -1))  # trace(A^T B)
+    return jnp.arccos(jnp.clip(0.5 * (tr - 1.0), -1.0 + eps, 1.0 - eps))
+
+
+def rotation_geometric_loss(pred6: jax.Array, target6: jax.Array) -> jax.Array:
+    """Geodesic angle between 6-D rotations: ``(..., 6), (..., 6) -> (...)`` rad."""
+    return geodesic_angle(rotation_6d_to_matrix(target6), rotation_6d_to_matrix(pred6))
+
+
+def proposal_geometric_loss(pred: jax.Array, target: jax.Array, kind: str,
+                            push_power: float = 1.6) -> jax.Array:
+    """Per-sample geometric loss ``(..., A), (..., A) -> (...)`` for ``kind``."""
+    if kind == "grasp":
+        return rotation_geometric_loss(pred, target)
+    return push_geometric_loss(pred, target, push_power)
+
+
+def kl_divergence(mu: jax.Array, logvar: jax.Array) -> jax.Array:
+    """``KL(N(mu, exp(logvar)) || N(0, I))``: ``(..., L) x2 -> (...)`` nats."""
+    return 0.5 * jnp.sum(mu * mu + jnp.exp(logvar) - 1.0 - logvar, axis=-1)
+
+
+def affordance_target(critic_scores: jax.Array) -> jax.Array:
+    """Eq. 10 target: mean critic score over proposals, stop-gradient.
+
+    ``critic_scores (B, n)`` -> ``(B,)``.
+    """
+    return jax.lax.stop_gradient(jnp.mean(critic_scores, axis=-1))
+
+
+def affordance_loss(pred: jax.Array, target: jax.Array) -> jax.Array:
+    """L1 between predicted affordance ``(B,)`` in [0, 1] and its target ``(B,)``."""
+    return l1_loss(pred, jax.lax.stop_gradient(target))
+
+
+# --------------------------------------------------------------------------- #
+# Training
+# --------------------------------------------------------------------------- #
+
+
+@dataclasses.dataclass(frozen=True)
+class LossWeights:
+    """Loss weights (defaults: the original code).  ``kl`` was 0.025-0.03 there."""
+
+    critic: float = 1.0
+    geometric: float = 5.0
+    kl: float = 0.025
+    affordance: float = 1.0
+    push_power: float = 1.6
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Static optimisation settings.
+
+    Attributes:
+      learning_rate, weight_decay: Adam with L2 weight decay added to the
+        gradient, as ``torch.optim.Adam(weight_decay=...)`` in the original.
+      n_affordance_samples: proposals per contact point for the eq. 10 target.
+      terms: which of ``("critic", "proposal", "affordance")`` are trained.
+    """
+
+    learning_rate: float = 1e-3
+    weight_decay: float = 1e-5
+    n_affordance_samples: int = 100
+    weights: LossWeights = dataclasses.field(default_factory=LossWeights)
+    terms: tuple[str, ...] = TERMS
+
+    def __post_init__(self):
+        bad = set(self.terms) - set(TERMS)
+        if bad or not self.terms:
+            raise ValueError(f"terms must be a non-empty subset of {TERMS}, got {self.terms}")
+
+    @classmethod
+    def smoke(cls, **kw) -> "TrainConfig":
+        kw.setdefault("n_affordance_samples", 8)
+        return cls(**kw)
+
+
+def make_optimizer(train: TrainConfig = TrainConfig()) -> optax.GradientTransformation:
+    """Adam (+ coupled L2 weight decay, like torch's Adam ``weight_decay``)."""
+    return optax.chain(optax.add_decayed_weights(train.weight_decay),
+                       optax.adam(train.learning_rate))
+
+
+def init_train_state(config: ModuleNetConfig, key: jax.Array,
+                     train: TrainConfig = TrainConfig(),
+                     optimizer: Optional[optax.GradientTransformation] = None):
+    """``-> (params, opt_state)``; pure (jit with ``static_argnums=(0, 2, 3)``)."""
+    params = init_params(config, key)
+    tx = optimizer or make_optimizer(train)
+    return params, tx.init(params)
+
+
+def make_loss_fn(config: ModuleNetConfig, train: TrainConfig = TrainConfig()) -> Callable:
+    """``loss_fn(params, batch, key) -> (loss, metrics)`` for one module.
+
+    ``batch`` (a dict; ``B`` samples of ``N`` points):
+      * ``xyz (B, N, 3)`` float32 metres; ``flag (B, N)`` float32 (1 object, 0 env);
+      * ``contact_idx (B,)`` int32: index of the contact point p in the cloud;
+      * ``action (B, A)``: push (dx, dy) metres / grasp 6-D rotation;
+      * ``target (B,)``: grasp success label {0, 1} / push relay target (real);
+      * optional ``proposal_weight (B,)``: which samples train the cVAE
+        (e.g. the successful ones); default all;
+      * optional ``affordance_target (B,)``: replaces the critic-based eq. 10
+        target (precomputed targets, tests);
+      * optional ``valid (B, N)`` bool: padding mask.
+
+    ``metrics``: ``loss`` and the unweighted ``critic``, ``geometric``, ``kl``,
+    ``affordance`` terms that were computed.
+    """
+    model = ModuleNets(config)
+    kind = config.action
+    w = train.weights
+
+    def apply(params, method, *args):
+        return model.apply(params, *args, method=method)
+
+    def loss_fn(params, batch, key):
+        xyz, idx = batch["xyz"], batch["contact_idx"]
+        feats = apply(params, ModuleNets.features, xyz, batch["flag"], batch.get("valid"))
+        f_s = gather_points(feats, idx)  # (B, F): backbone feature at p
+        p = gather_points(xyz, idx)  # (B, 3)
+        k_z, k_aff = jax.random.split(key)
+        metrics, total = {}, 0.0
+        if "critic" in train.terms:
+            out = apply(params, ModuleNets.critic, f_s, p, batch["action"])
+            metrics["critic"] = critic_loss(out, batch["target"], kind)
+            total = total + w.critic * metrics["critic"]
+        if "proposal" in train.terms:
+            mu, logvar = apply(params, ModuleNets.encode, f_s, p, batch["action"])
+            z = mu + jnp.exp(0.5 * logvar) * jax.random.normal(k_z, mu.shape)
+            recon = apply(params, ModuleNets.decode_raw, f_s, p, z)
+            pw = batch.get("proposal_weight")
+            geo = proposal_geometric_loss(recon, batch["action"], kind, w.push_power)
+            metrics["geometric"] = weighted_mean(geo, pw)
+            metrics["kl"] = weighted_mean(kl_divergence(mu, logvar), pw)
+            total = total + w.geometric * metrics["geometric"] + w.kl * metrics["kl"]
+        if "affordance" in train.terms:
+            if "affordance_target" in batch:
+                tgt = batch["affordance_target"]
+            else:
+                n = train.n_affordance_samples
+                sg = jax.lax.stop_gradient
+                acts = apply(params, ModuleNets.sample, sg(f_s), p, k_aff, n)  # (B, n, A)
+                scores = apply(params, ModuleNets.critic_score,
+                               sg(f_s)[:, None, :].repeat(n, 1), p[:, None].repeat(n, 1), acts)
+                tgt = affordance_target(scores)
+            pred = apply(params, ModuleNets.affordance, f_s, p)
+            metrics["affordance"] = affordance_loss(pred, tgt)
+            total = total + w.affordance * metrics["affordance"]
+        metrics["loss"] = total
+        return total, metrics
+
+    return loss_fn
+
+
+def _global_norm(tree) -> jax.Array:
+    # optax.global_norm is deprecated in new optax, optax.tree.norm missing in old.
+    return jnp.sqrt(sum(jnp.sum(jnp.square(g)) for g in jax.tree_util.tree_leaves(tree)))
+
+
+def make_train_step(config: ModuleNetConfig, train: TrainConfig = TrainConfig(),
+                    optimizer: Optional[optax.GradientTransformation] = None) -> Callable:
+    """``train_step(params, opt_state, batch, key) -> (params, opt_state, metrics)``.
+
+    Pure; wrap it in ``jax.jit`` (``donate_argnums=(0, 1)`` is safe).  ``batch``
+    as in :func:`make_loss_fn`; ``metrics`` adds ``grad_norm``.  Initialise with
+    :func:`init_train_state` using the same ``train`` / ``optimizer``.
+    """
+    loss_fn = make_loss_fn(config, train)
+    tx = optimizer or make_optimizer(train)
+
+    def train_step(params, opt_state, batch, key):
+        (_, metrics), grads = jax.value_and_grad(loss_fn, has_aux=True)(params, batch, key)
+        updates, opt_state = tx.update(grads, opt_state, params)
+        params = optax.apply_updates(params, updates)
+        metrics = dict(metrics, grad_norm=_global_norm(grads))
+        return params, opt_state, metrics
+
+    return train_step
