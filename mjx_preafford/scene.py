@@ -214,3 +214,56 @@ class ModelIndex:
             table_x=(float(lo[0]), float(hi[0])),
             table_y=(float(lo[1]), float(hi[1])),
         )
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneFeatures:
+    """Where a scene's features are, read from its compiled model (host floats, metres).
+
+    edge_x: the table border on +x. wall: (face x, y min, y max, top z) or None.
+    slope: (start y, ridge y, ridge z, angle rad, x min, x max) or None.
+    slot: (far y, near y, bottom z) or None: the trench spans far < y < near.
+    """
+
+    scene: str
+    table_top: float
+    table_x: tuple[float, float]
+    table_y: tuple[float, float]
+    edge_x: float
+    wall: tuple[float, float, float, float] | None
+    slope: tuple[float, float, float, float, float, float] | None
+    slot: tuple[float, float, float] | None
+
+    @classmethod
+    def from_model(cls, m: mujoco.MjModel, scene: str) -> "SceneFeatures":
+        idx = ModelIndex.from_model(m, scene)
+        wall = slope = slot = None
+        names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g): g for g in range(m.ngeom)}
+        if "wall" in names:
+            g = names["wall"]
+            p, s = m.geom_pos[g], m.geom_size[g]
+            wall = (float(p[0] + s[0]), float(p[1] - s[1]), float(p[1] + s[1]), float(p[2] + s[2]))
+        if "slope" in names:
+            g = names["slope"]
+            rot = np.zeros(9)
+            mujoco.mju_quat2Mat(rot, m.geom_quat[g])
+            rot = rot.reshape(3, 3)
+            p, s = m.geom_pos[g], m.geom_size[g]
+            start = p + rot @ np.array([0.0, -s[1], s[2]])
+            ridge = p + rot @ np.array([0.0, s[1], s[2]])
+            angle = float(np.arctan2(ridge[2] - start[2], ridge[1] - start[1]))
+            slope = (float(start[1]), float(ridge[1]), float(ridge[2]), angle, float(p[0] - s[0]), float(p[0] + s[0]))
+        if "slot_bottom" in names:
+            g = names["slot_bottom"]
+            p, s = m.geom_pos[g], m.geom_size[g]
+            slot = (float(p[1] - s[1]), float(p[1] + s[1]), float(p[2] + s[2]))
+        return cls(scene=scene, table_top=idx.table_top, table_x=idx.table_x, table_y=idx.table_y,
+                   edge_x=idx.table_x[1], wall=wall, slope=slope, slot=slot)
+
+    @property
+    def features(self) -> tuple[str, ...]:
+        """The features that episodes of this scene use: the scene's own one, or all four in
+        "multi". (Every table has an edge, but the wall scene is about the wall.)"""
+        if self.scene == "multi":
+            return ("edge", "wall", "slope", "slot")
+        return (self.scene,)

@@ -1,0 +1,3 @@
+from mjx_preafford.collect import main
+
+main()

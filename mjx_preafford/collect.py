@@ -1,0 +1,258 @@
+"""`python -m mjx_preafford.collect`: the grasp and pre-grasp datasets (PreAfford Sec. III-F).
+
+Imperative shell around pure, jit-compiled pieces: placement and action sampling
+(`placement`, `actions`), batched rollouts (`sim.Simulator`), cameras and clouds
+(`camera`, `pointcloud`). The host picks each batch's scene and objects from the remaining
+quotas, runs it, drops invalid episodes, keeps the records its (category, scene) cell still
+needs, and commits them to a resumable zarr dataset (`dataset`).
+
+  python -m mjx_preafford.collect --out runs/grasp                     # CPU: small batches
+  python -m mjx_preafford.collect --batch 4096 --out runs/grasp        # one GPU, or all local GPUs
+  python -m mjx_preafford.collect --preset smoke --out runs/smoke      # minutes on a laptop CPU
+  python -m mjx_preafford.collect --task pregrasp --out runs/pregrasp
+
+Determinism: batch b uses the key fold_in(key(seed), b) and host choices seeded by (seed, b);
+the quotas that steer them are part of each commit, so a resumed run continues exactly where
+an uninterrupted one would be.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_preafford.config import PRESETS, CollectConfig
+from mjx_preafford.errors import PreAffordError
+from mjx_preafford.placement import FEATURES
+from mjx_preafford.world import World, build_worlds, load_objects
+
+GPU_BATCH, CPU_BATCH = 4096, 16
+
+
+def default_batch() -> int:
+    return GPU_BATCH if jax.default_backend() in ("gpu", "cuda", "rocm") else CPU_BATCH
+
+
+def columns(cfg: CollectConfig) -> dict:
+    from mjx_preafford.dataset import Column
+    a = 6 if cfg.task == "grasp" else 5
+    cols = {
+        "batch": Column("int32"), "episode": Column("int32"), "scene": Column("int8"), "object": Column("int32"),
+        "category": Column("int8"), "feature": Column("int8"),
+        "placed_pos": Column("float32", (3,)), "placed_quat": Column("float32", (4,)),
+        "pos_before": Column("float32", (3,)), "quat_before": Column("float32", (4,)),
+        "pos_after": Column("float32", (3,)), "quat_after": Column("float32", (4,)),
+        "action": Column("float32", (a,)), "rotation": Column("float32"), "fell": Column("bool"),
+        "unsafe": Column("bool"), "camera_rotation": Column("float32", (3, 3)), "camera_position": Column("float32", (3,)),
+    }
+    if cfg.task == "grasp":
+        cols.update(success=Column("bool"), lift=Column("float32"), drift=Column("float32"))
+    else:
+        cols.update(object_displacement=Column("float32", (3,)), gripper_displacement=Column("float32", (3,)))
+    if cfg.clouds:
+        names = ["cloud"] if cfg.task == "grasp" else ["cloud_before", "cloud_after"]
+        for n in names:
+            cols[n] = Column("float16", (cfg.cloud_points, 4))
+    return cols
+
+
+class Quotas:
+    """Per-(category, scene) targets. grasp: successes and failures apart; pregrasp: records."""
+
+    def __init__(self, cfg: CollectConfig, categories: tuple[str, ...]):
+        self.cells = [(c, s) for c in categories for s in cfg.scenes]
+        n = len(self.cells)
+        self.labelled = cfg.task == "grasp"
+        if self.labelled:
+            self.target = {"success": math.ceil(cfg.successes / n), "failure": math.ceil(cfg.failures / n)}
+        else:
+            self.target = {"record": math.ceil((cfg.successes + cfg.failures) / n)}
+
+    def empty(self) -> dict:
+        return {"cells": {f"{c}/{s}": {k: 0 for k in self.target} for c, s in self.cells},
+                "invalid": 0, "surplus": 0, "episodes": 0}
+
+    def remaining(self, counts: dict, category: str, scene: str) -> int:
+        cell = counts["cells"][f"{category}/{scene}"]
+        return sum(max(0, t - cell[k]) for k, t in self.target.items())
+
+    def done(self, counts: dict) -> bool:
+        return all(self.remaining(counts, c, s) == 0 for c, s in self.cells)
+
+
+def choose_batch(rng: np.random.Generator, worlds: dict[str, World], quotas: Quotas, counts: dict, batch: int):
+    """Host choice of the batch's scene (the one with most remaining quota) and object ids (B,)
+    (categories drawn in proportion to their remaining quota in that scene)."""
+    need = {s: sum(quotas.remaining(counts, c, s) for c in w.category_names) for s, w in worlds.items()}
+    scene = max(worlds, key=lambda s: (need[s], -list(worlds).index(s)))
+    w = worlds[scene]
+    weights = np.array([quotas.remaining(counts, c, scene) for c in w.category_names], np.float64)
+    weights = weights / weights.sum() if weights.sum() > 0 else np.full(len(weights), 1 / len(weights))
+    cats = rng.choice(len(w.category_names), size=batch, p=weights)
+    ids = np.array([rng.choice(w.objects_of[w.category_names[c]]) for c in cats], np.int32)
+    return scene, ids
+
+
+def accept(out: dict, quotas: Quotas, counts: dict, world: World, scene: str) -> np.ndarray:
+    """Which episodes become records (in episode order), updating counts in place."""
+    keep = np.zeros(len(out["invalid"]), bool)
+    counts["episodes"] += len(keep)
+    for e in range(len(keep)):
+        if out["invalid"][e]:
+            counts["invalid"] += 1
+            continue
+        cat = world.category_names[world.category_of[out["object"][e]]]
+        cell = counts["cells"][f"{cat}/{scene}"]
+        label = ("success" if out["success"][e] else "failure") if quotas.labelled else "record"
+        if cell[label] < quotas.target[label]:
+            cell[label] += 1
+            keep[e] = True
+        else:
+            counts["surplus"] += 1
+    return keep
+
+
+def run_batch(world: World, cfg: CollectConfig, key: jax.Array, ids: np.ndarray) -> dict:
+    """Sample, simulate and (optionally) render one batch. -> numpy columns, leading axis B."""
+    ep, feature = world.sample(key, jnp.asarray(ids))
+    ep = world.shard(ep)
+    out = world.sim.grasp(ep) if cfg.task == "grasp" else world.sim.push(ep)
+    k_cam = jax.random.fold_in(key, 1)
+    cams = world.cameras(k_cam, out.object_pos_before)
+    rec = {"object": ids, "feature": np.asarray(feature), "placed_pos": np.asarray(ep.object_pos),
+           "placed_quat": np.asarray(ep.object_quat), "pos_before": np.asarray(out.object_pos_before),
+           "quat_before": np.asarray(out.object_quat_before), "pos_after": np.asarray(out.object_pos_after),
+           "quat_after": np.asarray(out.object_quat_after), "action": np.asarray(out.action),
+           "rotation": np.asarray(out.rotation), "fell": np.asarray(out.fell), "unsafe": np.asarray(out.unsafe),
+           "invalid": np.asarray(out.invalid), "camera_rotation": np.asarray(cams.rotation),
+           "camera_position": np.asarray(cams.position)}
+    if cfg.task == "grasp":
+        rec.update(success=np.asarray(out.success), lift=np.asarray(out.lift), drift=np.asarray(out.drift))
+    else:
+        rec.update(object_displacement=np.asarray(out.object_displacement),
+                   gripper_displacement=np.asarray(out.gripper_displacement))
+    if cfg.clouds:
+        k_cloud = jax.random.fold_in(key, 2)
+        if cfg.task == "grasp":
+            rec["cloud"] = world.clouds(k_cloud, ids, out.object_pos_before, out.object_quat_before, cams)
+        else:
+            rec["cloud_before"] = world.clouds(k_cloud, ids, out.object_pos_before, out.object_quat_before, cams)
+            rec["cloud_after"] = world.clouds(k_cloud, ids, out.object_pos_after, out.object_quat_after, cams)
+    return rec
+
+
+def collect(cfg: CollectConfig) -> dict:
+    """Runs the collection to its quotas (or max_batches). -> final counts summary."""
+    from mjx_preafford.dataset import DatasetWriter
+    cfg = cfg.validate()
+    if cfg.batch == 0:
+        cfg = dataclasses.replace(cfg, batch=default_batch())
+    n_dev = jax.local_device_count()
+    if cfg.batch % n_dev:
+        raise PreAffordError(f"--batch {cfg.batch} is not divisible by the {n_dev} local devices; "
+                             f"use a multiple of {n_dev}")
+    categories = cfg.category_list()
+    objects = load_objects(cfg, categories)
+    quotas = Quotas(cfg, categories)
+    meta = {"objects": [{"name": o.name, "category": o.category, "source": o.source} for o in objects],
+            "scenes": list(cfg.scenes), "categories": list(categories), "features": list(FEATURES),
+            "device": str(jax.devices()[0]), "devices": n_dev}
+    cols = columns(cfg)
+    writer = DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta)
+    counts = writer.counts or quotas.empty()
+    if quotas.done(counts):
+        writer.close()
+        return counts
+    worlds = build_worlds(cfg, objects, categories)
+    max_batches = cfg.max_batches or 20 * math.ceil((cfg.successes + cfg.failures) / cfg.batch) + 20
+    root = jax.random.key(cfg.seed)
+    bar = _progress(cfg, quotas, counts)
+    start, episodes0 = time.perf_counter(), counts["episodes"]
+    b = writer.next_batch
+    while not quotas.done(counts) and b < max_batches:
+        rng = np.random.default_rng([cfg.seed, b])
+        scene, ids = choose_batch(rng, worlds, quotas, counts, cfg.batch)
+        rec = run_batch(worlds[scene], cfg, jax.random.fold_in(root, b), ids)
+        keep = accept(rec, quotas, counts, worlds[scene], scene)
+        rec.update(batch=np.full(cfg.batch, b, np.int32), episode=np.arange(cfg.batch, dtype=np.int32),
+                   scene=np.full(cfg.batch, list(cfg.scenes).index(scene), np.int8),
+                   category=np.array([categories.index(worlds[scene].category_names[worlds[scene].category_of[i]])
+                                      for i in ids], np.int8))
+        writer.append(b, {k: v[keep] for k, v in rec.items() if k in cols}, counts)
+        b += 1
+        if bar is not None:
+            rate = (counts["episodes"] - episodes0) / (time.perf_counter() - start)
+            bar.update(_stored(counts) - bar.n)
+            bar.set_postfix(rollouts_s=f"{rate:.0f}", invalid=counts["invalid"], scene=scene)
+    if bar is not None:
+        bar.close()
+    summary = summarize(counts, quotas)
+    if quotas.done(counts):
+        writer.done(summary)
+    writer.close()
+    print(format_summary(counts, quotas, b, max_batches))
+    return counts
+
+
+def _stored(counts: dict) -> int:
+    return sum(sum(v.values()) for v in counts["cells"].values())
+
+
+def _progress(cfg: CollectConfig, quotas: Quotas, counts: dict):
+    if not cfg.progress:
+        return None
+    from tqdm import tqdm
+    total = sum(quotas.target.values()) * len(quotas.cells)
+    return tqdm(total=total, initial=_stored(counts), unit="rec", desc=f"{cfg.task} -> {cfg.out}", file=sys.stderr)
+
+
+def summarize(counts: dict, quotas: Quotas) -> dict:
+    return {"stored": _stored(counts), "invalid": counts["invalid"], "surplus": counts["surplus"],
+            "episodes": counts["episodes"], "targets": quotas.target}
+
+
+def format_summary(counts: dict, quotas: Quotas, batches: int, max_batches: int) -> str:
+    keys = list(quotas.target)
+    lines = [f"{'cell':28s}" + "".join(f"{k:>10s}" for k in keys) + f"{'target':>10s}"]
+    for c, s in quotas.cells:
+        cell = counts["cells"][f"{c}/{s}"]
+        lines.append(f"{c + '/' + s:28s}" + "".join(f"{cell[k]:>10d}" for k in keys)
+                     + f"{'/'.join(str(quotas.target[k]) for k in keys):>10s}")
+    lines.append(f"episodes {counts['episodes']}, invalid {counts['invalid']} (dropped), surplus {counts['surplus']} "
+                 f"(cell already full), batches {batches}")
+    if not quotas.done(counts):
+        lines.append(f"stopped at --max-batches {max_batches} before every cell was full: the cells above with "
+                     "counts under their targets rarely produce that label; rerun with a larger --max-batches to go on")
+    return "\n".join(lines)
+
+
+def parse(argv=None) -> CollectConfig:
+    """`--preset NAME` picks the defaults (default, smoke); every other flag overrides them."""
+    import tyro
+    argv = list(sys.argv[1:] if argv is None else argv)
+    preset = "default"
+    if "--preset" in argv:
+        i = argv.index("--preset")
+        if i + 1 >= len(argv) or argv[i + 1] not in PRESETS:
+            raise SystemExit(f"--preset needs one of {', '.join(PRESETS)}")
+        preset = argv[i + 1]
+        del argv[i:i + 2]
+    return tyro.cli(CollectConfig, default=PRESETS[preset], args=argv,
+                    description=__doc__.split("\n\n")[0] + f" Presets (--preset): {', '.join(PRESETS)}.")
+
+
+def main(argv=None) -> None:
+    try:
+        collect(parse(argv))
+    except PreAffordError as exc:
+        raise SystemExit(f"error: {exc}") from None
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,112 @@
+"""Configuration of data collection: a frozen dataclass parsed by tyro, with presets.
+
+Physics (the primitives' timings and thresholds) lives apart, in `mjx_preafford.sim.config`;
+learning hyper-parameters live with the networks. Config objects are static: they are never
+passed into traced code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from typing import Literal
+
+from mjx_preafford.errors import PreAffordError
+
+
+@dataclasses.dataclass(frozen=True)
+class CollectConfig:
+    """Collect a grasp or pre-grasp dataset (PreAfford Sec. III-F) in batched MJX rollouts."""
+
+    task: Literal["grasp", "pregrasp"] = "grasp"
+    """grasp: all training categories, half placed upon or against a feature; pregrasp: the
+    hard-to-grasp training categories at a uniform gap from the feature, random pushes."""
+    out: pathlib.Path = pathlib.Path("runs/grasp")
+    """Dataset folder (created, or resumed if it holds a dataset of the same config)."""
+    batch: int = 0
+    """Episodes per batch; 0 = 4096 on a GPU, 16 on a CPU. Must be divisible by the device count."""
+    successes: int = 10_000
+    """Stop once this many successes are stored (pregrasp: successes + failures records in total,
+    since pre-grasp labels come later from the relay)."""
+    failures: int = 30_000
+    """... and this many failures. Both are split evenly over (category, scene) cells."""
+    scenes: tuple[str, ...] = ("edge", "wall", "slope", "slot")
+    """Scenes to collect in (edge, wall, slope, slot, multi)."""
+    categories: tuple[str, ...] = ()
+    """Object categories; empty = the task's default (grasp: all 10 training categories;
+    pregrasp: the 5 hard-to-grasp training categories)."""
+    instances: int = 10
+    """Procedural instances per category (seeds 0 .. instances-1)."""
+    shapenet_root: pathlib.Path | None = None
+    """A ShapeNetCore.v2 folder: its models of the chosen categories are used instead of procedural ones."""
+    shapenet_limit: int = 20
+    """At most this many ShapeNet models per category."""
+    seed: int = 0
+    """Same seed, same dataset."""
+    representation: Literal["boxes", "hulls"] = "boxes"
+    """Collision geometry: "boxes" (every object of a scene in one program) or "hulls" (one program per object)."""
+    signature: int = 8
+    """Boxes per object in "boxes" mode (1, 4 or 8): every object is padded to this many, so one
+    program serves them all; objects with more parts are an error."""
+    clouds: bool = False
+    """Also render and store each record's point cloud(s) (pregrasp: before and after the push)."""
+    cloud_points: int = 8192
+    """Points per stored cloud."""
+    camera_resolution: int = 448
+    """Square image size of the virtual depth camera (pixels; fovy 35 deg)."""
+    max_batches: int = 0
+    """Give up after this many batches (0 = 20 x the batches that would suffice with no rejection)."""
+    progress: bool = True
+    """Show a tqdm progress bar."""
+
+    def validate(self) -> "CollectConfig":
+        from mjx_preafford.objects import get_category
+        from mjx_preafford.scene import SCENES, SIGNATURES
+        for s in self.scenes:
+            if s not in SCENES:
+                raise PreAffordError(f"unknown scene {s!r} in --scenes; known: {', '.join(SCENES)}")
+        if not self.scenes:
+            raise PreAffordError("--scenes is empty")
+        for c in self.categories:
+            get_category(c)
+        if self.batch < 0:
+            raise PreAffordError(f"--batch must be >= 0 (0 = automatic), got {self.batch}")
+        if self.successes < 0 or self.failures < 0 or self.successes + self.failures == 0:
+            raise PreAffordError(f"--successes ({self.successes}) and --failures ({self.failures}) must be >= 0, not both 0")
+        if self.instances < 1:
+            raise PreAffordError(f"--instances must be >= 1, got {self.instances}")
+        if self.representation == "boxes" and self.signature not in SIGNATURES:
+            raise PreAffordError(f"--signature must be one of {SIGNATURES}, got {self.signature}")
+        if self.shapenet_root is not None and not self.shapenet_root.is_dir():
+            raise PreAffordError(f"--shapenet-root {self.shapenet_root} does not exist or is not a folder")
+        if self.cloud_points < 1 or self.camera_resolution < 8:
+            raise PreAffordError(f"--cloud-points ({self.cloud_points}) and --camera-resolution "
+                                 f"({self.camera_resolution}) are too small")
+        return self
+
+    def category_list(self) -> tuple[str, ...]:
+        from mjx_preafford.objects import categories
+        if self.categories:
+            return self.categories
+        return tuple(categories("train", "hard" if self.task == "pregrasp" else None))
+
+    def dataset_key(self) -> dict:
+        """What makes two runs the same dataset (compared on resume): everything but the output
+        folder, the progress bar and the give-up limit."""
+        d = dataclasses.asdict(self)
+        for k in ("out", "progress", "max_batches"):
+            d.pop(k)
+        d["categories"] = list(self.category_list())
+        d["scenes"] = list(self.scenes)
+        d["shapenet_root"] = str(self.shapenet_root) if self.shapenet_root else None
+        return d
+
+
+PRESETS = {
+    "default": CollectConfig(),
+    # A few minutes on a 2-core CPU: two scenes, tiny counts, a small batch.
+    # Hard-to-grasp cells rarely give successes at random, so the smoke run stops at its batch
+    # limit with a shortfall table rather than filling every cell.
+    "smoke": CollectConfig(batch=16, successes=8, failures=24, scenes=("edge", "wall"), instances=2,
+                           max_batches=6, out=pathlib.Path("runs/smoke")),
+}

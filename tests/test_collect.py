@@ -1,0 +1,142 @@
+"""`python -m mjx_preafford.collect` at tiny sizes: runs finish, balancing holds, resuming
+equals an uninterrupted run, fake multi-device equals one device, bad inputs are clear errors."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mjx_preafford.collect import collect, parse
+from mjx_preafford.config import CollectConfig
+from mjx_preafford.dataset import open_dataset
+from mjx_preafford.errors import PreAffordError
+
+TINY = CollectConfig(task="grasp", batch=8, successes=2, failures=4, scenes=("edge",), categories=("phone", "book"),
+                     instances=2, signature=1, max_batches=3, progress=False)
+
+
+def _columns(path):
+    ds = open_dataset(path)
+    return {c: ds[c] for c in ds.columns}
+
+
+@pytest.fixture(scope="module")
+def grasp_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("grasp") / "ds"
+    counts = collect(dataclasses.replace(TINY, out=out))
+    return out, counts
+
+
+def test_grasp_collection_finishes_balanced(grasp_run):
+    out, counts = grasp_run
+    ds = open_dataset(out)
+    assert counts["episodes"] == 3 * 8 or all(
+        c["success"] == 1 and c["failure"] == 2 for c in counts["cells"].values())
+    cat = ds["category"]
+    success = ds["success"]
+    for i, name in enumerate(["phone", "book"]):
+        cell = counts["cells"][f"{name}/edge"]
+        assert cell["success"] <= 1 and cell["failure"] <= 2  # quotas: ceil(2/2), ceil(4/2)
+        assert (success[cat == i]).sum() == cell["success"]
+        assert (~success[cat == i]).sum() == cell["failure"]
+    assert len(ds) == sum(sum(c.values()) for c in counts["cells"].values())
+    # Every record is a physical episode: valid poses, executed actions on the object.
+    assert np.isfinite(ds["pos_before"]).all() and np.isfinite(ds["action"]).all()
+    assert (np.abs(ds["pos_before"][:, 2] - 0.75) < 0.1).all()
+    rows = ds["batch"] * 8 + ds["episode"]
+    assert len(np.unique(rows)) == len(rows)  # no duplicates
+
+
+def test_resumed_run_equals_uninterrupted(grasp_run, tmp_path):
+    out_full, _ = grasp_run
+    part = tmp_path / "ds"
+    collect(dataclasses.replace(TINY, out=part, max_batches=1))  # "interrupted" after one batch
+    assert open_dataset(part).manifest["next_batch"] == 1
+    collect(dataclasses.replace(TINY, out=part))  # resumed
+    a, b = _columns(out_full), _columns(part)
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_pregrasp_collection_finishes(tmp_path):
+    cfg = dataclasses.replace(TINY, task="pregrasp", out=tmp_path / "pg", successes=3, failures=3, max_batches=2)
+    counts = collect(cfg)
+    ds = open_dataset(cfg.out)
+    assert len(ds) == sum(c["record"] for c in counts["cells"].values()) > 0
+    assert all(c["record"] <= 3 for c in counts["cells"].values())  # ceil(6 / 2 cells)
+    push = ds["action"][:, 3:5]
+    assert (np.linalg.norm(push, axis=1) <= 0.3 + 1e-6).all()
+    assert np.isfinite(ds["object_displacement"]).all()
+
+
+def test_another_config_in_the_same_out_is_a_clear_error(grasp_run):
+    out, _ = grasp_run
+    with pytest.raises(PreAffordError, match="successes"):
+        collect(dataclasses.replace(TINY, out=out, successes=5))
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--categories", "spoon"], "unknown object category 'spoon'"),
+    (["--scenes", "ramp"], "unknown scene 'ramp'"),
+    (["--shapenet-root", "/nonexistent/shapenet"], "does not exist"),
+    (["--signature", "3"], "--signature must be one of"),
+])
+def test_bad_flags_are_clear_errors(tmp_path, flags, message):
+    with pytest.raises(PreAffordError, match=message):
+        collect(parse(["--out", str(tmp_path / "x"), "--no-progress"] + flags))
+
+
+def test_unwritable_out_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    with pytest.raises(PreAffordError, match=str(blocker)):
+        collect(dataclasses.replace(TINY, out=blocker / "ds"))
+
+
+FAKE_DEVICES = """
+import dataclasses, json, sys
+import jax
+from mjx_preafford.collect import collect
+from mjx_preafford.config import CollectConfig
+from mjx_preafford.errors import PreAffordError
+cfg = CollectConfig(**json.loads(sys.argv[1]))
+assert jax.local_device_count() == 4, jax.devices()
+try:
+    collect(dataclasses.replace(cfg, batch=6))
+except PreAffordError as exc:
+    print("ERROR:", exc)
+collect(cfg)
+"""
+
+
+def test_fake_multi_device_run_equals_one_device(grasp_run, tmp_path):
+    out_one, _ = grasp_run
+    out = tmp_path / "multi"
+    cfg = {k: (str(v) if isinstance(v, pathlib.Path) else v) for k, v in dataclasses.asdict(TINY).items()}
+    cfg["out"] = str(out)
+    cfg = {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()}
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
+    proc = subprocess.run([sys.executable, "-c", FAKE_DEVICES, json.dumps(cfg)], env=env, capture_output=True,
+                          text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ERROR: --batch 6 is not divisible by the 4 local devices" in proc.stdout
+    a, b = _columns(out_one), _columns(out)
+    np.testing.assert_array_equal(a["fell"], b["fell"])
+    stay = ~a["fell"]
+    for k in a:
+        # The same records: identical episodes, labels and ids; float values equal up to float32
+        # rounding (XLA sums in another order once the batch is split over devices), except
+        # where a fallen object lands on the floor, which is chaotic.
+        if a[k].dtype.kind == "f":
+            rows = stay if k in ("pos_after", "quat_after", "rotation", "lift", "drift") else slice(None)
+            np.testing.assert_allclose(a[k][rows], b[k][rows], atol=1e-4, err_msg=k)
+        else:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
