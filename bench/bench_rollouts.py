@@ -1,6 +1,7 @@
 """Push and grasp rollouts/s in MJX against MuJoCo C on all CPU cores of the same machine.
 
-For each primitive, collision representation ("boxes": one shared program per box count;
+Episodes come from the collector's own samplers (edge scene: objects free or overhanging the
+edge; grasps on the surface, pushes at the sides). For each primitive, collision representation ("boxes": one shared program per box count;
 "hulls": convex meshes, one program per object), object signature (1, 4 or 8 collision geoms:
 phone, bottle, pot) and batch size: the compile time of the program, the median run time,
 rollouts/s and env-steps/s; MuJoCo C (`mujoco.rollout`, one thread per core) replays the first
@@ -24,47 +25,31 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from common import header, print_table, write_json  # noqa: E402
 
-from mjx_preafford.batched import stack_models  # noqa: E402
+from mjx_preafford.config import CollectConfig  # noqa: E402
 from mjx_preafford.objects import make_object  # noqa: E402
-from mjx_preafford.scene import ModelIndex, build_model  # noqa: E402
-from mjx_preafford.sim import Episodes, Simulator  # noqa: E402
-from mjx_preafford.sim.kinematics import look_rotation, mat_to_euler_zyx  # noqa: E402
+from mjx_preafford.sim import Episodes  # noqa: E402
+from mjx_preafford.world import build_world  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
 CATEGORY_FOR_GEOMS = {1: "phone", 4: "bottle", 8: "pot"}
 TOP = 0.75
 
 
-def episodes(objs, primitive: str, batch: int, seed: int) -> Episodes:
-    """Realistic episodes on the objects of a bank: pushes from the -x side, grasps from above."""
-    rng = np.random.default_rng(seed)
-    ids = rng.integers(0, len(objs), batch)
-    ext = np.stack([o.extents for o in objs])[ids]
-    xy = rng.uniform(-0.05, 0.05, (batch, 2))
-    pos = np.c_[xy, np.full(batch, TOP)]
-    quat = np.tile([1.0, 0, 0, 0], (batch, 1))
-    if primitive == "push":
-        p1 = np.c_[xy[:, 0] - ext[:, 0] / 2, xy[:, 1] + rng.uniform(-0.3, 0.3, batch) * ext[:, 1],
-                   TOP + np.minimum(ext[:, 2] / 2, 0.02)]
-        d = np.c_[rng.uniform(0.05, 0.15, batch), rng.uniform(-0.05, 0.05, batch)]
-        act = np.c_[p1, d]
-    else:
-        p2 = np.c_[xy + rng.uniform(-0.2, 0.2, (batch, 2)) * ext[:, :2], TOP + ext[:, 2]]
-        app = np.c_[rng.uniform(-0.3, 0.3, (batch, 2)), -np.ones(batch)]
-        yaw = rng.uniform(0, np.pi, batch)
-        opening = np.c_[-np.sin(yaw), np.cos(yaw), np.zeros(batch)]
-        eul = np.asarray(mat_to_euler_zyx(look_rotation(jnp.asarray(app, jnp.float32), jnp.asarray(opening, jnp.float32))))
-        act = np.c_[p2, eul]
-    f = lambda a, dt=jnp.float32: jnp.asarray(a, dt)
-    return Episodes(f(ids, jnp.int32), f(pos), f(quat), f(act))
-
-
-def build(geoms: int, representation: str, instances: int):
+def build(geoms: int, representation: str, instances: int, primitive: str):
+    """The collector's world for the edge scene: objects of one signature, its simulator and
+    its samplers (placements free or overhanging the edge; grasps on the surface, pushes)."""
     cat = CATEGORY_FOR_GEOMS[geoms]
-    objs = [make_object(cat, s) for s in range(instances if representation == "boxes" else 1)]
-    models = [build_model("edge", o, representation, **({"k": geoms} if representation == "boxes" else {})) for o in objs]
-    idx = ModelIndex.from_model(models[0], "edge")
-    return objs, models, Simulator(models[0], stack_models(models, [o.name for o in objs]), idx)
+    n = instances if representation == "boxes" else 1
+    cfg = CollectConfig(task="grasp" if primitive == "grasp" else "pregrasp", scenes=("edge",), categories=(cat,),
+                        instances=n, representation=representation, signature=geoms, camera_resolution=64)
+    objs = [make_object(cat, s) for s in range(n)]
+    return build_world("edge", objs, cfg, (cat,))
+
+
+def episodes(world, batch: int, seed: int) -> Episodes:
+    ids = np.random.default_rng(seed).integers(0, len(world.objects), batch).astype(np.int32)
+    ep, _ = world.sample(jax.random.key(seed), jnp.asarray(ids))
+    return ep
 
 
 def main(argv=None):
@@ -86,15 +71,16 @@ def main(argv=None):
     start, rows = time.perf_counter(), []
     for representation in args.representations:
         for geoms in args.geoms:
-            objs, models, sim = build(geoms, representation, args.instances)
             for primitive in args.primitives:
+                world = build(geoms, representation, args.instances, primitive)
+                sim, models = world.sim, world.models
                 for batch in args.batches:
                     if representation == "hulls" and batch > args.max_batch_hulls:
                         continue
                     if time.perf_counter() - start > args.budget_s:
                         print(f"# skipped {primitive}/{representation}/{geoms}/{batch}: time budget", flush=True)
                         continue
-                    ep = episodes(objs, primitive, batch, seed=batch + geoms)
+                    ep = episodes(world, batch, seed=batch + geoms)
                     fn = sim.push if primitive == "push" else sim.grasp
                     t0 = time.perf_counter()
                     compiled = fn.lower(ep).compile()
@@ -116,17 +102,32 @@ def main(argv=None):
                     valid = ~np.asarray(out.invalid)[:nc] & ~np.asarray(ref.invalid)
                     agree = float((mine[valid] == np.asarray(getattr(ref, key))[valid]).mean()) if valid.any() else None
                     c_rate = nc / timing["rollout_s"]
+                    # Shared-program boxes against the faithful hulls: the same episodes of
+                    # instance 0 labelled by MuJoCo C on the hull model.
+                    vs_hulls = None
+                    if representation == "boxes":
+                        hull_world = build(geoms, "hulls", 1, primitive)
+                        hull_models, hull_sim = hull_world.models, hull_world.sim
+                        rows0 = np.flatnonzero(np.asarray(ep_c.object_id) == 0)
+                        if len(rows0):
+                            ep0 = jax.tree_util.tree_map(lambda x: np.asarray(x)[rows0], ep_c)
+                            ref_h = c_outcomes(hull_sim, hull_models, ep0, primitive)
+                            ok = ~np.asarray(out.invalid)[:nc][rows0] & ~np.asarray(ref_h.invalid)
+                            if ok.any():
+                                vs_hulls = float((mine[rows0][ok] == np.asarray(getattr(ref_h, key))[ok]).mean())
                     row = dict(primitive=primitive, repr=representation, geoms=geoms, batch=batch,
                                steps=n_steps, compile_s=compile_s, run_s=run_s, rollouts_per_s=batch / run_s,
                                env_steps_per_s=batch * n_steps / run_s, c_rollouts_per_s=c_rate,
                                speedup=(batch / run_s) / c_rate, label=key,
                                rate=float(np.asarray(getattr(out, key)).mean()), agreement=agree,
+                               agreement_vs_hulls_c=vs_hulls,
                                invalid=float(np.asarray(out.invalid).mean()))
                     rows.append(row)
                     print(row, flush=True)
     print()
     print_table(rows, ["primitive", "repr", "geoms", "batch", "compile_s", "run_s", "rollouts_per_s",
-                       "env_steps_per_s", "c_rollouts_per_s", "speedup", "label", "rate", "agreement", "invalid"])
+                       "env_steps_per_s", "c_rollouts_per_s", "speedup", "label", "rate", "agreement",
+                       "agreement_vs_hulls_c", "invalid"])
     write_json(args.json, info, rows)
 
 
