@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_preafford.sim.kinematics import quat_to_mat  # noqa: F401  (re-exported)
 from mjx_preafford.errors import PreAffordError
 
 __all__ = ["Camera", "CameraConfig", "CameraError", "Intrinsics", "PoseConfig", "base_rotation",
@@ -241,14 +242,3 @@ def world_to_base(camera: Camera) -> jax.Array:
     """World -> camera-base rotation (3, 3) of a (single) camera with world z up."""
     r_wc = camera.rotation
     return base_rotation(r_wc[:, 2]) @ r_wc
-
-
-def quat_to_mat(q: jax.Array) -> jax.Array:
-    """Rotation matrix (..., 3, 3) of a unit quaternion (..., 4) w, x, y, z (MuJoCo order)."""
-    q = q / jnp.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = (q[..., i] for i in range(4))
-    return jnp.stack([
-        jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
