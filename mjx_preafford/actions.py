@@ -41,27 +41,77 @@ def _choice(key, weights):
     return jax.random.choice(key, w.shape[0], p=w / jnp.sum(w))
 
 
+# The open gripper's boxes in its own frame (gripper.xml; local -z = approach, fingers on +-y at
+# 35 mm opening): centre (3,) and half extents (3,) of the palm and the two pads.
+GRIPPER_BOXES = jnp.array([[0.0, 0.0, 0.085, 0.03, 0.05, 0.02],
+                           [0.0, 0.041, 0.0275, 0.01, 0.006, 0.0375],
+                           [0.0, -0.041, 0.0275, 0.01, 0.006, 0.0375]])
+START_BACK = 0.09  # m: the grasp's start TCP lies standoff - depth (GraspConfig) behind p2
+_SIGNS = jnp.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sz in (-1.0, 1.0)])
+
+
+def boxes_overlap(ca, ra, ha, cb, rb, hb) -> jnp.ndarray:
+    """Separating-axis test of two oriented boxes (centre (3,), rotation (3, 3) with the box
+    axes as columns, half extents (3,)). -> bool, True if they intersect."""
+    axes = jnp.concatenate([ra.T, rb.T, jnp.cross(ra.T[:, None, :], rb.T[None, :, :]).reshape(9, 3)])
+    norm = jnp.linalg.norm(axes, axis=1)
+    axes = axes / jnp.maximum(norm, 1e-9)[:, None]
+    dist = jnp.abs(axes @ (cb - ca))
+    reach = jnp.abs(axes @ ra) @ ha + jnp.abs(axes @ rb) @ hb
+    separated = (dist > reach) & (norm > 1e-6)
+    return ~jnp.any(separated)
+
+
+def start_is_clear(p2, rot, boxes_world, table_top: float, back: float = START_BACK):
+    """Whether the open gripper at its start pose (TCP back * approach behind p2) overlaps none
+    of the object's boxes (K, 10, world frame) and stays above the table top."""
+    tcp = p2 + rot[:, 2] * back
+    centres = tcp + GRIPPER_BOXES[:, :3] @ rot.T
+    obj_rot = quat_to_mat(boxes_world[:, 3:7])
+    hit = jax.vmap(lambda c, h: jax.vmap(lambda cb, rb, hb: boxes_overlap(c, rot, h, cb, rb, hb))(
+        boxes_world[:, :3], obj_rot, boxes_world[:, 7:10]))(centres, GRIPPER_BOXES[:, 3:])
+    corners = centres[:, None, :] + (_SIGNS[None] * GRIPPER_BOXES[:, None, 3:]) @ rot.T
+    return ~jnp.any(hit) & jnp.all(corners[..., 2] > table_top + 0.002)
+
+
+def boxes_in_world(boxes, pos, quat):
+    """Object-frame boxes (K, 10) moved to the object pose. -> (K, 10)."""
+    from mjx_preafford.placement import _mat_to_quat
+    r = quat_to_mat(quat)
+    centre = boxes[:, :3] @ r.T + pos
+    rots = jnp.einsum("ij,kjl->kil", r, quat_to_mat(boxes[:, 3:7]))
+    return jnp.concatenate([centre, jax.vmap(_mat_to_quat)(rots), boxes[:, 7:10]], axis=1)
+
+
 def sample_grasp(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: jnp.ndarray,
-                 quat: jnp.ndarray) -> jnp.ndarray:
+                 quat: jnp.ndarray, boxes: jnp.ndarray | None = None, table_top: float = 0.75) -> jnp.ndarray:
     """A grasp (6,) on an object with surface samples points/normals (M, 3), object frame,
-    at pose (pos (3,), quat (4,))."""
+    at pose (pos (3,), quat (4,)). boxes: (K, 10) its collision boxes (object frame), to prefer
+    start poses where the open gripper is clear of the object and the table."""
     k_point, k_dir, k_open = jax.random.split(key, 3)
     p, n = _world(points, normals, pos, quat)
     i = _choice(k_point, (n[:, 2] > -0.3).astype(jnp.float32))
     p2, normal = p[i], n[i]
     # Uniform in the hemisphere a . n < 0, by rejection among 32 candidates: also at most
     # APPROACH_MAX_TILT from the normal (a grazing gripper starts inside the object) and not
-    # rising more than APPROACH_MAX_RISE (a gripper from below starts inside the table).
+    # rising more than APPROACH_MAX_RISE (a gripper from below starts inside the table); among
+    # those, the first whose start pose is clear.
     cands = jax.random.normal(k_dir, (32, 3))
     cands = cands / jnp.linalg.norm(cands, axis=1, keepdims=True)
     cands = jnp.where((cands @ normal < 0)[:, None], cands, -cands)
+    openings = jax.random.normal(k_open, (32, 3))
+    degenerate = jnp.abs(jnp.sum(openings * cands, 1)) > 0.99 * jnp.linalg.norm(openings, axis=1)
+    openings = jnp.where(degenerate[:, None], jnp.array([0.0, 1.0, 0.0]), openings)
+    rots = look_rotation(cands, openings)
     ok = (cands @ normal < -jnp.cos(jnp.deg2rad(APPROACH_MAX_TILT))) & (cands[:, 2] < APPROACH_MAX_RISE)
-    approach = jnp.where(jnp.any(ok), cands[jnp.argmax(ok)], jnp.array([0.0, 0.0, -1.0]))
-    approach = jnp.where(jnp.linalg.norm(normal) > 0, approach, jnp.array([0.0, 0.0, -1.0]))
-    opening = jax.random.normal(k_open, (3,))
-    opening = jnp.where(jnp.abs(jnp.dot(opening, approach)) > 0.99 * jnp.linalg.norm(opening),
-                        jnp.array([0.0, 1.0, 0.0]), opening)
-    return jnp.concatenate([p2, mat_to_euler_zyx(look_rotation(approach, opening))])
+    if boxes is not None:
+        world_boxes = boxes_in_world(boxes, pos, quat)
+        clear = jax.vmap(lambda r: start_is_clear(p2, r, world_boxes, table_top))(rots)
+        ok = jnp.where(jnp.any(ok & clear), ok & clear, ok)
+    pick = jnp.argmax(ok)
+    down = look_rotation(jnp.array([0.0, 0.0, -1.0]), jnp.array([0.0, 1.0, 0.0]))
+    rot = jnp.where(jnp.any(ok) & (jnp.linalg.norm(normal) > 0), rots[pick], down)
+    return jnp.concatenate([p2, mat_to_euler_zyx(rot)])
 
 
 def _turn(u, angle):

@@ -58,6 +58,8 @@ class World:
         self.collision = point_bank(self.objects, self.sim_representation)
         surf = [sample_surface(o.visual_vertices, o.visual_faces, SURFACE_SAMPLES, seed=i)
                 for i, o in enumerate(self.objects)]
+        k = max(o.num_parts for o in self.objects)
+        self.boxes = jnp.asarray(np.stack([o.padded_boxes(k) for o in self.objects]), jnp.float32)
         self.surface_points = jnp.asarray(np.stack([s[0] for s in surf]))
         self.surface_normals = jnp.asarray(np.stack([s[1] for s in surf]))
         self.camera_config = CameraConfig(Intrinsics(self.resolution, self.resolution, 35.0))
@@ -77,7 +79,7 @@ class World:
             pose = sample_pose(k_pose, self.features, self.collision[i], mode)
             pts, nrm = self.surface_points[i], self.surface_normals[i]
             if self.task == "grasp":
-                action = sample_grasp(k_act, pts, nrm, pose.pos, pose.quat)
+                action = sample_grasp(k_act, pts, nrm, pose.pos, pose.quat, self.boxes[i], self.features.table_top)
             else:
                 action = sample_push(k_act, pts, nrm, pose.pos, pose.quat, pose.feature)
             return pose, action

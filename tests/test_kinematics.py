@@ -35,3 +35,22 @@ def test_zero_euler_points_down_and_look_rotation_is_proper():
     assert np.linalg.det(rot) > 0.999
     np.testing.assert_allclose(-rot[:, 2], [-1, 0, 0], atol=1e-6)  # approach
     assert rot[2, 1] > 0.97  # fingers open (nearly) vertically
+
+
+def test_box_overlap_matches_sampling():
+    """The separating-axis test against dense point sampling of random box pairs."""
+    from mjx_preafford.actions import boxes_overlap
+    rng = np.random.default_rng(3)
+    agree = 0
+    for _ in range(60):
+        ha, hb = rng.uniform(0.01, 0.05, 3), rng.uniform(0.005, 0.05, 3)
+        ra, rb = Rotation.random(random_state=rng).as_matrix(), Rotation.random(random_state=rng).as_matrix()
+        ca, cb = np.zeros(3), rng.uniform(-0.08, 0.08, 3)
+        got = bool(boxes_overlap(*(jnp.asarray(x, jnp.float32) for x in (ca, ra, ha, cb, rb, hb))))
+        pts = cb + (rng.uniform(-1, 1, (20000, 3)) * hb) @ rb.T  # points of box b
+        local = (pts - ca) @ ra
+        sampled = bool(np.any(np.all(np.abs(local) <= ha, axis=1)))
+        if sampled:
+            assert got  # a point of b inside a: they intersect
+        agree += got == sampled
+    assert agree >= 57  # sampling can miss a thin overlap sliver; SAT is exact
