@@ -41,7 +41,7 @@ def build(geoms: int, representation: str, instances: int, primitive: str):
     cat = CATEGORY_FOR_GEOMS[geoms]
     n = instances if representation == "boxes" else 1
     cfg = CollectConfig(task="grasp" if primitive == "grasp" else "pregrasp", scenes=("edge",), categories=(cat,),
-                        instances=n, representation=representation, signature=geoms, camera_resolution=64)
+                        instances=n, representation=representation, signature=geoms)
     objs = [make_object(cat, s) for s in range(n)]
     return build_world("edge", objs, cfg, (cat,))
 

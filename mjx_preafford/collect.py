@@ -139,11 +139,12 @@ def run_batch(world: World, cfg: CollectConfig, key: jax.Array, ids: np.ndarray)
                    gripper_displacement=np.asarray(out.gripper_displacement))
     if cfg.clouds:
         k_cloud = jax.random.fold_in(key, 2)
+        view = dict(n_points=cfg.cloud_points, resolution=cfg.camera_resolution)
         if cfg.task == "grasp":
-            rec["cloud"] = world.clouds(k_cloud, ids, out.object_pos_before, out.object_quat_before, cams)
+            rec["cloud"] = world.clouds(k_cloud, ids, out.object_pos_before, out.object_quat_before, cams, **view)
         else:
-            rec["cloud_before"] = world.clouds(k_cloud, ids, out.object_pos_before, out.object_quat_before, cams)
-            rec["cloud_after"] = world.clouds(k_cloud, ids, out.object_pos_after, out.object_quat_after, cams)
+            rec["cloud_before"] = world.clouds(k_cloud, ids, out.object_pos_before, out.object_quat_before, cams, **view)
+            rec["cloud_after"] = world.clouds(k_cloud, ids, out.object_pos_after, out.object_quat_after, cams, **view)
     return rec
 
 

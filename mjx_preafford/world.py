@@ -8,7 +8,6 @@ repeated collections (tests, notebooks, resumed runs in one process) reuse compi
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import jax
 import jax.numpy as jnp
@@ -51,8 +50,6 @@ class World:
     category_of: np.ndarray  # (n_objects,) index into category_names
     objects_of: dict  # category -> object ids
     task: str
-    cloud_points: int
-    resolution: int
 
     def __post_init__(self):
         self.collision = point_bank(self.objects, self.sim_representation)
@@ -62,7 +59,8 @@ class World:
         self.boxes = jnp.asarray(np.stack([o.padded_boxes(k) for o in self.objects]), jnp.float32)
         self.surface_points = jnp.asarray(np.stack([s[0] for s in surf]))
         self.surface_normals = jnp.asarray(np.stack([s[1] for s in surf]))
-        self.camera_config = CameraConfig(Intrinsics(self.resolution, self.resolution, 35.0))
+        self.camera_config = CameraConfig()  # poses only; intrinsics are chosen per render
+        self._banks: dict = {}
         self.sample = jax.jit(self._sample)
         self.cameras = jax.jit(self._cameras)
         devices = np.array(jax.local_devices())
@@ -97,24 +95,23 @@ class World:
             return ep
         return jax.device_put(ep, NamedSharding(self.mesh, PartitionSpec("batch")))
 
-    @functools.cached_property
-    def _cloud_banks(self):
-        return (make_object_bank(self.objects, intrinsics=self.camera_config.intrinsics),
-                make_scene_bank([self.scene]))
-
-    def clouds(self, key, ids, pos, quat, cams) -> np.ndarray:
-        """Point clouds (B, N, 4) float16 of the objects at these poses."""
-        obj_bank, scene_bank = self._cloud_banks
+    def clouds(self, key, ids, pos, quat, cams, n_points: int, resolution: int) -> np.ndarray:
+        """Point clouds (B, n_points, 4) float16 of the objects at these poses, seen by a
+        resolution x resolution camera (fovy 35 deg) at the poses `cams`."""
+        intrinsics = Intrinsics(resolution, resolution, 35.0)
+        if resolution not in self._banks:  # surface samples dense enough for this resolution
+            self._banks[resolution] = (make_object_bank(self.objects, intrinsics=intrinsics),
+                                       make_scene_bank([self.scene]))
+        obj_bank, scene_bank = self._banks[resolution]
         keys = jax.random.split(key, len(ids))
         cloud = render_clouds(obj_bank, scene_bank, jnp.asarray(ids), jnp.zeros(len(ids), jnp.int32), pos, quat, cams,
-                              keys, intrinsics=self.camera_config.intrinsics,
-                              config=CloudConfig.for_points(self.cloud_points), batch_size=64)
+                              keys, intrinsics=intrinsics, config=CloudConfig.for_points(n_points), batch_size=64)
         return np.asarray(cloud.points, np.float16)
 
 
 def build_world(scene: str, objects: list[ObjectAsset], cfg: CollectConfig, categories: tuple[str, ...]) -> World:
     key = (scene, tuple(o.name for o in objects), tuple(o.source for o in objects), cfg.representation,
-           cfg.signature, cfg.task, cfg.cloud_points, cfg.camera_resolution, jax.local_device_count())
+           cfg.signature, cfg.task, jax.local_device_count())
     if key in _CACHE:
         return _CACHE[key]
     if cfg.representation == "hulls" and len(objects) > 1:
@@ -132,7 +129,6 @@ def build_world(scene: str, objects: list[ObjectAsset], cfg: CollectConfig, cate
     world = World(scene=scene, objects=objects, sim=sim, features=SceneFeatures.from_model(models[0], scene),
                   category_names=names, category_of=cat_of,
                   objects_of={c: np.flatnonzero(cat_of == i) for i, c in enumerate(names)}, task=cfg.task,
-                  cloud_points=cfg.cloud_points, resolution=cfg.camera_resolution,
                   sim_representation=cfg.representation)
     world.models = models
     _CACHE[key] = world

@@ -140,3 +140,27 @@ def test_fake_multi_device_run_equals_one_device(grasp_run, tmp_path):
             np.testing.assert_allclose(a[k][rows], b[k][rows], atol=1e-4, err_msg=k)
         else:
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_clouds_are_stored_on_request(tmp_path):
+    """--clouds adds each record's cloud: object points first, on the record's own object."""
+    cfg = dataclasses.replace(TINY, out=tmp_path / "c", clouds=True, cloud_points=64, camera_resolution=48,
+                              max_batches=1)
+    collect(cfg)
+    ds = open_dataset(cfg.out)
+    assert "cloud" not in _columns_of(TINY)
+    cloud = ds["cloud"].astype(np.float32)
+    assert cloud.shape == (len(ds), 64, 4) and len(ds) > 0
+    flag = cloud[..., 3]
+    assert set(np.unique(flag)) <= {0.0, 1.0}
+    assert (flag.sum(axis=1) > 0).all()  # every stored cloud sees its object
+    # Object points first, and they lie within the object's size of the crop centre.
+    for row in cloud:
+        n = int(row[:, 3].sum())
+        assert (row[:n, 3] == 1).all()
+        assert np.linalg.norm(row[:n, :3], axis=1).max() < 0.3
+
+
+def _columns_of(cfg):
+    from mjx_preafford.collect import columns
+    return columns(cfg)
