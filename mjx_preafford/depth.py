@@ -132,18 +132,22 @@ def _load_array(path: pathlib.Path, name: str) -> np.ndarray:
         return z[z.files[0]]
 
 
+def _read_image_file(path, what: str) -> np.ndarray:
+    """A .npy / .npz (array named `what`, else the first) / .png image file, raw."""
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise CameraError(f"{what} file {path} does not exist")
+    if path.suffix in (".npy", ".npz"):
+        return _load_array(path, what)
+    if path.suffix == ".png":
+        return read_png(path)
+    raise CameraError(f"unsupported {what} file {path}: expected .npy, .npz or .png")
+
+
 def load_depth(path, scale: float | None = None) -> np.ndarray:
     """Depth image file -> (H, W) float32 metres. scale: metres per stored unit; default 1 for
     float arrays, 0.001 for integer ones (millimetre .png / .npy)."""
-    path = pathlib.Path(path)
-    if not path.exists():
-        raise CameraError(f"depth file {path} does not exist")
-    if path.suffix in (".npy", ".npz"):
-        raw = _load_array(path, "depth")
-    elif path.suffix == ".png":
-        raw = read_png(path)
-    else:
-        raise CameraError(f"unsupported depth file {path}: expected .npy, .npz or .png")
+    raw = _read_image_file(path, "depth")
     if scale is None:
         scale = 0.001 if np.issubdtype(raw.dtype, np.integer) else 1.0
     return (raw.astype(np.float64) * scale).astype(np.float32)
@@ -151,15 +155,7 @@ def load_depth(path, scale: float | None = None) -> np.ndarray:
 
 def load_mask(path) -> np.ndarray:
     """Mask file (.npy / .npz array "mask" / .png) -> (H, W) bool, nonzero = object."""
-    path = pathlib.Path(path)
-    if not path.exists():
-        raise CameraError(f"mask file {path} does not exist")
-    if path.suffix in (".npy", ".npz"):
-        raw = _load_array(path, "mask")
-    elif path.suffix == ".png":
-        raw = read_png(path)
-    else:
-        raise CameraError(f"unsupported mask file {path}: expected .npy, .npz or .png")
+    raw = _read_image_file(path, "mask")
     return raw.reshape(raw.shape[:2]) != 0 if raw.ndim == 2 else np.any(raw != 0, axis=-1)
 
 
