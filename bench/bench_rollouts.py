@@ -35,10 +35,10 @@ CATEGORY_FOR_GEOMS = {1: "phone", 4: "bottle", 8: "pot"}
 TOP = 0.75
 
 
-def build(geoms: int, representation: str, instances: int, primitive: str):
+def build(geoms: int, representation: str, instances: int, primitive: str, category: str | None = None):
     """The collector's world for the edge scene: objects of one signature, its simulator and
     its samplers (placements free or overhanging the edge; grasps on the surface, pushes)."""
-    cat = CATEGORY_FOR_GEOMS[geoms]
+    cat = category or CATEGORY_FOR_GEOMS[geoms]
     n = instances if representation == "boxes" else 1
     cfg = CollectConfig(task="grasp" if primitive == "grasp" else "pregrasp", scenes=("edge",), categories=(cat,),
                         instances=n, representation=representation, signature=geoms)
@@ -59,6 +59,8 @@ def main(argv=None):
     ap.add_argument("--representations", nargs="+", default=["boxes", "hulls"])
     ap.add_argument("--primitives", nargs="+", default=["push", "grasp"])
     ap.add_argument("--instances", type=int, default=8, help="objects per boxes bank")
+    ap.add_argument("--category", default=None, help="object category instead of phone / bottle / pot "
+                    "(its part count must fit each --geoms); e.g. can or mug for informative grasp labels")
     ap.add_argument("--c-episodes", type=int, default=512, help="episodes MuJoCo C replays per config")
     ap.add_argument("--max-batch-hulls", type=int, default=4096, help="largest batch timed for hulls")
     ap.add_argument("--budget-s", type=float, default=1e9, help="skip configs once this much time has passed")
@@ -72,7 +74,7 @@ def main(argv=None):
     for representation in args.representations:
         for geoms in args.geoms:
             for primitive in args.primitives:
-                world = build(geoms, representation, args.instances, primitive)
+                world = build(geoms, representation, args.instances, primitive, args.category)
                 sim, models = world.sim, world.models
                 for batch in args.batches:
                     if representation == "hulls" and batch > args.max_batch_hulls:
@@ -106,7 +108,7 @@ def main(argv=None):
                     # instance 0 labelled by MuJoCo C on the hull model.
                     vs_hulls = None
                     if representation == "boxes":
-                        hull_world = build(geoms, "hulls", 1, primitive)
+                        hull_world = build(geoms, "hulls", 1, primitive, args.category)
                         hull_models, hull_sim = hull_world.models, hull_world.sim
                         rows0 = np.flatnonzero(np.asarray(ep_c.object_id) == 0)
                         if len(rows0):
