@@ -13,7 +13,9 @@ needs, and commits them to a resumable zarr dataset (`dataset`).
 
 Determinism: batch b uses the key fold_in(key(seed), b) and host choices seeded by (seed, b);
 the quotas that steer them are part of each commit, so a resumed run continues exactly where
-an uninterrupted one would be.
+an uninterrupted one would be. On another number of devices the records are the same episodes
+with the same labels; states after gripper contact then agree to physical tolerance only
+(XLA rounds differently once the batch is split, and contact dynamics amplify it).
 """
 
 from __future__ import annotations
