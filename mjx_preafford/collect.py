@@ -246,7 +246,7 @@ def parse(argv=None) -> CollectConfig:
             raise SystemExit(f"--preset needs one of {', '.join(PRESETS)}")
         preset = argv[i + 1]
         del argv[i:i + 2]
-    return tyro.cli(CollectConfig, default=PRESETS[preset], args=argv,
+    return tyro.cli(CollectConfig, default=PRESETS[preset], args=argv, prog="python -m mjx_preafford.collect",
                     description=__doc__.split("\n\n")[0] + f" Presets (--preset): {', '.join(PRESETS)}.")
 
 
