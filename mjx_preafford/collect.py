@@ -192,7 +192,7 @@ def collect(cfg: CollectConfig) -> dict:
         if bar is not None:
             rate = (counts["episodes"] - episodes0) / (time.perf_counter() - start)
             bar.update(_stored(counts) - bar.n)
-            bar.set_postfix(rollouts_s=f"{rate:.0f}", invalid=counts["invalid"], scene=scene)
+            bar.set_postfix(rollouts_s=f"{rate:.1f}", invalid=counts["invalid"], scene=scene)
     if bar is not None:
         bar.close()
     summary = summarize(counts, quotas)
