@@ -20,7 +20,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from mjx_preafford.sim.kinematics import look_rotation, mat_to_euler_zyx, quat_to_mat
+from mjx_preafford.sim.kinematics import look_rotation, mat_to_euler_zyx, mat_to_quat, quat_to_mat
 
 # Unit directions toward each feature (placement.FEATURES order: edge +x, wall -x, slope +y, slot -y).
 FEATURE_DIRECTIONS = jnp.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
@@ -76,11 +76,10 @@ def start_is_clear(p2, rot, boxes_world, table_top: float, back: float = START_B
 
 def boxes_in_world(boxes, pos, quat):
     """Object-frame boxes (K, 10) moved to the object pose. -> (K, 10)."""
-    from mjx_preafford.placement import _mat_to_quat
     r = quat_to_mat(quat)
     centre = boxes[:, :3] @ r.T + pos
     rots = jnp.einsum("ij,kjl->kil", r, quat_to_mat(boxes[:, 3:7]))
-    return jnp.concatenate([centre, jax.vmap(_mat_to_quat)(rots), boxes[:, 7:10]], axis=1)
+    return jnp.concatenate([centre, jax.vmap(mat_to_quat)(rots), boxes[:, 7:10]], axis=1)
 
 
 def sample_grasp(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: jnp.ndarray,

@@ -27,6 +27,7 @@ import trimesh
 
 from mjx_preafford.objects.record import ObjectAsset
 from mjx_preafford.scene import SceneFeatures
+from mjx_preafford.sim.kinematics import mat_to_quat
 
 FEATURES = ("edge", "wall", "slope", "slot")
 CLEARANCE = 5e-4  # m between the dropped object and the scenery
@@ -111,20 +112,6 @@ def _rot_x(a):
 def _rot_y(a):
     c, s = jnp.cos(a), jnp.sin(a)
     return jnp.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _mat_to_quat(r):
-    """Rotation (3, 3) -> quaternion (4,) wxyz (Shepperd's method, branch-free via argmax)."""
-    t = jnp.trace(r)
-    cands = jnp.stack([
-        jnp.array([1.0 + t, r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]),
-        jnp.array([r[2, 1] - r[1, 2], 1.0 + r[0, 0] - r[1, 1] - r[2, 2], r[0, 1] + r[1, 0], r[0, 2] + r[2, 0]]),
-        jnp.array([r[0, 2] - r[2, 0], r[0, 1] + r[1, 0], 1.0 - r[0, 0] + r[1, 1] - r[2, 2], r[1, 2] + r[2, 1]]),
-        jnp.array([r[1, 0] - r[0, 1], r[0, 2] + r[2, 0], r[1, 2] + r[2, 1], 1.0 - r[0, 0] - r[1, 1] + r[2, 2]]),
-    ])
-    q = cands[jnp.argmax(jnp.array([t, r[0, 0], r[1, 1], r[2, 2]]))]
-    q = q / jnp.linalg.norm(q)
-    return q * jnp.sign(q[0] + 1e-12)
 
 
 def _drop(f: SceneFeatures, rot, points, xy):
@@ -216,4 +203,4 @@ def sample_pose(key: jax.Array, f: SceneFeatures, points: jnp.ndarray, mode: str
         rot = jnp.where(free, yaw_rot, rot)
         pos = jnp.where(free, free_pos, pos)
         feature = jnp.where(free, -1, feature)
-    return Pose(pos, _mat_to_quat(rot), feature)
+    return Pose(pos, mat_to_quat(rot), feature)

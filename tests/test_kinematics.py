@@ -5,7 +5,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mjx_preafford.sim.kinematics import (approach_axis, euler_zyx_to_mat, look_rotation, mat_to_euler_zyx,
-                                          quat_angle, quat_to_mat)
+                                          mat_to_quat, quat_angle, quat_to_mat)
 
 
 def test_euler_matches_scipy_intrinsic_zyx():
@@ -23,6 +23,8 @@ def test_quaternions_match_scipy():
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     ref = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
     np.testing.assert_allclose(np.asarray(quat_to_mat(jnp.asarray(q, jnp.float32))), ref, atol=1e-5)
+    back = np.stack([np.asarray(mat_to_quat(jnp.asarray(r, jnp.float32))) for r in ref])
+    np.testing.assert_allclose(back, q * np.sign(q[:, :1]), atol=1e-5)  # w >= 0 form
     r1, r2 = Rotation.from_quat(q[:16, [1, 2, 3, 0]]), Rotation.from_quat(q[16:, [1, 2, 3, 0]])
     angle = (r1.inv() * r2).magnitude()
     np.testing.assert_allclose(np.asarray(quat_angle(jnp.asarray(q[:16]), jnp.asarray(q[16:]))), angle, atol=1e-3)

@@ -42,11 +42,6 @@ def quat_angle(q1: jnp.ndarray, q2: jnp.ndarray) -> jnp.ndarray:
     return 2.0 * jnp.arccos(dot)
 
 
-def yaw_quat(yaw: jnp.ndarray) -> jnp.ndarray:
-    """Rotation about +z by yaw (rad) as a quaternion (..., 4)."""
-    return jnp.stack([jnp.cos(yaw / 2), jnp.zeros_like(yaw), jnp.zeros_like(yaw), jnp.sin(yaw / 2)], -1)
-
-
 def mat_to_euler_zyx(rot: jnp.ndarray) -> jnp.ndarray:
     """Rotation (..., 3, 3) -> intrinsic z-y-x Euler angles (yaw, pitch, roll) (..., 3) rad.
 
@@ -69,3 +64,17 @@ def look_rotation(approach: jnp.ndarray, opening: jnp.ndarray) -> jnp.ndarray:
     y = y / jnp.linalg.norm(y, axis=-1, keepdims=True)
     x = jnp.cross(y, z)
     return jnp.stack([x, y, z], -1)
+
+
+def mat_to_quat(r: jnp.ndarray) -> jnp.ndarray:
+    """Rotation (3, 3) -> quaternion (4,) wxyz (Shepperd's method, branch-free via argmax)."""
+    t = jnp.trace(r)
+    cands = jnp.stack([
+        jnp.array([1.0 + t, r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]),
+        jnp.array([r[2, 1] - r[1, 2], 1.0 + r[0, 0] - r[1, 1] - r[2, 2], r[0, 1] + r[1, 0], r[0, 2] + r[2, 0]]),
+        jnp.array([r[0, 2] - r[2, 0], r[0, 1] + r[1, 0], 1.0 - r[0, 0] + r[1, 1] - r[2, 2], r[1, 2] + r[2, 1]]),
+        jnp.array([r[1, 0] - r[0, 1], r[0, 2] + r[2, 0], r[1, 2] + r[2, 1], 1.0 - r[0, 0] - r[1, 1] + r[2, 2]]),
+    ])
+    q = cands[jnp.argmax(jnp.array([t, r[0, 0], r[1, 1], r[2, 2]]))]
+    q = q / jnp.linalg.norm(q)
+    return q * jnp.sign(q[0] + 1e-12)

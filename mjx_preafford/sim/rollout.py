@@ -314,8 +314,3 @@ def carry_action(action: jnp.ndarray, pos0, quat0, pos1, quat1, kind: str) -> jn
         turned = turned * jnp.linalg.norm(action[3:5]) / jnp.maximum(jnp.linalg.norm(turned), 1e-9)
         return jnp.concatenate([point, turned])
     return jnp.concatenate([point, mat_to_euler_zyx(rel @ euler_zyx_to_mat(action[3:6]))])
-
-
-def object_rotation(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of object quaternions, on the host (numpy)."""
-    return np.asarray(quat_to_mat(jnp.asarray(quat)))
