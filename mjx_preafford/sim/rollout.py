@@ -204,14 +204,16 @@ class Simulator:
         d = mjx.forward(model, d.replace(qpos=q0, qvel=v0, ctrl=self.ctrl(plan, 0.0)))
         con = d._impl.contact
         gripper_contact = jnp.any(_pair_mask(con.geom, gripper, np.concatenate([scenery, obj])) & (con.dist < 0))
+        # MJX allocates contact slots statically (one per candidate geom pair, same order every
+        # step), so which slots pair the gripper with a wall or slope is known once, here.
+        unsafe_slots = _pair_mask(con.geom, gripper, idx.feature_geoms)
         snap_steps = jnp.asarray(snaps)
         snapshots = jnp.where((snap_steps == 0)[:, None], q0[None], jnp.zeros((len(snaps), self.nq)))
 
         def body(carry, i):
             d, snapshots, nonfinite, unstable, unsafe = carry
             d = mjx.step(model, d.replace(ctrl=self.ctrl(plan, i * self.dt)))
-            c = d._impl.contact
-            unsafe |= jnp.any(_pair_mask(c.geom, gripper, idx.feature_geoms) & (c.dist < 0))
+            unsafe |= jnp.any(unsafe_slots & (d._impl.contact.dist < 0))
             nonfinite |= ~(jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel)))
             unstable |= jnp.any(jnp.abs(d.qvel) > MAX_SPEED)
             snapshots = jnp.where((snap_steps == i + 1)[:, None], d.qpos[None], snapshots)
