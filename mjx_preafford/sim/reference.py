@@ -80,8 +80,8 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
         mujoco.mj_forward(m, d)
         penetration.append(max([0.0] + [-float(c.dist) for c in _contacts(d, obj, scenery)]))
         states.append(_get_state(m, d))
-    ctrl_home = np.stack([mujoco.MjData(batch_models[0]).ctrl * 0 + _home_ctrl(sim)] * n)[:, None]
-    settle = _rollout(batch_models, states, np.repeat(ctrl_home, sim.settle_steps, axis=1), nthread, clock)
+    ctrl_home = np.broadcast_to(_home_ctrl(sim), (n, sim.settle_steps, sim.nu))
+    settle = _rollout(batch_models, states, ctrl_home, nthread, clock)
     nq, nv = sim.nq, batch_models[0].nv
     settled = settle[:, -1]
     o = idx.object_qpos
