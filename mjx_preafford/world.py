@@ -95,18 +95,21 @@ class World:
             return ep
         return jax.device_put(ep, NamedSharding(self.mesh, PartitionSpec("batch")))
 
-    def clouds(self, key, ids, pos, quat, cams, n_points: int, resolution: int) -> np.ndarray:
-        """Point clouds (B, n_points, 4) float16 of the objects at these poses, seen by a
-        resolution x resolution camera (fovy 35 deg) at the poses `cams`."""
+    def render(self, key, ids, pos, quat, cams, n_points: int, resolution: int):
+        """PointClouds (leading axis B) of the objects ids (B,) at poses pos (B, 3), quat (B, 4),
+        seen by a resolution x resolution camera (fovy 35 deg) at the poses `cams`."""
         intrinsics = Intrinsics(resolution, resolution, 35.0)
         if resolution not in self._banks:  # surface samples dense enough for this resolution
             self._banks[resolution] = (make_object_bank(self.objects, intrinsics=intrinsics),
                                        make_scene_bank([self.scene]))
         obj_bank, scene_bank = self._banks[resolution]
         keys = jax.random.split(key, len(ids))
-        cloud = render_clouds(obj_bank, scene_bank, jnp.asarray(ids), jnp.zeros(len(ids), jnp.int32), pos, quat, cams,
-                              keys, intrinsics=intrinsics, config=CloudConfig.for_points(n_points), batch_size=64)
-        return np.asarray(cloud.points, np.float16)
+        return render_clouds(obj_bank, scene_bank, jnp.asarray(ids), jnp.zeros(len(ids), jnp.int32), pos, quat, cams,
+                             keys, intrinsics=intrinsics, config=CloudConfig.for_points(n_points), batch_size=64)
+
+    def clouds(self, key, ids, pos, quat, cams, n_points: int, resolution: int) -> np.ndarray:
+        """`render`'s points (B, n_points, 4) as float16 (what a dataset stores)."""
+        return np.asarray(self.render(key, ids, pos, quat, cams, n_points, resolution).points, np.float16)
 
 
 def build_world(scene: str, objects: list[ObjectAsset], cfg: CollectConfig, categories: tuple[str, ...]) -> World:

@@ -1,0 +1,146 @@
+"""PreAfford inference on point clouds (paper Sec. III-D): pure, jit-able, batched.
+
+Both modules act the same way on a cloud (B, N, 4) (xyz in its cloud frame, object flag):
+one backbone pass gives the affordance map; the `top_points` object points of highest
+affordance each get `proposals` cVAE samples (z ~ N(0, I)); the critic scores every
+(point, proposal) pair. From those scores:
+
+  grasp module: `score` = the mean C2 over all pairs (the graspability of the scene, used by
+    the necessity check `score >= necessity_threshold` and to stop the closed loop), and the
+    grasp to execute = the argmax pair;
+  push module: the push to execute = the argmax C1 pair.
+
+Baselines of the paper's Table II that change one choice of the push module:
+  random direction: the affordance-chosen point, the direction uniform in the plane, the
+    length of the chosen proposal (ablates the proposal network);
+  centre point: the object point nearest the centroid of the object points, pushed with the
+    best-scored proposal there (ablates the affordance network).
+
+Everything is in the cloud frame (frames.py converts to world actions). Parameters are
+explicit arguments; configurations are static (hashable frozen dataclasses).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from mjx_preafford.networks import ModuleNetConfig, ModuleNets
+from mjx_preafford.pointnet2 import gather_points
+
+PUSH_METHODS = ("preafford", "random_direction", "center_point")
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicyConfig:
+    """Inference settings (the original: 10 points x 10 proposals; threshold 0.8).
+
+    top_points: object points of highest affordance considered; proposals: cVAE samples per
+    point; necessity_threshold: mean-C2 score at or above which no push is needed;
+    max_pushes: closed-loop push steps before the grasp is tried regardless.
+    """
+
+    top_points: int = 10
+    proposals: int = 10
+    necessity_threshold: float = 0.8
+    max_pushes: int = 3
+
+    def __post_init__(self):
+        for name in ("top_points", "proposals", "max_pushes"):
+            if getattr(self, name) < (0 if name == "max_pushes" else 1):
+                raise ValueError(f"PolicyConfig.{name} must be positive, got {getattr(self, name)}")
+        if not 0.0 <= self.necessity_threshold <= 1.0:
+            raise ValueError(f"necessity_threshold must lie in [0, 1], got {self.necessity_threshold}")
+
+
+class Proposals(NamedTuple):
+    """Scored proposals of one module. idx (B, K) cloud rows of the candidate points;
+    actions (B, K, P, A) cloud-frame actions; scores (B, K, P) critic scores (C2 in [0, 1] or
+    C1); affordance (B, N) the map (non-object rows -1)."""
+
+    idx: jnp.ndarray
+    actions: jnp.ndarray
+    scores: jnp.ndarray
+    affordance: jnp.ndarray
+
+
+class Choice(NamedTuple):
+    """One action per cloud: idx (B,) its contact row, point (B, 3) m, action (B, A), score (B,)."""
+
+    idx: jnp.ndarray
+    point: jnp.ndarray
+    action: jnp.ndarray
+    score: jnp.ndarray
+
+
+def affordance_map(net: ModuleNetConfig, params, points):
+    """(B, N, 4) -> features (B, N, F) and the affordance (B, N), -1 on environment rows."""
+    model = ModuleNets(net)
+    xyz, flag = points[..., :3], points[..., 3]
+    feats = model.apply(params, xyz, flag, method=ModuleNets.features)
+    aff = model.apply(params, feats, xyz, method=ModuleNets.affordance_map)
+    return feats, jnp.where(flag > 0.5, aff, -1.0)
+
+
+def score_at(net: ModuleNetConfig, params, feats, xyz, idx, key, n: int):
+    """cVAE proposals and their critic scores at cloud rows idx (B, K).
+    -> actions (B, K, n, A), scores (B, K, n)."""
+    model = ModuleNets(net)
+    f_s, p = gather_points(feats, idx), gather_points(xyz, idx)  # (B, K, F), (B, K, 3)
+    acts = model.apply(params, f_s, p, key, n, method=ModuleNets.sample)
+    rep = lambda x: jnp.broadcast_to(x[..., None, :], x.shape[:-1] + (n, x.shape[-1]))  # noqa: E731
+    return acts, model.apply(params, rep(f_s), rep(p), acts, method=ModuleNets.critic_score)
+
+
+def propose(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig) -> Proposals:
+    """Top-affordance object points, their proposals and critic scores (module docstring)."""
+    feats, aff = affordance_map(net, params, points)
+    _, idx = jax.lax.top_k(aff, cfg.top_points)
+    acts, scores = score_at(net, params, feats, points[..., :3], idx, key, cfg.proposals)
+    return Proposals(idx.astype(jnp.int32), acts, scores, aff)
+
+
+def best(points, prop: Proposals) -> Choice:
+    """The argmax (point, proposal) pair of each cloud."""
+    b, k, p = prop.scores.shape
+    flat = jnp.argmax(prop.scores.reshape(b, k * p), axis=-1)
+    ki, pi = flat // p, flat % p
+    rows = jnp.arange(b)
+    idx = prop.idx[rows, ki]
+    return Choice(idx, points[rows, idx, :3], prop.actions[rows, ki, pi], prop.scores[rows, ki, pi])
+
+
+def grasp_score(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig):
+    """Graspability (B,) = mean C2 over the top points' proposals, and the best grasp (Choice)."""
+    prop = propose(net, params, points, key, cfg)
+    return jnp.mean(prop.scores, axis=(1, 2)), best(points, prop)
+
+
+def centroid_row(points):
+    """(B, N, 4) -> (B,) the object row nearest the centroid of the object rows."""
+    obj = points[..., 3] > 0.5
+    w = obj.astype(points.dtype)
+    centre = jnp.sum(points[..., :3] * w[..., None], 1) / jnp.maximum(jnp.sum(w, 1), 1.0)[:, None]
+    d2 = jnp.where(obj, jnp.sum((points[..., :3] - centre[:, None]) ** 2, -1), jnp.inf)
+    return jnp.argmin(d2, axis=-1).astype(jnp.int32)
+
+
+def choose_push(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig, method: str = "preafford") -> Choice:
+    """The push (cloud frame: action (B, 2) = (dx, dy) m) of `method` (PUSH_METHODS)."""
+    if method not in PUSH_METHODS:
+        raise ValueError(f"push method must be one of {PUSH_METHODS}, got {method!r}")
+    k_prop, k_dir = jax.random.split(key)
+    if method == "center_point":
+        feats, _ = affordance_map(net, params, points)
+        idx = centroid_row(points)[:, None]
+        acts, scores = score_at(net, params, feats, points[..., :3], idx, k_prop, cfg.proposals)
+        return best(points, Proposals(idx, acts, scores, jnp.zeros(points.shape[:2])))
+    choice = best(points, propose(net, params, points, k_prop, cfg))
+    if method == "random_direction":
+        angle = jax.random.uniform(k_dir, choice.score.shape, minval=-jnp.pi, maxval=jnp.pi)
+        length = jnp.linalg.norm(choice.action, axis=-1)
+        choice = choice._replace(action=jnp.stack([jnp.cos(angle), jnp.sin(angle)], -1) * length[:, None])
+    return choice

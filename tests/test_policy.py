@@ -1,0 +1,147 @@
+"""Inference choices (policy.py), frame conversions (frames.py) and relay labels (relay.py),
+against numpy references and hand-computed numbers. Smoke-sized, untrained networks."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_preafford import frames, policy, relay
+from mjx_preafford.camera import look_at, world_to_base
+from mjx_preafford.networks import ModuleNetConfig, init_params, rotation_6d_to_matrix
+from mjx_preafford.sim.kinematics import euler_zyx_to_mat
+
+B, N = 3, 128
+CFG = policy.PolicyConfig(top_points=5, proposals=4)
+
+
+@pytest.fixture(scope="module")
+def nets():
+    g, p = ModuleNetConfig.smoke("grasp"), ModuleNetConfig.smoke("push")
+    return (g, init_params(g, jax.random.key(0))), (p, init_params(p, jax.random.key(1)))
+
+
+def _clouds(seed=0):
+    rng = np.random.default_rng(seed)
+    xyz = rng.uniform(-0.5, 0.5, (B, N, 3)).astype(np.float32)
+    flag = np.zeros((B, N), np.float32)
+    flag[:, : N // 4] = 1.0  # object rows first, as the renderer writes them
+    return jnp.asarray(np.concatenate([xyz, flag[..., None]], -1))
+
+
+def test_best_is_the_numpy_argmax(nets):
+    (g, pg), _ = nets
+    pts = _clouds()
+    prop = policy.propose(g, pg, pts, jax.random.key(3), CFG)
+    assert prop.scores.shape == (B, 5, 4) and prop.actions.shape == (B, 5, 4, 6)
+    choice = policy.best(pts, prop)
+    s = np.asarray(prop.scores)
+    for b in range(B):
+        k, p = np.unravel_index(np.argmax(s[b]), s[b].shape)
+        assert choice.idx[b] == prop.idx[b, k]
+        np.testing.assert_allclose(choice.score[b], s[b, k, p])
+        np.testing.assert_allclose(choice.action[b], prop.actions[b, k, p])
+        np.testing.assert_allclose(choice.point[b], pts[b, prop.idx[b, k], :3])
+
+
+def test_candidates_are_top_affordance_object_points(nets):
+    (g, pg), _ = nets
+    pts = _clouds(1)
+    prop = policy.propose(g, pg, pts, jax.random.key(0), CFG)
+    aff = np.asarray(prop.affordance)
+    assert np.all(aff[:, N // 4:] == -1.0) and np.all((aff[:, : N // 4] >= 0) & (aff[:, : N // 4] <= 1))
+    for b in range(B):
+        expect = np.argsort(-aff[b], kind="stable")[:5]
+        assert set(np.asarray(prop.idx[b]).tolist()) == set(expect.tolist())
+        assert np.all(np.asarray(prop.idx[b]) < N // 4)
+
+
+def test_grasp_score_is_mean_c2_and_in_unit_interval(nets):
+    (g, pg), _ = nets
+    pts, key = _clouds(2), jax.random.key(5)
+    score, choice = policy.grasp_score(g, pg, pts, key, CFG)
+    prop = policy.propose(g, pg, pts, key, CFG)
+    np.testing.assert_allclose(score, np.asarray(prop.scores).mean(axis=(1, 2)), rtol=1e-6)
+    assert np.all((np.asarray(score) >= 0) & (np.asarray(score) <= 1))
+    assert np.all(np.asarray(choice.score) >= np.asarray(score))  # the best is at least the mean
+    r = rotation_6d_to_matrix(choice.action)  # proposals are proper rotations
+    np.testing.assert_allclose(np.asarray(r @ jnp.swapaxes(r, -1, -2)), np.broadcast_to(np.eye(3), (B, 3, 3)),
+                               atol=1e-5)
+
+
+def test_push_baselines(nets):
+    _, (p, pp) = nets
+    pts, key = _clouds(3), jax.random.key(7)
+    pre = policy.choose_push(p, pp, pts, key, CFG, "preafford")
+    rnd = policy.choose_push(p, pp, pts, key, CFG, "random_direction")
+    # Random direction keeps the affordance point and the proposal's length, not its direction.
+    np.testing.assert_array_equal(rnd.idx, pre.idx)
+    np.testing.assert_allclose(np.linalg.norm(rnd.action, axis=-1), np.linalg.norm(pre.action, axis=-1), rtol=1e-5)
+    assert not np.allclose(rnd.action, pre.action)
+    cen = policy.choose_push(p, pp, pts, key, CFG, "center_point")
+    x = np.asarray(pts)
+    for b in range(B):
+        obj = x[b, x[b, :, 3] > 0.5, :3]
+        expect = np.argmin(np.linalg.norm(obj - obj.mean(0), axis=1))
+        assert cen.idx[b] == expect
+    with pytest.raises(ValueError, match="push method"):
+        policy.choose_push(p, pp, pts, key, CFG, "sideways")
+
+
+def test_policy_config_errors():
+    with pytest.raises(ValueError, match="top_points"):
+        policy.PolicyConfig(top_points=0)
+    with pytest.raises(ValueError, match="necessity_threshold"):
+        policy.PolicyConfig(necessity_threshold=1.5)
+
+
+def _frame():
+    cam = look_at(jnp.array([1.9, -1.2, 2.1]), jnp.array([0.05, 0.1, 0.78]))
+    return world_to_base(cam), jnp.array([0.05, 0.1, 0.78])
+
+
+def test_frames_round_trip_and_numpy_reference():
+    rot, origin = _frame()
+    r, o = np.asarray(rot, np.float64), np.asarray(origin, np.float64)
+    assert np.allclose(r[2], [0, 0, 1], atol=1e-6)  # gravity aligned: pushes stay planar
+    push = jnp.array([0.12, -0.03, 0.76, 0.08, -0.05])
+    p1, d = frames.push_to_cloud(rot, origin, push)
+    np.testing.assert_allclose(p1, r @ (np.asarray(push[:3]) - o), atol=1e-6)
+    np.testing.assert_allclose(d, (r @ np.array([0.08, -0.05, 0.0]))[:2], atol=1e-6)
+    np.testing.assert_allclose(frames.push_to_world(rot, origin, p1, d), push, atol=1e-6)
+    grasp = jnp.array([0.02, 0.04, 0.80, 0.7, -0.4, 1.1])
+    p2, r6 = frames.grasp_to_cloud(rot, origin, grasp)
+    world_rot = np.asarray(euler_zyx_to_mat(grasp[3:]))
+    np.testing.assert_allclose(rotation_6d_to_matrix(r6), r @ world_rot, atol=1e-5)
+    np.testing.assert_allclose(frames.grasp_to_world(rot, origin, p2, r6), grasp, atol=1e-5)
+
+
+def test_nearest_object_point_matches_numpy():
+    pts = np.asarray(_clouds(4))
+    q = np.random.default_rng(0).uniform(-0.5, 0.5, (B, 3)).astype(np.float32)
+    idx, dist = frames.nearest_object_point(jnp.asarray(pts), jnp.asarray(q))
+    for b in range(B):
+        d = np.linalg.norm(pts[b, :, :3] - q[b], axis=1)
+        d[pts[b, :, 3] < 0.5] = np.inf
+        assert idx[b] == np.argmin(d)
+        np.testing.assert_allclose(dist[b], d.min(), rtol=1e-5)
+    env_only = jnp.asarray(pts).at[..., 3].set(0.0)
+    _, dist = frames.nearest_object_point(env_only, jnp.asarray(q))
+    assert np.all(np.asarray(dist) >= frames.FAR)
+
+
+def test_relay_target_hand_computed():
+    cfg = relay.RelayConfig(displacement_scale=0.5, rotation_scale=math.pi / 2)
+    t, p_d, p_r, p_s = relay.relay_target(jnp.array([0.2, 0.2, 0.9]), jnp.array([0.9, 0.9, 0.1]),
+                                          jnp.array([[0.3, 0.4, 0.1], [0.0, 0.0, 0.0], [0.1, 0.0, 0.0]]),
+                                          jnp.array([math.pi / 2, 0.0, 0.0]),
+                                          jnp.array([False, True, False]), jnp.array([False, False, False]), cfg)
+    # row 0: |d_xy| = 0.5 -> p_d = e^-1; rotation pi/2 -> p_r = e^-1; gain 0.7
+    np.testing.assert_allclose(t[0], math.exp(-2) * 0.7, rtol=1e-6)
+    assert float(t[1]) == 0.0 and float(p_s[1]) == 0.0  # fell off the table: no credit
+    np.testing.assert_allclose(t[2], math.exp(-0.2) * -0.8, rtol=1e-6)  # a push that spoils a grasp
+    assert float(p_d[1]) == 1.0 and float(p_r[1]) == 1.0
+    with pytest.raises(ValueError, match="positive"):
+        relay.RelayConfig(displacement_scale=0.0)
