@@ -231,8 +231,10 @@ def main(argv=None):
             rows += t_rows
         except ImportError as e:
             torch_note = f"torch skipped: not installed ({e})"
-        except RuntimeError as e:  # e.g. CUDA out of memory: report, keep the JAX numbers
-            torch_note = f"torch failed: {str(e).splitlines()[0][:200]}"
+        except Exception as e:  # e.g. CUDA out of memory: report, keep the JAX numbers
+            import traceback
+            traceback.print_exc()
+            torch_note = f"torch failed: {type(e).__name__}: {str(e).splitlines()[0][:200]}"
     j_rows, devices["jax"] = bench_jax(cfg, train, batch_np, args.steps, args.warmup)
     rows = j_rows + rows
     for r in rows:

@@ -20,9 +20,10 @@ python3 -c "import jax, mujoco; print('jax', jax.__version__, jax.devices(), 'mu
 for b in $which; do
   case $b in
     rollouts) timeout ${ROLLOUT_TIMEOUT:-420} python3 bench/bench_rollouts.py --budget-s ${ROLLOUT_BUDGET:-330} ${ROLLOUT_ARGS:---geoms 1 4 8 --batches 4096} --json "$OUT/rollouts.json" 2>&1 | grep -v "import warp" | tee "$OUT/rollouts.log" ;;
-    camera)   [ -f bench/bench_camera.py ] && timeout ${CAM_TIMEOUT:-120} python3 bench/bench_camera.py ${CAMERA_ARGS:-} --json "$OUT/camera.json" 2>&1 | tee "$OUT/camera.log" ;;
+    camera)   [ -f bench/bench_camera.py ] && timeout ${CAM_TIMEOUT:-120} python3 bench/bench_camera.py ${CAMERA_ARGS:---compare-ray} --json "$OUT/camera.json" 2>&1 | tee "$OUT/camera.log" ;;
+    networks-smoke) [ -f bench/bench_networks.py ] && timeout 120 python3 bench/bench_networks.py --smoke 2>&1 | tee "$OUT/networks_smoke.log" ;;
     networks) [ -f bench/bench_networks.py ] && timeout ${NET_TIMEOUT:-180} python3 bench/bench_networks.py ${NET_ARGS:-} --json "$OUT/networks.json" 2>&1 | tee "$OUT/networks.log" ;;
-    collect)  [ -f bench/bench_collect.py ] && timeout 300 python3 bench/bench_collect.py --json "$OUT/collect.json" 2>&1 | tee "$OUT/collect.log" ;;
+    collect)  [ -f bench/bench_collect.py ] && timeout ${COLLECT_TIMEOUT:-300} python3 bench/bench_collect.py ${COLLECT_ARGS:-} --json "$OUT/collect.json" 2>&1 | tee "$OUT/collect.log" ;;
     *) echo "unknown benchmark $b" ;;
   esac
 done
