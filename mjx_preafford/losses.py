@@ -81,15 +81,16 @@ def l1_loss(pred: jax.Array, target: jax.Array,
     return weighted_mean(jnp.abs(pred - target), weight)
 
 
-def critic_loss(critic_out: jax.Array, target: jax.Array, kind: str) -> jax.Array:
-    """Critic loss ``(B,), (B,) -> ()``.
+def critic_loss(critic_out: jax.Array, target: jax.Array, kind: str,
+                weight: Optional[jax.Array] = None) -> jax.Array:
+    """Critic loss ``(B,), (B,) -> ()``, a ``weight (B,)``-weighted mean if given.
 
     Grasp (C2, eq. 6): BCE of the logit vs the success label in {0, 1}.
     Push (C1, eq. 7): L1 between the (unsquashed) output and the relay target.
     """
     if kind == "grasp":
-        return jnp.mean(bce_with_logits(critic_out, target))
-    return l1_loss(critic_out, target)
+        return weighted_mean(bce_with_logits(critic_out, target), weight)
+    return l1_loss(critic_out, target, weight)
 
 
 def push_geometric_loss(pred: jax.Array, target: jax.Array,
@@ -141,9 +142,11 @@ def affordance_target(critic_scores: jax.Array) -> jax.Array:
     return jax.lax.stop_gradient(jnp.mean(critic_scores, axis=-1))
 
 
-def affordance_loss(pred: jax.Array, target: jax.Array) -> jax.Array:
-    """L1 between predicted affordance ``(B,)`` in [0, 1] and its target ``(B,)``."""
-    return l1_loss(pred, jax.lax.stop_gradient(target))
+def affordance_loss(pred: jax.Array, target: jax.Array,
+                    weight: Optional[jax.Array] = None) -> jax.Array:
+    """L1 between predicted affordance ``(B,)`` in [0, 1] and its target ``(B,)``
+    (a ``weight (B,)``-weighted mean if given)."""
+    return l1_loss(pred, jax.lax.stop_gradient(target), weight)
 
 
 # --------------------------------------------------------------------------- #
@@ -213,8 +216,10 @@ def make_loss_fn(config: ModuleNetConfig, train: TrainConfig = TrainConfig()) ->
       * ``contact_idx (B,)`` int32: index of the contact point p in the cloud;
       * ``action (B, A)``: push (dx, dy) metres / grasp 6-D rotation;
       * ``target (B,)``: grasp success label {0, 1} / push relay target (real);
+      * optional ``weight (B,)``: per-sample weight of every term (0 masks a
+        sample out, e.g. one whose contact is off the cloud); default all 1;
       * optional ``proposal_weight (B,)``: which samples train the cVAE
-        (e.g. the successful ones); default all;
+        (e.g. the successful ones), multiplied by ``weight``; default all;
       * optional ``affordance_target (B,)``: replaces the critic-based eq. 10
         target (precomputed targets, tests);
       * optional ``valid (B, N)`` bool: padding mask.
@@ -235,16 +240,19 @@ def make_loss_fn(config: ModuleNetConfig, train: TrainConfig = TrainConfig()) ->
         f_s = gather_points(feats, idx)  # (B, F): backbone feature at p
         p = gather_points(xyz, idx)  # (B, 3)
         k_z, k_aff = jax.random.split(key)
+        sw = batch.get("weight")  # None: unweighted, exactly as before
         metrics, total = {}, 0.0
         if "critic" in train.terms:
             out = apply(params, ModuleNets.critic, f_s, p, batch["action"])
-            metrics["critic"] = critic_loss(out, batch["target"], kind)
+            metrics["critic"] = critic_loss(out, batch["target"], kind, sw)
             total = total + w.critic * metrics["critic"]
         if "proposal" in train.terms:
             mu, logvar = apply(params, ModuleNets.encode, f_s, p, batch["action"])
             z = mu + jnp.exp(0.5 * logvar) * jax.random.normal(k_z, mu.shape)
             recon = apply(params, ModuleNets.decode_raw, f_s, p, z)
             pw = batch.get("proposal_weight")
+            if sw is not None:
+                pw = sw if pw is None else pw * sw
             geo = proposal_geometric_loss(recon, batch["action"], kind, w.push_power)
             metrics["geometric"] = weighted_mean(geo, pw)
             metrics["kl"] = weighted_mean(kl_divergence(mu, logvar), pw)
@@ -260,7 +268,7 @@ def make_loss_fn(config: ModuleNetConfig, train: TrainConfig = TrainConfig()) ->
                                sg(f_s)[:, None, :].repeat(n, 1), p[:, None].repeat(n, 1), acts)
                 tgt = affordance_target(scores)
             pred = apply(params, ModuleNets.affordance, f_s, p)
-            metrics["affordance"] = affordance_loss(pred, tgt)
+            metrics["affordance"] = affordance_loss(pred, tgt, sw)
             total = total + w.affordance * metrics["affordance"]
         metrics["loss"] = total
         return total, metrics
