@@ -1,0 +1,338 @@
+"""`python -m mjx_preafford.train`: train one PreAfford module on a collected dataset.
+
+Imperative shell around pure, jit-compiled pieces: batches from `samples` (render + frames),
+`losses.make_train_step` (backbone, critic, cVAE proposal and affordance jointly), orbax
+checkpoints from `checkpoint`. The host picks record indices; everything else runs on device.
+
+  python -m mjx_preafford.train --task grasp --data runs/grasp --out runs/train_grasp
+  python -m mjx_preafford.train --task pregrasp --data runs/pregrasp --relay runs/relay --out runs/train_push
+  python -m mjx_preafford.train --preset smoke --data runs/smoke --out runs/train_smoke    # CPU, minutes
+
+Output folder: metrics.jsonl (one JSON line per train step and per evaluation), state/ (the
+two newest resumable training states), final/ (the trained module, `checkpoint.load_module`).
+A run started again on the same --out resumes from its newest state, and then continues exactly
+as the uninterrupted run would (same batches, same keys): step s uses fold_in(key, s) and the
+sampler's numpy Generator state is part of the checkpoint. Resuming needs the same config (all
+but --steps and the logging / evaluation / checkpoint cadence); --steps may grow.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+
+from mjx_preafford import checkpoint, samples
+from mjx_preafford.errors import PreAffordError
+from mjx_preafford.losses import TrainConfig, init_train_state, make_loss_fn, make_train_step, weighted_mean
+from mjx_preafford.networks import ModuleNetConfig, ModuleNets
+from mjx_preafford.pointnet2 import gather_points
+
+GPU_BATCH, CPU_BATCH = 64, 8
+# Fields that change nothing in the trained parameters: free to differ on resume.
+_RUN_ONLY = ("out", "steps", "eval_every", "checkpoint_every", "log_every", "val_batches", "progress")
+_COMPILED: dict = {}  # (net, train) -> jitted (train step, eval): tests and notebooks reuse them
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainRunConfig:
+    """Train the grasp module (C2, A2, proposal) or the pre-grasp module (C1, A1, proposal)."""
+
+    task: Literal["grasp", "pregrasp"] = "grasp"
+    """grasp: success labels of a grasp dataset; pregrasp: relay targets of a pre-grasp dataset."""
+    data: Path = Path("runs/grasp")
+    """Dataset folder written by `python -m mjx_preafford.collect`."""
+    relay: Path | None = None
+    """pregrasp only: relay-target dataset written by `python -m mjx_preafford.relay`."""
+    out: Path = Path("runs/train")
+    """Output folder (metrics.jsonl, state/, final/); resumed if it holds a training state."""
+    steps: int = 20_000
+    """Optimiser steps in total (a resumed run continues up to this)."""
+    batch: int = 0
+    """Samples per step; 0 = 64 on a GPU, 8 on a CPU."""
+    points: int = 8192
+    """Points per cloud (a dataset with stored clouds must match, unless --no-stored-clouds)."""
+    resolution: int = 448
+    """Square camera image (px, fovy 35 deg) for rendered clouds."""
+    seed: int = 0
+    """Same seed, same initial parameters, batches and keys."""
+    learning_rate: float = 1e-3
+    """Adam step size."""
+    contact_tolerance: float = 0.02
+    """m: samples whose contact point is farther from every object point are masked out."""
+    val_fraction: float = 0.2
+    """Share of each category's object instances held out for validation."""
+    split_seed: int = 0
+    """Fixes the held-out objects (independent of --seed)."""
+    stored_clouds: bool = True
+    """Use the dataset's stored clouds when it has them (else render)."""
+    smoke_sized_nets: bool = False
+    """Tiny networks (networks.ModuleNetConfig.smoke, losses.TrainConfig.smoke) for CPU runs."""
+    eval_every: int = 500
+    """Validation loss and critic accuracy (grasp) / L1 (pregrasp) every this many steps."""
+    val_batches: int = 32
+    """At most this many validation batches per evaluation (0 = the whole validation split)."""
+    checkpoint_every: int = 1000
+    """Save a resumable training state every this many steps (and at the end)."""
+    log_every: int = 10
+    """Write metrics.jsonl and update the progress bar every this many steps."""
+    progress: bool = True
+    """Show a tqdm progress bar."""
+
+    def validate(self) -> "TrainRunConfig":
+        for name in ("steps", "eval_every", "checkpoint_every", "log_every"):
+            if getattr(self, name) < 1:
+                raise PreAffordError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.batch < 0 or self.val_batches < 0:
+            raise PreAffordError(f"--batch ({self.batch}) and --val-batches ({self.val_batches}) must be >= 0")
+        if not self.learning_rate > 0:
+            raise PreAffordError(f"--learning-rate must be > 0, got {self.learning_rate}")
+        if self.task == "grasp" and self.relay is not None:
+            raise PreAffordError("--relay is only for --task pregrasp")
+        if self.task == "pregrasp" and self.relay is None:
+            raise PreAffordError("--task pregrasp needs relay targets: run `python -m mjx_preafford.relay` on the "
+                                 "pre-grasp dataset first and pass its output with --relay")
+        self.sample_config()  # its own checks
+        return self
+
+    def sample_config(self) -> samples.SampleConfig:
+        return samples.SampleConfig(points=self.points, resolution=self.resolution,
+                                    contact_tolerance=self.contact_tolerance, val_fraction=self.val_fraction,
+                                    split_seed=self.split_seed, stored_clouds=self.stored_clouds)
+
+    def nets(self) -> tuple[ModuleNetConfig, TrainConfig]:
+        action = samples.KINDS[self.task]
+        if self.smoke_sized_nets:
+            return ModuleNetConfig.smoke(action), TrainConfig.smoke(learning_rate=self.learning_rate)
+        return ModuleNetConfig(action=action), TrainConfig(learning_rate=self.learning_rate)
+
+
+PRESETS = {
+    "default": TrainRunConfig(),
+    # Minutes on a 2-core CPU, on the collector's smoke dataset.
+    "smoke": TrainRunConfig(data=Path("runs/smoke"), out=Path("runs/train_smoke"), steps=40, batch=4, points=512,
+                            resolution=96, smoke_sized_nets=True, eval_every=20, val_batches=4,
+                            checkpoint_every=20, log_every=5),
+}
+
+
+def default_batch() -> int:
+    return GPU_BATCH if jax.default_backend() in ("gpu", "cuda", "rocm") else CPU_BATCH
+
+
+def make_eval_fn(net: ModuleNetConfig, train: TrainConfig):
+    """`eval_fn(params, batch, key) -> metrics`: the loss terms plus critic accuracy (grasp:
+    logit > 0 vs success) or critic L1 (push), weighted by `batch["weight"]`, and `weight` (its sum)."""
+    loss_fn, model = make_loss_fn(net, train), ModuleNets(net)
+
+    def eval_fn(params, batch, key):
+        _, m = loss_fn(params, batch, key)
+        xyz, idx, w = batch["xyz"], batch["contact_idx"], batch["weight"]
+        feats = model.apply(params, xyz, batch["flag"], method=ModuleNets.features)
+        out = model.apply(params, gather_points(feats, idx), gather_points(xyz, idx), batch["action"],
+                          method=ModuleNets.critic)
+        if net.action == "grasp":
+            m["accuracy"] = weighted_mean(((out > 0) == (batch["target"] > 0.5)).astype(jnp.float32), w)
+        else:
+            m["l1"] = weighted_mean(jnp.abs(out - batch["target"]), w)
+        return dict(m, weight=jnp.sum(w))
+
+    return eval_fn
+
+
+def compiled(net: ModuleNetConfig, train: TrainConfig):
+    """Jitted (train step with params / opt_state donated, eval fn), built once per config."""
+    key = (net, train)
+    if key not in _COMPILED:
+        _COMPILED[key] = (jax.jit(make_train_step(net, train), donate_argnums=(0, 1)),
+                          jax.jit(make_eval_fn(net, train)))
+    return _COMPILED[key]
+
+
+def resume_key(cfg: TrainRunConfig, rec: samples.Records, batch: int) -> dict:
+    """What a resumed run must share with the checkpoint (JSON)."""
+    d = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg) if f.name not in _RUN_ONLY}
+    relay = str(Path(cfg.relay).resolve()) if cfg.relay else None
+    d.update(batch=batch, data=str(Path(cfg.data).resolve()), relay=relay, dataset_records=len(rec),
+             relay_records=rec.relay_records)
+    return json.loads(json.dumps(d, default=str))
+
+
+def _prepare_out(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise PreAffordError(f"cannot write to --out {out}: {exc.strerror or exc}") from None
+
+
+def _truncate_metrics(path: Path, step: int) -> None:
+    """Keep the lines of steps <= step (a run killed after its last checkpoint logged more)."""
+    if not path.exists():
+        return
+    keep = []
+    for line in path.read_text().splitlines():
+        try:
+            if json.loads(line)["step"] <= step:
+                keep.append(line)
+        except (ValueError, KeyError, TypeError):
+            pass  # a torn last line
+    path.write_text("".join(f"{x}\n" for x in keep))
+
+
+def train(cfg: TrainRunConfig) -> dict:
+    """Train to cfg.steps (resuming from cfg.out). -> params, opt_state, step, net_config,
+    final (module folder), val (last validation metrics), history (this call's train metrics),
+    masked (samples masked out so far, by reason)."""
+    cfg = cfg.validate()
+    rec = samples.load_records(cfg.data, cfg.relay, task=cfg.task)
+    train_idx, val_idx, held = samples.split_by_object(rec, cfg.val_fraction, cfg.split_seed)
+    batch = cfg.batch or default_batch()
+    if batch > len(train_idx):
+        raise PreAffordError(f"--batch {batch} is larger than the {len(train_idx)} usable training records of "
+                             f"{cfg.data} ({len(rec)} records, {len(val_idx)} held out for validation, excluded: "
+                             f"{rec.excluded or 'none'}); use a smaller --batch")
+    net, tcfg = cfg.nets()
+    if cfg.points < net.backbone.n_centres[0]:
+        raise PreAffordError(f"--points {cfg.points} is below the {net.backbone.n_centres[0]} centres of the "
+                             "backbone's first level; use more points or --smoke-sized-nets")
+    out = Path(cfg.out)
+    _prepare_out(out)
+    maker = samples.BatchMaker(rec, cfg.sample_config())
+    sampler = samples.Sampler(train_idx, batch, cfg.seed)
+    step_fn, eval_fn = compiled(net, tcfg)
+    k_init, k_step, k_cloud, k_val, k_eval = jax.random.split(jax.random.key(cfg.seed), 5)
+    key = resume_key(cfg, rec, batch)
+    metrics_path = out / "metrics.jsonl"
+    masked = {"samples": 0, "invalid_cloud": 0, "far_contact": 0}
+    latest = checkpoint.latest_train_state(out / "state")
+    if latest is not None:
+        info = checkpoint.read_train_state_info(latest)
+        if diffs := [f"{k}: checkpoint {info['config'].get(k)!r}, now {key.get(k)!r}"
+                     for k in sorted(set(key) | set(info["config"])) if info["config"].get(k) != key.get(k)]:
+            raise PreAffordError(f"{out} holds a training state of another config ({latest}); differing fields: "
+                                 + "; ".join(diffs) + ". Use another --out, or the same settings to resume")
+        like = jax.eval_shape(lambda k: init_train_state(net, k, tcfg), k_init)
+        state = checkpoint.load_train_state(latest, like)
+        params, opt_state, step = state.params, state.opt_state, state.step
+        sampler.restore(state.host["sampler"])
+        masked = dict(state.host["masked"])
+        _truncate_metrics(metrics_path, step)
+    else:
+        params, opt_state = init_train_state(net, k_init, tcfg)
+        step = 0
+        metrics_path.write_text("")
+    print(f"{cfg.task}: {len(rec)} records ({len(train_idx)} train, {len(val_idx)} validation on held-out "
+          f"{held}; excluded {rec.excluded or 'none'}), clouds {'stored' if maker.stored else 'rendered'}, "
+          f"batch {batch}, {'resuming at step ' + str(step) if step else 'from scratch'} -> {out}")
+
+    log = open(metrics_path, "a")
+    bar = _progress(cfg, step)
+    history, pending, last_val = [], [], None
+    t_flush, n_flush = time.perf_counter(), 0
+
+    def flush():
+        nonlocal t_flush, n_flush
+        if not pending:
+            return
+        rate = n_flush * batch / max(time.perf_counter() - t_flush, 1e-9)
+        rows = [{"step": s, "split": "train", **{k: float(v) for k, v in m.items()}}
+                for s, m in jax.device_get(pending)]
+        rows[-1]["samples_per_s"] = rate  # over the steps since the last flush
+        for row in rows:
+            masked["samples"] += batch
+            masked["invalid_cloud"] += int(row["n_invalid_cloud"])
+            masked["far_contact"] += int(row["n_far_contact"])
+            log.write(json.dumps(row) + "\n")
+        history.extend(rows)
+        log.flush()
+        if bar is not None:
+            bar.update(pending[-1][0] - bar.n)
+            bar.set_postfix(samples_s=f"{rate:.1f}", **{k: f"{history[-1][k]:.3f}" for k in ("loss", "critic")})
+        pending.clear()
+        t_flush, n_flush = time.perf_counter(), 0
+
+    def evaluate():
+        rows = [eval_fn(params, maker(idx, jax.random.fold_in(k_val, j), real)[0], k_eval)
+                for j, (idx, real) in enumerate(samples.eval_batches(val_idx, batch, cfg.val_batches))]
+        rows = jax.device_get(rows)
+        total = sum(float(r["weight"]) for r in rows)
+        agg = {k: sum(float(r[k]) * float(r["weight"]) for r in rows) / max(total, 1e-9)
+               for k in rows[0] if k != "weight"}
+        return {"step": step, "split": "val", **agg, "samples": total}
+
+    try:
+        while step < cfg.steps:
+            idx = sampler.next()
+            b, info = maker(idx, jax.random.fold_in(k_cloud, step))
+            params, opt_state, m = step_fn(params, opt_state, b, jax.random.fold_in(k_step, step))
+            step += 1
+            n_flush += 1
+            m = dict(m, n_invalid_cloud=info["n_invalid_cloud"], n_far_contact=info["n_far_contact"])
+            pending.append((step, m))  # fetched at the next flush: no device sync per step
+            if step % cfg.log_every == 0 or step == cfg.steps:
+                flush()
+            if len(val_idx) and (step % cfg.eval_every == 0 or step == cfg.steps):
+                flush()
+                last_val = evaluate()
+                log.write(json.dumps(last_val) + "\n")
+                log.flush()
+            if step % cfg.checkpoint_every == 0 or step == cfg.steps:
+                flush()
+                checkpoint.save_train_state(out / "state", step=step, params=params, opt_state=opt_state,
+                                            host={"sampler": sampler.state(), "masked": masked}, config=key)
+    finally:
+        log.close()
+        if bar is not None:
+            bar.close()
+    if last_val is None and len(val_idx):
+        last_val = evaluate()
+    meta = {"task": cfg.task, "train_config": json.loads(json.dumps(dataclasses.asdict(cfg), default=str)),
+            "optimiser": dataclasses.asdict(tcfg), "data": key["data"], "relay": key["relay"],
+            "held_out_objects": held, "masked": masked, "val": last_val}
+    final = checkpoint.save_module(out / "final", params, net, step=step, meta=meta)
+    print(f"step {step}: masked {masked['invalid_cloud']} (no object in cloud) + {masked['far_contact']} (contact > "
+          f"{cfg.contact_tolerance} m off the cloud) of {masked['samples']} samples; validation {last_val}; -> {final}")
+    return dict(params=params, opt_state=opt_state, step=step, net_config=net, final=final, val=last_val,
+                history=history, masked=masked)
+
+
+def _progress(cfg: TrainRunConfig, step: int):
+    if not cfg.progress:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=cfg.steps, initial=step, unit="step", desc=f"train {cfg.task} -> {cfg.out}", file=sys.stderr)
+
+
+def parse(argv=None) -> TrainRunConfig:
+    """`--preset NAME` picks the defaults (default, smoke); every other flag overrides them."""
+    import tyro
+    argv = list(sys.argv[1:] if argv is None else argv)
+    preset = "default"
+    if "--preset" in argv:
+        i = argv.index("--preset")
+        if i + 1 >= len(argv) or argv[i + 1] not in PRESETS:
+            raise SystemExit(f"--preset needs one of {', '.join(PRESETS)}")
+        preset = argv[i + 1]
+        del argv[i:i + 2]
+    return tyro.cli(TrainRunConfig, default=PRESETS[preset], args=argv, prog="python -m mjx_preafford.train",
+                    description=__doc__.split("\n\n")[0] + f" Presets (--preset): {', '.join(PRESETS)}.")
+
+
+def main(argv=None) -> None:
+    try:
+        train(parse(argv))
+    except PreAffordError as exc:
+        raise SystemExit(f"error: {exc}") from None
+
+
+if __name__ == "__main__":
+    main()

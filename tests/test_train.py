@@ -1,0 +1,154 @@
+"""`python -m mjx_preafford.train` at smoke size on tiny hand-made datasets: the loss falls,
+the saved module is the trained one, resuming equals an uninterrupted run, bad inputs are clear
+errors; and the per-sample `weight` of losses.make_loss_fn."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_preafford import checkpoint, losses
+from mjx_preafford.errors import PreAffordError
+from mjx_preafford.networks import ModuleNetConfig, init_params, matrix_to_rotation_6d
+from mjx_preafford.train import PRESETS, TrainRunConfig, main, parse, train
+from tests.synthetic import make_records, tiny_config, write_dataset, write_relay
+
+
+def _assert_trees_close(a, b, atol=1e-6):
+    la, lb = jax.tree_util.tree_leaves_with_path(a), jax.tree_util.tree_leaves(b)
+    assert len(la) == len(lb)
+    for (path, x), y in zip(la, lb):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), atol=atol, err_msg=jax.tree_util.keystr(path))
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("train")
+    cfg = tiny_config("grasp")
+    write_dataset(root / "grasp", cfg, make_records(cfg, 12, off_object=(3,)))
+    write_dataset(root / "empty", cfg, None)
+    pcfg = tiny_config("pregrasp")
+    write_dataset(root / "pregrasp", pcfg, make_records(pcfg, 9, seed=4))
+    write_relay(root / "relay", np.arange(9), np.linspace(-0.5, 1.0, 9), np.ones(9, bool))
+    return root
+
+
+def _cfg(data, out, **kw) -> TrainRunConfig:
+    base = dict(task="grasp", data=data / "grasp", out=out, steps=6, batch=8, points=512, resolution=64,
+                smoke_sized_nets=True, learning_rate=3e-3, eval_every=10, val_batches=2, checkpoint_every=3,
+                log_every=5, progress=False)
+    return TrainRunConfig(**{**base, **kw})
+
+
+def _lines(path):
+    return [json.loads(x) for x in path.read_text().splitlines()]
+
+
+def test_smoke_training_lowers_the_loss_and_saves_the_trained_module(data, tmp_path):
+    res = train(_cfg(data, tmp_path / "run", steps=60, eval_every=30, checkpoint_every=60))
+    loss, critic = ([h[k] for h in res["history"]] for k in ("loss", "critic"))
+    assert len(loss) == 60 and np.isfinite(loss).all()
+    # Every batch is the whole training split (8 records): the BCE falls steadily, the total
+    # (mostly the sampled cVAE reconstruction) with noise.
+    assert np.mean(critic[-5:]) < 0.75 * np.mean(critic[:5]), critic
+    assert np.mean(loss[-10:]) < np.mean(loss[:5]), loss
+    rows = _lines(tmp_path / "run" / "metrics.jsonl")
+    assert [r["step"] for r in rows if r["split"] == "train"] == list(range(1, 61))
+    val = [r for r in rows if r["split"] == "val"]
+    assert [r["step"] for r in val] == [30, 60] and all(0 <= r["accuracy"] <= 1 for r in val)
+    # The off-object record (object 0 is a training object) is in every batch, masked, never used.
+    assert res["masked"] == {"samples": 480, "invalid_cloud": 0, "far_contact": 60}
+    net, params, meta = checkpoint.load_module(res["final"])
+    assert net == ModuleNetConfig.smoke("grasp") and meta["step"] == 60 and meta["task"] == "grasp"
+    assert meta["held_out_objects"] == ["phone_001"]
+    _assert_trees_close(params, res["params"], atol=0)
+
+
+def test_resumed_training_equals_an_uninterrupted_run(data, tmp_path):
+    full = train(_cfg(data, tmp_path / "full"))
+    part = train(_cfg(data, tmp_path / "part", steps=3))  # "interrupted" after 3 steps
+    assert part["step"] == 3
+    resumed = train(_cfg(data, tmp_path / "part"))
+    assert resumed["step"] == 6 and [h["step"] for h in resumed["history"]] == [4, 5, 6]
+    _assert_trees_close(resumed["params"], full["params"])
+    _assert_trees_close(resumed["opt_state"], full["opt_state"])
+    a, b = (_lines(tmp_path / d / "metrics.jsonl") for d in ("full", "part"))
+    for x, y in zip([r for r in a if r["split"] == "train"], [r for r in b if r["split"] == "train"], strict=True):
+        assert x["step"] == y["step"] and x["loss"] == pytest.approx(y["loss"], rel=1e-6)
+    assert sorted(p.name for p in (tmp_path / "full" / "state").iterdir()) == ["000000003", "000000006"]
+    with pytest.raises(PreAffordError, match=r"differing fields: .*learning_rate: checkpoint 0.003, now 0.001.*seed"):
+        train(_cfg(data, tmp_path / "part", seed=1, learning_rate=1e-3))
+    longer = train(_cfg(data, tmp_path / "part", steps=7, eval_every=1))  # --steps and cadence may change
+    assert longer["step"] == 7
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--data", "{root}/nothing"], "error: no dataset at .*nothing"),
+    (["--data", "{root}/pregrasp"], "holds a pregrasp dataset, not grasp"),
+    (["--task", "pregrasp", "--data", "{root}/grasp", "--relay", "{root}/relay"],
+     "holds a grasp dataset, not pregrasp"),
+    (["--task", "pregrasp", "--data", "{root}/pregrasp"], "run `python -m mjx_preafford.relay`"),
+    (["--data", "{root}/empty"], "empty dataset"),
+    (["--out", "{root}/grasp/manifest.json/out"], "cannot write to --out"),
+    (["--batch", "9"], "--batch 9 is larger than the 8 usable training records"),
+    (["--points", "32"], "--points 32 is below the 64 centres"),
+])
+def test_bad_inputs_are_clear_errors(data, tmp_path, args, message):
+    argv = ["--preset", "smoke", "--data", f"{data}/grasp", "--out", str(tmp_path / "o"), "--no-progress"]
+    with pytest.raises(SystemExit, match=message):
+        main(argv + [a.format(root=data) for a in args])
+
+
+def test_cli_trains_the_pregrasp_module(data, tmp_path):
+    assert parse(["--preset", "smoke"]) == PRESETS["smoke"]
+    main(["--preset", "smoke", "--task", "pregrasp", "--data", str(data / "pregrasp"), "--relay", str(data / "relay"),
+          "--out", str(tmp_path / "push"), "--steps", "4", "--resolution", "64", "--no-progress"])
+    net, params, meta = checkpoint.load_module(tmp_path / "push" / "final")
+    assert net.action == "push" and meta["step"] == 4
+    assert np.isfinite(meta["val"]["l1"]) and meta["relay"].endswith("relay")
+
+
+def test_loss_weight_masks_samples_out():
+    cfg = ModuleNetConfig.smoke("grasp")
+    params = init_params(cfg, jax.random.key(0))
+    rng = np.random.default_rng(0)
+    q, _ = np.linalg.qr(rng.normal(size=(4, 3, 3)))
+    batch = dict(xyz=jnp.asarray(rng.uniform(-0.3, 0.3, (4, 128, 3)), jnp.float32), flag=jnp.ones((4, 128)),
+                 contact_idx=jnp.asarray([3, 7, 1, 9], jnp.int32),
+                 action=matrix_to_rotation_6d(jnp.asarray(q, jnp.float32)),
+                 target=jnp.asarray([1.0, 0.0, 1.0, 0.0]), affordance_target=jnp.asarray([0.2, 0.7, 0.1, 0.9]))
+    loss_fn = jax.jit(losses.make_loss_fn(cfg, losses.TrainConfig.smoke()))
+    key = jax.random.key(1)
+    _, plain = loss_fn(params, batch, key)
+    _, ones = loss_fn(params, dict(batch, weight=jnp.ones(4)), key)
+    for k in plain:
+        assert float(ones[k]) == pytest.approx(float(plain[k]), rel=1e-6), k
+    w = jnp.asarray([1.0, 1.0, 0.0, 0.0])
+    _, masked = loss_fn(params, dict(batch, weight=w), key)
+    sub = {k: v[:2] for k, v in batch.items()}
+    _, first_two = loss_fn(params, sub, key)
+    for k in ("critic", "affordance"):  # no per-sample noise in these terms
+        assert float(masked[k]) == pytest.approx(float(first_two[k]), rel=1e-5), k
+    # Masked rows may hold anything: no term moves when they change.
+    junk = dict(batch, weight=w, target=jnp.asarray([1.0, 0.0, 0.0, 1.0]),
+                affordance_target=jnp.asarray([0.2, 0.7, 0.8, 0.0]),
+                action=batch["action"].at[2:].set(jnp.asarray([0.0, 1, 0, 1, 0, 0])))
+    _, moved = loss_fn(params, junk, key)
+    for k in masked:
+        assert float(moved[k]) == pytest.approx(float(masked[k]), rel=1e-6), k
+    assert float(masked["critic"]) != pytest.approx(float(plain["critic"]), rel=1e-3)
+
+
+def test_config_is_frozen_and_validated(data, tmp_path):
+    cfg = _cfg(data, tmp_path)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.steps = 3  # type: ignore[misc]
+    with pytest.raises(PreAffordError, match="--relay is only for --task pregrasp"):
+        dataclasses.replace(cfg, relay=data / "relay").validate()
+    with pytest.raises(PreAffordError, match="--steps must be >= 1"):
+        dataclasses.replace(cfg, steps=0).validate()
