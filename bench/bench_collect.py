@@ -1,9 +1,11 @@
 """Wall time of `collect` (compile included) for the grasp and pre-grasp datasets.
 
-Runs the real collector into a temporary folder with the default categories and scenes until
-its quotas (default 10k successes + 30k failures) are met or `--time-limit` passes, and reports
-episodes/s, records/s, the time to the first batch (compile) and, when it stopped early, the
-time to 40k records extrapolated from the measured record rate (marked as such). MuJoCo C on
+First compiles every scene's programs (one warm-up batch per scene, timed as `compile_s`),
+then runs the real collector into a temporary folder with the default categories and scenes
+until its quotas (default 10k successes + 30k failures) are met or `--time-limit` passes
+(steady state: every program already compiled), and reports the steady episodes/s and
+records/s and the time to the target: compile + collection, measured when the quotas were met,
+else compile + target / steady record rate (marked extrapolated). MuJoCo C on
 all cores replays `--c-episodes` of the same kind of episodes for comparison.
 
   python bench/bench_collect.py --smoke
@@ -35,15 +37,15 @@ def run(task: str, args) -> dict:
     cfg = CollectConfig(task=task, out=__import__("pathlib").Path(out), batch=args.batch, successes=args.successes,
                         failures=args.failures, scenes=tuple(args.scenes), instances=args.instances, progress=False,
                         max_batches=args.max_batches)
-    t_first = []
     orig = C.run_batch
-
-    def timed_batch(*a, **k):
-        r = orig(*a, **k)
-        t_first.append(time.perf_counter())
-        return r
-
-    C.run_batch = timed_batch
+    # Compile first: one warm-up batch per scene (not stored), so the timed run is steady state.
+    from mjx_preafford.world import build_worlds, load_objects
+    t0 = time.perf_counter()
+    cats = cfg.category_list()
+    worlds = build_worlds(cfg.validate(), load_objects(cfg, cats), cats)
+    for w in worlds.values():
+        orig(w, cfg, jax.random.key(12345), np.resize(np.arange(len(w.objects), dtype=np.int32), cfg.batch))
+    compile_s = time.perf_counter() - t0
     deadline = time.perf_counter() + args.time_limit
     orig_accept = C.accept
 
@@ -56,26 +58,24 @@ def run(task: str, args) -> dict:
     C.accept = accept
     t0 = time.perf_counter()
     try:
-        counts = C.collect(cfg)
+        C.collect(cfg)
         stopped = False
     except TimeoutError:
         stopped = True
     finally:
-        C.run_batch, C.accept = orig, orig_accept
+        C.accept = orig_accept
     wall = time.perf_counter() - t0
     from mjx_preafford.dataset import open_dataset
     ds = open_dataset(out)
     n = len(ds)
     episodes = ds.manifest["counts"]["episodes"] if ds.manifest.get("counts") else 0
-    first = t_first[0] - t0 if t_first else None
-    steady = (wall - first) if first else None
-    rate = n / steady if steady and n else None
+    rate = n / wall if wall and n else None
     target = args.successes + args.failures
-    row = dict(task=task, batch=args.batch, records=n, episodes=episodes, wall_s=wall, first_batch_s=first,
-               episodes_per_s=episodes / wall if wall else None, records_per_s=rate,
-               time_to_target_s=wall if not stopped and n >= target else
-               (first + (target / rate) if rate else None),
-               extrapolated=stopped or n < target)
+    done = not stopped and n >= target
+    row = dict(task=task, batch=args.batch, scenes=len(worlds), compile_s=compile_s, records=n, episodes=episodes,
+               wall_s=wall, episodes_per_s=episodes / wall if wall else None, records_per_s=rate,
+               time_to_target_s=compile_s + wall if done else (compile_s + target / rate if rate else None),
+               extrapolated=not done)
     # MuJoCo C on all cores, same kind of episodes (the last world's sampler).
     from mjx_preafford.world import _CACHE
     world = [w for k, w in _CACHE.items() if k[5] == task][0]
@@ -108,7 +108,7 @@ def main(argv=None):
         args.instances, args.max_batches, args.c_episodes, args.time_limit = 1, 2, 8, 300.0
     info = header("collection wall time")
     rows = [run(t, args) for t in args.tasks]
-    print_table(rows, ["task", "batch", "records", "episodes", "wall_s", "first_batch_s", "episodes_per_s",
+    print_table(rows, ["task", "batch", "scenes", "compile_s", "records", "episodes", "wall_s", "episodes_per_s",
                        "records_per_s", "time_to_target_s", "extrapolated", "c_episodes_per_s", "speedup"])
     write_json(args.json, info, rows)
 
