@@ -172,33 +172,35 @@ def collect(cfg: CollectConfig) -> dict:
     if quotas.done(counts):
         writer.close()
         return counts
-    worlds = build_worlds(cfg, objects, categories)
-    max_batches = cfg.max_batches or 20 * math.ceil((cfg.successes + cfg.failures) / cfg.batch) + 20
-    root = jax.random.key(cfg.seed)
-    bar = _progress(cfg, quotas, counts)
-    start, episodes0 = time.perf_counter(), counts["episodes"]
-    b = writer.next_batch
-    while not quotas.done(counts) and b < max_batches:
-        rng = np.random.default_rng([cfg.seed, b])
-        scene, ids = choose_batch(rng, worlds, quotas, counts, cfg.batch)
-        rec = run_batch(worlds[scene], cfg, jax.random.fold_in(root, b), ids)
-        keep = accept(rec, quotas, counts, worlds[scene], scene)
-        rec.update(batch=np.full(cfg.batch, b, np.int32), episode=np.arange(cfg.batch, dtype=np.int32),
-                   scene=np.full(cfg.batch, list(cfg.scenes).index(scene), np.int8),
-                   category=np.array([categories.index(worlds[scene].category_names[worlds[scene].category_of[i]])
-                                      for i in ids], np.int8))
-        writer.append(b, {k: v[keep] for k, v in rec.items() if k in cols}, counts)
-        b += 1
+    try:  # the folder lock is released however the run ends (a notebook may retry)
+        worlds = build_worlds(cfg, objects, categories)
+        max_batches = cfg.max_batches or 20 * math.ceil((cfg.successes + cfg.failures) / cfg.batch) + 20
+        root = jax.random.key(cfg.seed)
+        bar = _progress(cfg, quotas, counts)
+        start, episodes0 = time.perf_counter(), counts["episodes"]
+        b = writer.next_batch
+        while not quotas.done(counts) and b < max_batches:
+            rng = np.random.default_rng([cfg.seed, b])
+            scene, ids = choose_batch(rng, worlds, quotas, counts, cfg.batch)
+            rec = run_batch(worlds[scene], cfg, jax.random.fold_in(root, b), ids)
+            keep = accept(rec, quotas, counts, worlds[scene], scene)
+            rec.update(batch=np.full(cfg.batch, b, np.int32), episode=np.arange(cfg.batch, dtype=np.int32),
+                       scene=np.full(cfg.batch, list(cfg.scenes).index(scene), np.int8),
+                       category=np.array([categories.index(worlds[scene].category_names[worlds[scene].category_of[i]])
+                                          for i in ids], np.int8))
+            writer.append(b, {k: v[keep] for k, v in rec.items() if k in cols}, counts)
+            b += 1
+            if bar is not None:
+                rate = (counts["episodes"] - episodes0) / (time.perf_counter() - start)
+                bar.update(_stored(counts) - bar.n)
+                bar.set_postfix(rollouts_s=f"{rate:.1f}", invalid=counts["invalid"], scene=scene)
         if bar is not None:
-            rate = (counts["episodes"] - episodes0) / (time.perf_counter() - start)
-            bar.update(_stored(counts) - bar.n)
-            bar.set_postfix(rollouts_s=f"{rate:.1f}", invalid=counts["invalid"], scene=scene)
-    if bar is not None:
-        bar.close()
-    summary = summarize(counts, quotas)
-    if quotas.done(counts):
-        writer.done(summary)
-    writer.close()
+            bar.close()
+        summary = summarize(counts, quotas)
+        if quotas.done(counts):
+            writer.done(summary)
+    finally:
+        writer.close()
     print(format_summary(counts, quotas, b, max_batches))
     return counts
 

@@ -23,8 +23,19 @@ cloud had no object point: never trained on). train.py reads it with `--relay DI
 from __future__ import annotations
 
 import dataclasses
+import functools
+import sys
+from pathlib import Path
 
+import jax
 import jax.numpy as jnp
+import numpy as np
+
+from mjx_preafford.camera import Camera
+from mjx_preafford.dataset import Column, DatasetWriter
+from mjx_preafford.errors import PreAffordError
+from mjx_preafford.pointcloud import render_clouds
+from mjx_preafford.policy import PolicyConfig, grasp_score
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,3 +62,143 @@ def relay_target(score_before, score_after, displacement, rotation, fell, unsafe
     """The C1 target (...) and its factors: (target, p_d, p_r, p_s)."""
     p_d, p_r, p_s = penalties(displacement, rotation, fell, unsafe, cfg)
     return p_d * p_r * p_s * (score_after - score_before), p_d, p_r, p_s
+
+
+# --------------------------------------------------------------------------- the relay run
+
+
+@dataclasses.dataclass(frozen=True)
+class RelayRunConfig:
+    """Score a pre-grasp dataset with a trained grasp module; write the C1 targets."""
+
+    pregrasp: Path = Path("runs/pregrasp")
+    """Pre-grasp dataset folder (python -m mjx_preafford.collect --task pregrasp)."""
+    grasp: Path = Path("runs/train_grasp/final")
+    """Trained grasp module (python -m mjx_preafford.train --task grasp: <out>/final)."""
+    out: Path = Path("runs/relay")
+    """Relay dataset folder; resumed if it holds a relay of the same inputs."""
+    batch: int = 0
+    """Records scored at once (0: 256 on a GPU, 8 on a CPU)."""
+    points: int = 0
+    """Points per rendered cloud (0: the grasp module's training value)."""
+    resolution: int = 0
+    """Camera pixels (0: the grasp module's training value)."""
+    top_points: int = 10
+    proposals: int = 10
+    displacement_scale: float = 0.5
+    rotation_scale: float = 1.5707963
+    seed: int = 0
+    progress: bool = True
+
+    def policy(self) -> PolicyConfig:
+        return PolicyConfig(top_points=self.top_points, proposals=self.proposals)
+
+    def penalties(self) -> RelayConfig:
+        return RelayConfig(self.displacement_scale, self.rotation_scale)
+
+
+COLUMNS = {name: Column(dtype) for name, dtype in (
+    ("record", "int64"), ("target", "float32"), ("score_before", "float32"), ("score_after", "float32"),
+    ("p_d", "float32"), ("p_r", "float32"), ("p_s", "float32"), ("valid", "bool"))}
+
+
+@functools.partial(jax.jit, static_argnames=("net", "pcfg", "intrinsics", "cloud"))
+def score_pair(params, object_bank, scene_bank, inputs, keys, *, net, pcfg, intrinsics, cloud):
+    """Graspability before and after each push (B,) x2, and whether both clouds saw the object.
+
+    inputs (B leading): object, scene (B,) int32; pos_before/pos_after (B, 3) m,
+    quat_before/quat_after (B, 4); cam_rotation (B, 3, 3), cam_position (B, 3). The same camera
+    and keys render both clouds, and the same proposal key scores both.
+    """
+    cams = Camera(inputs["cam_rotation"], inputs["cam_position"])
+    k_prop = jax.random.fold_in(keys[0], 1)
+    out = []
+    for when in ("before", "after"):
+        pc = render_clouds(object_bank, scene_bank, inputs["object"], inputs["scene"], inputs[f"pos_{when}"],
+                           inputs[f"quat_{when}"], cams, keys, intrinsics=intrinsics, config=cloud,
+                           batch_size=min(64, keys.shape[0]))
+        score, _ = grasp_score(net, params, pc.points, k_prop, pcfg)
+        out += [score, pc.valid]
+    return out[0], out[2], out[1] & out[3]
+
+
+def relay(cfg: RelayRunConfig) -> dict:
+    """Writes the relay dataset (module docstring). -> counts {records, valid, mean_target}."""
+    from mjx_preafford import samples
+    from mjx_preafford.checkpoint import load_module
+    net, params, meta = load_module(cfg.grasp)
+    if net.action != "grasp":
+        raise PreAffordError(f"--grasp {cfg.grasp} holds a {net.action} module; the relay needs the grasp module")
+    trained = meta.get("train_config", {})
+    points = cfg.points or int(trained.get("points", 8192))
+    resolution = cfg.resolution or int(trained.get("resolution", 448))
+    rec = samples.load_records(cfg.pregrasp, task="pregrasp", need_targets=False)
+    for col in ("pos_after", "quat_after", "object_displacement", "rotation", "fell", "unsafe"):
+        if col not in rec.dataset:
+            raise PreAffordError(f"{cfg.pregrasp} lacks column {col!r}: not a pre-grasp dataset of this version")
+    maker = samples.BatchMaker(rec, samples.SampleConfig(points=points, resolution=resolution, stored_clouds=False))
+    batch = cfg.batch or (256 if jax.default_backend() in ("gpu", "cuda", "rocm") else 8)
+    key_json = {"pregrasp": str(Path(cfg.pregrasp).resolve()), "pregrasp_config": rec.dataset.manifest.get("config"),
+                "pregrasp_records": len(rec), "grasp": str(Path(cfg.grasp).resolve()), "grasp_step": meta.get("step"),
+                "points": points, "resolution": resolution, "batch": batch,
+                **{k: getattr(cfg, k) for k in ("top_points", "proposals", "displacement_scale", "rotation_scale")}}
+    writer = DatasetWriter(cfg.out, key_json, COLUMNS, seed=cfg.seed, meta={"task": "relay"})
+    try:  # the folder lock is released however the run ends
+        ds, n = rec.dataset, len(rec)
+        cols = {k: ds[k] for k in ("pos_after", "quat_after", "object_displacement", "rotation", "fell", "unsafe")}
+        pen = cfg.penalties()
+        n_batches = -(-n // batch)
+        bar = None
+        if cfg.progress:
+            from tqdm import tqdm
+            bar = tqdm(total=n, initial=min(n, writer.next_batch * batch), unit="rec", desc=f"relay -> {cfg.out}",
+                       file=sys.stderr)
+        counts = writer.counts or {"records": 0, "valid": 0, "target_sum": 0.0}
+        root = jax.random.key(cfg.seed)
+        for b in range(writer.next_batch, n_batches):
+            idx = np.arange(b * batch, min(n, (b + 1) * batch))
+            pad = np.resize(idx, batch)  # one program: the last batch is padded with its own rows
+            base = maker.inputs(pad)
+            inputs = dict(object=base["object"], scene=base["scene"], pos_before=base["pos"], quat_before=base["quat"],
+                          pos_after=cols["pos_after"][pad], quat_after=cols["quat_after"][pad],
+                          cam_rotation=base["cam_rotation"], cam_position=base["cam_position"])
+            keys = jax.random.split(jax.random.fold_in(root, b), batch)
+            before, after, seen = score_pair(params, maker.object_bank, maker.scene_bank, inputs, keys, net=net,
+                                             pcfg=cfg.policy(), intrinsics=maker.intrinsics, cloud=maker.cloud)
+            k = len(idx)
+            before, after, seen = np.asarray(before)[:k], np.asarray(after)[:k], np.asarray(seen)[:k]
+            target, p_d, p_r, p_s = (np.asarray(x) for x in relay_target(
+                before, after, cols["object_displacement"][idx], cols["rotation"][idx], cols["fell"][idx],
+                cols["unsafe"][idx], pen))
+            valid = seen & np.isfinite(target)
+            counts = {"records": counts["records"] + k, "valid": counts["valid"] + int(valid.sum()),
+                      "target_sum": counts["target_sum"] + float(target[valid].sum())}
+            writer.append(b, dict(record=idx.astype(np.int64), target=target.astype(np.float32),
+                                  score_before=before, score_after=after, p_d=p_d, p_r=p_r, p_s=p_s, valid=valid), counts)
+            if bar is not None:
+                bar.update(k)
+        if bar is not None:
+            bar.close()
+        summary = {**counts, "mean_target": counts["target_sum"] / max(1, counts["valid"])}
+        writer.done(summary)
+    finally:
+        writer.close()
+    return summary
+
+
+def parse(argv=None) -> RelayRunConfig:
+    import tyro
+    return tyro.cli(RelayRunConfig, args=argv, prog="python -m mjx_preafford.relay",
+                    description="Relay labels: score every push of a pre-grasp dataset with the trained grasp module.")
+
+
+def main(argv=None) -> None:
+    try:
+        summary = relay(parse(argv))
+    except PreAffordError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    print(f"relay: {summary['records']} records, {summary['valid']} valid, mean target {summary['mean_target']:+.4f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -130,8 +130,11 @@ class Records:
         return len(self.target)
 
 
-def load_records(data, relay=None, *, task: str | None = None) -> Records:
-    """Open the dataset at `data` (and for pre-grasp the relay dataset at `relay`)."""
+def load_records(data, relay=None, *, task: str | None = None, need_targets: bool = True) -> Records:
+    """Open the dataset at `data` (and for pre-grasp the relay dataset at `relay`).
+
+    need_targets=False opens a pre-grasp dataset without its relay (targets NaN): what the
+    relay itself does to render and score the records."""
     from mjx_preafford.world import load_objects
     ds = open_dataset(data)
     man = ds.manifest
@@ -164,6 +167,9 @@ def load_records(data, relay=None, *, task: str | None = None) -> Records:
         if relay is not None:
             raise PreAffordError("--relay is only for the pre-grasp task; the grasp task trains on success labels")
         rec.target = ds["success"].astype(np.float32)
+        return rec
+    if relay is None and not need_targets:
+        rec.target = np.full(n, np.nan, np.float32)
         return rec
     if relay is None:
         raise PreAffordError(f"{ds.path} is a pre-grasp dataset: its targets come from the relay; run "

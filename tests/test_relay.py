@@ -1,0 +1,140 @@
+"""`python -m mjx_preafford.relay` on a tiny hand-made pre-grasp dataset with an untrained
+(smoke-sized) grasp module: targets follow p_d p_r p_s (c2_after - c2_before) with scores
+recomputed independently, an unmoved object gets exactly 0, a fallen one no credit, a cloud
+without the object is invalid, an interrupted relay resumes to the same records, and the
+pre-grasp module trains on the result."""
+
+import math
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_preafford import checkpoint, relay
+from mjx_preafford.camera import Camera, Intrinsics
+from mjx_preafford.dataset import DatasetWriter, open_dataset
+from mjx_preafford.errors import PreAffordError
+from mjx_preafford.networks import ModuleNetConfig, init_params
+from mjx_preafford.pointcloud import CloudConfig, make_object_bank, make_scene_bank, render_clouds
+from mjx_preafford.policy import PolicyConfig, grasp_score
+from mjx_preafford.world import load_objects
+from tests.synthetic import make_records, tiny_config, write_dataset
+
+N, RES, PTS = 10, 64, 256
+STILL, FELL, FAR, BLIND = 3, 4, 5, 7
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("relay")
+    cfg = tiny_config("pregrasp")
+    rec = make_records(cfg, N, seed=3, look_away=(BLIND,))
+    rec["pos_after"][STILL], rec["quat_after"][STILL] = rec["pos_before"][STILL], rec["quat_before"][STILL]
+    rec["fell"][FELL] = True
+    rec["object_displacement"][FAR] = [0.3, 0.4, 0.0]
+    rec["rotation"][FAR] = math.pi / 2
+    write_dataset(root / "pregrasp", cfg, rec)
+    net = ModuleNetConfig.smoke("grasp")
+    params = init_params(net, jax.random.key(4))
+    checkpoint.save_module(root / "grasp", params, net, step=0,
+                           meta={"train_config": {"points": PTS, "resolution": RES}})
+    return root, cfg, rec, net, params
+
+
+def _run(root, out, **kw):
+    cfg = relay.RelayRunConfig(pregrasp=root / "pregrasp", grasp=root / "grasp", out=out, batch=4, top_points=4,
+                               proposals=3, progress=False, **kw)
+    return cfg, relay.relay(cfg)
+
+
+def _columns(path):
+    ds = open_dataset(path)
+    return {k: ds[k] for k in relay.COLUMNS}
+
+
+def test_targets_follow_the_relay_formula_with_independent_scores(inputs, tmp_path):
+    root, cfg, rec, net, params = inputs
+    rcfg, summary = _run(root, tmp_path / "relay")
+    got = _columns(tmp_path / "relay")
+    assert summary["records"] == N and got["record"].tolist() == list(range(N))
+    # Independent scores: render both poses with pointcloud.render_clouds and score with
+    # policy.grasp_score, batch by batch with the relay's keys.
+    objects = load_objects(cfg, cfg.category_list())
+    intr = Intrinsics(RES, RES, 35.0)
+    obank, sbank = make_object_bank(objects, intrinsics=intr), make_scene_bank(["edge"])
+    pcfg = PolicyConfig(top_points=4, proposals=3)
+    for b in range(math.ceil(N / 4)):
+        idx = np.resize(np.arange(4 * b, min(N, 4 * b + 4)), 4)
+        keys = jax.random.split(jax.random.fold_in(jax.random.key(0), b), 4)
+        cams = Camera(rec["camera_rotation"][idx], rec["camera_position"][idx])
+        scores = []
+        for when in ("before", "after"):
+            pc = render_clouds(obank, sbank, rec["object"][idx], np.zeros(4, np.int32), rec[f"pos_{when}"][idx],
+                               rec[f"quat_{when}"][idx], cams, keys, intrinsics=intr, config=CloudConfig.for_points(PTS))
+            scores.append(np.asarray(grasp_score(net, params, pc.points, jax.random.fold_in(keys[0], 1), pcfg)[0]))
+        k = min(N, 4 * b + 4) - 4 * b
+        np.testing.assert_allclose(got["score_before"][4 * b:4 * b + k], scores[0][:k], rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(got["score_after"][4 * b:4 * b + k], scores[1][:k], rtol=1e-5, atol=1e-6)
+    ok = got["valid"]
+    expect = got["p_d"] * got["p_r"] * got["p_s"] * (got["score_after"] - got["score_before"])
+    np.testing.assert_allclose(got["target"][ok], expect[ok], rtol=1e-6, atol=1e-7)
+    assert got["target"][STILL] == 0.0 and got["score_after"][STILL] == got["score_before"][STILL]
+    assert got["p_s"][FELL] == 0.0 and got["target"][FELL] == 0.0
+    np.testing.assert_allclose([got["p_d"][FAR], got["p_r"][FAR]], [math.exp(-1.0), math.exp(-1.0)], rtol=1e-5)
+    assert not ok[BLIND] and ok.sum() == N - 1
+    assert abs(summary["mean_target"] - got["target"][ok].mean()) < 1e-6
+
+
+def test_interrupted_relay_resumes_to_the_same_records(inputs, tmp_path, monkeypatch):
+    root = inputs[0]
+    _run(root, tmp_path / "full")
+    real_append, calls = DatasetWriter.append, []
+
+    def append_then_die(self, *a, **k):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # the second batch never commits
+        return real_append(self, *a, **k)
+
+    monkeypatch.setattr(DatasetWriter, "append", append_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        _run(root, tmp_path / "part")
+    monkeypatch.setattr(DatasetWriter, "append", real_append)
+    assert len(open_dataset(tmp_path / "part")) == 4
+    _run(root, tmp_path / "part")
+    a, b = _columns(tmp_path / "full"), _columns(tmp_path / "part")
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_bad_inputs(inputs, tmp_path):
+    root = inputs[0]
+    push = ModuleNetConfig.smoke("push")
+    checkpoint.save_module(tmp_path / "push", init_params(push, jax.random.key(0)), push, step=0, meta={})
+    with pytest.raises(PreAffordError, match="push module; the relay needs the grasp module"):
+        relay.relay(relay.RelayRunConfig(pregrasp=root / "pregrasp", grasp=tmp_path / "push", out=tmp_path / "o",
+                                         progress=False))
+    args = ["--pregrasp", str(root / "pregrasp"), "--grasp", str(root / "grasp"), "--out", str(tmp_path / "r"),
+            "--batch", "4", "--proposals", "3", "--no-progress"]
+    relay.main(args + ["--top-points", "4"])
+    with pytest.raises(SystemExit, match="another config"):  # the same --out with other settings
+        relay.main(args + ["--top-points", "2"])
+    with pytest.raises(SystemExit, match="error: no dataset at .*nothing-here"):
+        relay.main(["--pregrasp", str(root / "nothing-here"), "--grasp", str(root / "grasp"), "--out",
+                    str(tmp_path / "r2"), "--no-progress"])
+    gcfg = tiny_config("grasp")
+    write_dataset(tmp_path / "grasp_data", gcfg, make_records(gcfg, 2))
+    with pytest.raises(SystemExit, match="holds a grasp dataset, not pregrasp"):
+        relay.main(["--pregrasp", str(tmp_path / "grasp_data"), "--grasp", str(root / "grasp"), "--out",
+                    str(tmp_path / "r3"), "--no-progress"])
+
+
+def test_pregrasp_module_trains_on_the_relay(inputs, tmp_path):
+    from mjx_preafford.train import main
+    root = inputs[0]
+    _run(root, tmp_path / "relay")
+    main(["--preset", "smoke", "--task", "pregrasp", "--data", str(root / "pregrasp"), "--relay",
+          str(tmp_path / "relay"), "--out", str(tmp_path / "push"), "--steps", "3", "--resolution", str(RES),
+          "--no-progress"])
+    net, _, meta = checkpoint.load_module(tmp_path / "push" / "final")
+    assert net.action == "push" and meta["step"] == 3
