@@ -72,6 +72,9 @@ class PushOutcome(NamedTuple):
     during the push phase (3,); their difference is the paper's Delta x_go (for p_d);
     rotation: angle between the object's orientations before and after (for p_r);
     fell: the object ended below the table; unsafe: the gripper touched the wall or slope (p_s).
+    invalid: dropped from datasets (see Simulator.invalid); start_contact: the invalid ones whose
+    only fault is the gripper starting in contact, with physics that stayed sound: an action
+    problem rather than a simulation one (evaluation scores it as the policy's failure).
     "before" is the settled pose the push starts from; action: (5,) the push as executed, in
     the world frame (the input action carried along with the object while it settled).
     """
@@ -87,6 +90,7 @@ class PushOutcome(NamedTuple):
     unsafe: jnp.ndarray
     invalid: jnp.ndarray
     action: jnp.ndarray
+    start_contact: jnp.ndarray
 
 
 class GraspOutcome(NamedTuple):
@@ -94,7 +98,7 @@ class GraspOutcome(NamedTuple):
 
     lift: object rise (m) from the end of closing to the end of the hold; rotation: its turn
     (rad) over that time; drift: its motion (m) in the gripper frame over that time;
-    action: (6,) the grasp as executed (world frame, after settling).
+    invalid, start_contact: as PushOutcome; action: (6,) the grasp as executed (world frame, after settling).
     """
 
     object_pos_before: jnp.ndarray
@@ -109,6 +113,7 @@ class GraspOutcome(NamedTuple):
     unsafe: jnp.ndarray
     invalid: jnp.ndarray
     action: jnp.ndarray
+    start_contact: jnp.ndarray
 
 
 def _pair_mask(geom: jnp.ndarray, a: np.ndarray, b: np.ndarray) -> jnp.ndarray:
@@ -234,9 +239,14 @@ class Simulator:
         trace = Trace(snapshots, nf0 | nf1, us0 | us1, unsafe, penetration, gripper_contact)
         return trace, action
 
-    def invalid(self, trace: Trace) -> jnp.ndarray:
+    def unsound(self, trace: Trace) -> jnp.ndarray:
+        """Physics not to be trusted: non-finite or runaway state, or initial penetration."""
         tol = self.outcome_cfg.penetration_tolerance
-        return trace.nonfinite | trace.unstable | (trace.penetration > tol) | trace.gripper_contact
+        return trace.nonfinite | trace.unstable | (trace.penetration > tol)
+
+    def invalid(self, trace: Trace) -> jnp.ndarray:
+        """Dropped from datasets: unsound physics, or the gripper starting in contact."""
+        return self.unsound(trace) | trace.gripper_contact
 
     def push_labels(self, trace: Trace, action: jnp.ndarray) -> PushOutcome:
         """Push outcome from a trace (MJX or MuJoCo C: the same function labels both)."""
@@ -250,7 +260,8 @@ class Simulator:
             object_displacement=after[o:o + 3] - before[o:o + 3],
             gripper_displacement=push_end[g] - push_start[g],
             rotation=quat_angle(before[o + 3:o + 7], after[o + 3:o + 7]),
-            fell=fell & ~invalid, unsafe=trace.unsafe & ~invalid, invalid=invalid, action=action)
+            fell=fell & ~invalid, unsafe=trace.unsafe & ~invalid, invalid=invalid, action=action,
+            start_contact=trace.gripper_contact & ~self.unsound(trace))
 
     def grasp_labels(self, trace: Trace, action: jnp.ndarray) -> GraspOutcome:
         cfg = self.grasp_cfg
@@ -272,7 +283,8 @@ class Simulator:
             object_pos_before=before[o:o + 3], object_quat_before=before[o + 3:o + 7],
             object_pos_after=after[o:o + 3], object_quat_after=after[o + 3:o + 7],
             lift=lift, rotation=rotation, drift=drift, success=success, fell=fell & ~invalid,
-            unsafe=trace.unsafe & ~invalid, invalid=invalid, action=action)
+            unsafe=trace.unsafe & ~invalid, invalid=invalid, action=action,
+            start_contact=trace.gripper_contact & ~self.unsound(trace))
 
     # ---- one episode, then the batch ------------------------------------------------------
     def push_plan(self, action):

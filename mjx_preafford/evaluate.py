@@ -1,0 +1,323 @@
+"""`python -m mjx_preafford.evaluate`: the paper's Table II (baselines) and Table IV
+(compatibility) in simulation, from trained grasp and push checkpoints.
+
+Each episode places a hard-to-grasp object flat in a scene (the pre-grasp placement: a
+uniform gap from the scene's feature; in `multi` one of its four features), with a fixed
+camera, then runs one METHOD:
+
+  no_pregrasp       grasp at once (grasp module's best proposal);
+  preafford         closed loop: while the grasp module's score (mean C2 over its proposals)
+                    is below the necessity threshold and fewer than max_pushes were made:
+                    render, push with the push module's best proposal; then grasp;
+  open_loop         the necessity check, then ONE push module push, then grasp (no re-check);
+  random_direction  as preafford, but the push direction is uniform (affordance point kept);
+  center_point      as preafford, but the push contact is the object's centre point.
+
+Table II: grasp success rate of each method per scene, for seen (training) and unseen (test)
+hard categories. Table IV (compatibility): the pre-grasp module in front of another grasp
+method, a geometric grasp sampler that knows nothing of the networks (actions.sample_grasp on
+the object's surface, as in data collection), with and without pre-grasping.
+
+An episode any of whose rollouts is invalid (non-finite or runaway physics, initial
+penetration) is dropped and counted, never scored. Every stage is a jit-compiled program
+shared by all batches of a scene (render + plan, push rollout, grasp rollout); the host loops
+over the few closed-loop steps and over batches.
+
+  python -m mjx_preafford.evaluate --grasp runs/grasp_model/final --push runs/push_model/final
+  python -m mjx_preafford.evaluate --preset smoke --random-init      # pipeline check, no checkpoints
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+import pathlib
+import sys
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_preafford import frames, policy
+from mjx_preafford.actions import sample_grasp
+from mjx_preafford.config import CollectConfig
+from mjx_preafford.errors import PreAffordError
+from mjx_preafford.objects import categories as list_categories
+from mjx_preafford.sim import Episodes
+from mjx_preafford.world import World, build_world, load_objects
+
+METHODS = ("no_pregrasp", "preafford", "open_loop", "random_direction", "center_point")
+GRASPERS = ("module", "sampler")
+TRACES = {"plan_step": 0}  # Python-side trace counts (recompilation checks)
+SCENES = ("edge", "wall", "slope", "slot", "multi")
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalConfig:
+    """Evaluation sweep (tables II and IV)."""
+
+    grasp: pathlib.Path | None = None
+    """Grasp-module checkpoint (train.py's <out>/final)."""
+    push: pathlib.Path | None = None
+    """Push-module checkpoint."""
+    random_init: bool = False
+    """Use untrained smoke-sized networks instead of checkpoints (checks the pipeline only)."""
+    tables: tuple[Literal["2", "4"], ...] = ("2", "4")
+    scenes: tuple[str, ...] = SCENES
+    splits: tuple[Literal["seen", "unseen"], ...] = ("seen", "unseen")
+    """seen: the hard training categories; unseen: the hard test categories."""
+    methods: tuple[str, ...] = METHODS
+    episodes: int = 100
+    """Episodes per (method, scene, split), spread over the split's categories."""
+    batch: int = 0
+    """Episodes simulated at once (0: 1024 on a GPU, 8 on a CPU)."""
+    instances: int = 5
+    """Procedural instances per category."""
+    resolution: int = 448
+    points: int = 8192
+    top_points: int = 10
+    proposals: int = 10
+    necessity_threshold: float = 0.8
+    max_pushes: int = 3
+    seed: int = 0
+    out: pathlib.Path | None = None
+    """Folder for results.json and tables.md (optional)."""
+
+    def validate(self) -> "EvalConfig":
+        bad = [s for s in self.scenes if s not in SCENES]
+        if bad:
+            raise PreAffordError(f"unknown scene(s) {bad}; choose from {SCENES}")
+        bad = [m for m in self.methods if m not in METHODS]
+        if bad:
+            raise PreAffordError(f"unknown method(s) {bad}; choose from {METHODS}")
+        if self.episodes < 1 or self.batch < 0:
+            raise PreAffordError(f"--episodes must be >= 1 and --batch >= 0, got {self.episodes}, {self.batch}")
+        if not self.random_init:
+            for name in ("grasp", "push"):
+                path = getattr(self, name)
+                if path is None:
+                    raise PreAffordError(f"--{name} CHECKPOINT is required (or --random-init for a pipeline check)")
+                if not pathlib.Path(path).exists():
+                    raise PreAffordError(f"--{name} {path} does not exist")
+        return self
+
+    @property
+    def policy(self) -> policy.PolicyConfig:
+        return policy.PolicyConfig(self.top_points, self.proposals, self.necessity_threshold, self.max_pushes)
+
+
+PRESETS = {
+    "default": EvalConfig(),
+    "smoke": EvalConfig(scenes=("edge",), splits=("seen",), episodes=8, batch=8, instances=1, resolution=64,
+                        points=512, top_points=4, proposals=4, max_pushes=2),
+}
+
+
+def split_categories(split: str) -> tuple[str, ...]:
+    return tuple(list_categories("train" if split == "seen" else "test", "hard"))
+
+
+def load_nets(cfg: EvalConfig):
+    """-> ((grasp net config, params), (push net config, params))."""
+    if cfg.random_init:
+        from mjx_preafford.networks import ModuleNetConfig, init_params
+        g, p = ModuleNetConfig.smoke("grasp"), ModuleNetConfig.smoke("push")
+        return (g, init_params(g, jax.random.key(1))), (p, init_params(p, jax.random.key(2)))
+    from mjx_preafford.checkpoint import load_module
+    nets = []
+    for name, kind in (("grasp", "grasp"), ("push", "push")):
+        net, params, _ = load_module(getattr(cfg, name))
+        if net.action != kind:
+            raise PreAffordError(f"--{name} {getattr(cfg, name)} holds a {net.action} module, not a {kind} module")
+        nets.append((net, params))
+    return tuple(nets)
+
+
+@functools.partial(jax.jit, static_argnames=("net_g", "net_p", "pcfg", "push_method"))
+def plan_step(params_g, params_p, cloud, key, *, net_g, net_p, pcfg, push_method):
+    """One closed-loop decision per cloud, in world actions.
+    -> score (B,) graspability, grasp (B, 6), push (B, 5)."""
+    TRACES["plan_step"] += 1  # runs at trace time only
+    k_g, k_p = jax.random.split(key)
+    score, g = policy.grasp_score(net_g, params_g, cloud.points, k_g, pcfg)
+    p = policy.choose_push(net_p, params_p, cloud.points, k_p, pcfg, push_method)
+    grasp = frames.grasp_to_world(cloud.rotation, cloud.origin, g.point, g.action)
+    push = frames.push_to_world(cloud.rotation, cloud.origin, p.point, p.action)
+    return score, grasp, push
+
+
+def sampler_grasps(world: World, key, ids, pos, quat):
+    """The geometric baseline grasp (B, 6): one actions.sample_grasp draw on the true surface."""
+    keys = jax.random.split(key, ids.shape[0])
+    one = lambda k, i, p, q: sample_grasp(k, world.surface_points[i], world.surface_normals[i], p, q,  # noqa: E731
+                                          world.boxes[i], world.features.table_top)
+    return jax.vmap(one)(keys, jnp.asarray(ids), pos, quat)
+
+
+def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str, key, ids) -> dict:
+    """One batch of one method. -> numpy (B,): success, invalid, pushes, fell, blocked_grasp (the
+    gripper started the grasp in contact: a failure), moved (m, the object's xy travel),
+    score_before / score_after (the grasp module's score at the first and last decision)."""
+    (net_g, params_g), (net_p, params_p) = nets
+    pcfg = cfg.policy
+    k_place, k_cam, k_loop = jax.random.split(key, 3)
+    ep, _ = world.sample(k_place, jnp.asarray(ids))
+    cams = world.cameras(k_cam, ep.object_pos)
+    pos, quat = ep.object_pos, ep.object_quat
+    b = len(ids)
+    invalid, fell = np.zeros(b, bool), np.zeros(b, bool)
+    pushes = np.zeros(b, np.int32)
+    active = np.full(b, method != "no_pregrasp")
+    steps = 1 if method == "open_loop" else pcfg.max_pushes
+    push_method = method if method in policy.PUSH_METHODS else "preafford"
+    plan = functools.partial(plan_step, net_g=net_g, net_p=net_p, pcfg=pcfg, push_method=push_method)
+    score0 = None
+    for t in range(steps + 1):
+        k_t = jax.random.fold_in(k_loop, t)
+        cloud = world.render(jax.random.fold_in(k_t, 0), ids, pos, quat, cams, cfg.points, cfg.resolution)
+        # No object point in view (occluded) leaves nothing to act on: dropped like unstable
+        # physics. An object that fell off the table is out of view too, but a failure.
+        invalid |= ~np.asarray(cloud.valid) & ~fell
+        score, grasp, push = plan(params_g, params_p, cloud, jax.random.fold_in(k_t, 1))
+        score = np.asarray(score)
+        score0 = score if score0 is None else score0
+        # The necessity check (t = 0) and the closed loop's stop both read the grasp score;
+        # the open loop checks only once.
+        if t == 0 or method != "open_loop":
+            active &= score < pcfg.necessity_threshold
+        if t == steps or not active.any():
+            break
+        out = world.sim.push(world.shard(Episodes(jnp.asarray(ids, jnp.int32), pos, quat, push)))
+        act = jnp.asarray(active)
+        # A push that starts with the gripper touching something is the policy's doing, not
+        # the simulator's: it counts as executed. Only unsound physics drops the episode.
+        invalid |= active & np.asarray(out.invalid & ~out.start_contact)
+        pushes += active
+        pos = jnp.where(act[:, None], out.object_pos_after, pos)
+        quat = jnp.where(act[:, None], out.object_quat_after, quat)
+        fell |= active & (np.asarray(pos[:, 2]) < world.sim.index.table_top - world.sim.outcome_cfg.fell_drop)
+    if grasper == "sampler":
+        grasp = sampler_grasps(world, jax.random.fold_in(k_loop, 10_000), ids, pos, quat)
+    out = world.sim.grasp(world.shard(Episodes(jnp.asarray(ids, jnp.int32), pos, quat, grasp)))
+    # A grasp whose gripper starts in contact is a failed grasp (out.success is False then).
+    invalid |= np.asarray(out.invalid & ~out.start_contact)
+    # An object pushed off the table is a valid episode and a failed grasp.
+    success = np.asarray(out.success) & ~fell & ~invalid
+    moved = np.linalg.norm(np.asarray(pos[:, :2] - ep.object_pos[:, :2]), axis=1)
+    return dict(success=success, invalid=invalid, pushes=pushes, fell=fell, score_before=score0, score_after=score,
+                blocked_grasp=np.asarray(out.start_contact), moved=moved)
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate k / n (0, 1 when n = 0)."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    c = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    m = (p + z * z / (2 * n)) / (1 + z * z / n)
+    return max(0.0, m - c), min(1.0, m + c)
+
+
+def default_batch() -> int:
+    return 1024 if jax.default_backend() in ("gpu", "cuda", "rocm") else 8
+
+
+def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
+    """Every (table row) cell: one dict per (table, split, scene, method, grasper)."""
+    cfg = cfg.validate()
+    batch = cfg.batch or default_batch()
+    nets = load_nets(cfg)
+    runs = []
+    if "2" in cfg.tables:
+        runs += [("2", m, "module") for m in cfg.methods]
+    if "4" in cfg.tables:
+        runs += [("4", m, "sampler") for m in ("no_pregrasp", "preafford")]
+    rows = []
+    for split in cfg.splits:
+        cats = split_categories(split)
+        ccfg = CollectConfig(task="pregrasp", categories=cats, instances=cfg.instances, scenes=cfg.scenes,
+                             seed=cfg.seed)
+        objects = load_objects(ccfg, cats)
+        for s_i, scene in enumerate(cfg.scenes):
+            world = build_world(scene, objects, ccfg, cats)
+            for table, method, grasper in runs:
+                rng = np.random.default_rng([cfg.seed, s_i, len(split)])  # same objects for every method
+                acc = {k: [] for k in ("success", "invalid", "pushes", "fell", "blocked_grasp")}
+                for b in range(math.ceil(cfg.episodes / batch)):
+                    ids = rng.choice(len(objects), size=batch).astype(np.int32)
+                    key = jax.random.fold_in(jax.random.key(cfg.seed), 1000 * s_i + b)
+                    res = run_episodes(world, nets, cfg, method, grasper, key, ids)
+                    for k in acc:
+                        acc[k].append(res[k])
+                    if progress:
+                        progress(f"table {table} {split} {scene} {method}/{grasper} batch {b}")
+                r = {k: np.concatenate(v)[:cfg.episodes] for k, v in acc.items()}
+                valid = ~r["invalid"]
+                n, k = int(valid.sum()), int(r["success"][valid].sum())
+                lo, hi = wilson(k, n)
+                rows.append(dict(table=table, split=split, scene=scene, method=method, grasper=grasper,
+                                 episodes=int(len(valid)), valid=n, invalid=int((~valid).sum()), successes=k,
+                                 success_rate=k / n if n else None, ci95=(lo, hi),
+                                 mean_pushes=float(r["pushes"][valid].mean()) if n else None,
+                                 fell=int(r["fell"][valid].sum()), blocked_grasps=int(r["blocked_grasp"][valid].sum())))
+    return rows
+
+
+def format_tables(rows: list[dict]) -> str:
+    """Markdown: per table and split, methods as rows, scenes as columns (success % (valid n))."""
+    out = []
+    for table in sorted({r["table"] for r in rows}):
+        for split in dict.fromkeys(r["split"] for r in rows if r["table"] == table):
+            sub = [r for r in rows if r["table"] == table and r["split"] == split]
+            scenes = list(dict.fromkeys(r["scene"] for r in sub))
+            title = "Table II: grasp success" if table == "2" else "Table IV: pre-grasping before a geometric grasp sampler"
+            out.append(f"### {title} ({split} categories)\n")
+            out.append("| method | " + " | ".join(scenes) + " |")
+            out.append("|---|" + "---|" * len(scenes))
+            for key in dict.fromkeys((r["method"], r["grasper"]) for r in sub):
+                cells = []
+                for s in scenes:
+                    r = next(x for x in sub if (x["method"], x["grasper"]) == key and x["scene"] == s)
+                    rate = "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f}"
+                    cells.append(f"{rate} (n={r['valid']}{', ' + str(r['invalid']) + ' invalid' if r['invalid'] else ''})")
+                out.append(f"| {key[0]}{'' if key[1] == 'module' else ' + sampler'} | " + " | ".join(cells) + " |")
+            out.append("")
+    return "\n".join(out)
+
+
+def parse(argv=None) -> EvalConfig:
+    import tyro
+    argv = list(sys.argv[1:] if argv is None else argv)
+    preset = "default"
+    if "--preset" in argv:
+        i = argv.index("--preset")
+        if i + 1 >= len(argv) or argv[i + 1] not in PRESETS:
+            raise SystemExit(f"--preset needs one of {', '.join(PRESETS)}")
+        preset = argv[i + 1]
+        del argv[i:i + 2]
+    return tyro.cli(EvalConfig, default=PRESETS[preset], args=argv, prog="python -m mjx_preafford.evaluate",
+                    description=__doc__.split("\n\n")[0] + f" Presets (--preset): {', '.join(PRESETS)}.")
+
+
+def main(argv=None) -> None:
+    try:
+        cfg = parse(argv)
+        from tqdm import tqdm
+        bar = tqdm(desc="evaluate", unit="batch", file=sys.stderr)
+        rows = sweep(cfg, progress=lambda msg: (bar.update(1), bar.set_postfix_str(msg)))
+        bar.close()
+    except PreAffordError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    text = format_tables(rows)
+    print(text)
+    if cfg.out is not None:
+        cfg.out.mkdir(parents=True, exist_ok=True)
+        (cfg.out / "results.json").write_text(json.dumps(rows, indent=1, default=float))
+        (cfg.out / "tables.md").write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()

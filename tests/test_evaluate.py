@@ -1,0 +1,111 @@
+"""Closed-loop evaluation (evaluate.py) on the edge scene with flat phones and untrained
+smoke-sized networks: physical sanity (a flat phone is not grasped), the necessity check and the
+closed loop's stop, open loop's single push, no recompilation across batches, the Wilson
+interval, the tables and the CLI errors."""
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_preafford import checkpoint, evaluate
+from mjx_preafford.config import CollectConfig
+from mjx_preafford.networks import ModuleNetConfig, init_params
+from mjx_preafford.world import build_world, load_objects
+
+B = 8
+BASE = evaluate.EvalConfig(random_init=True, resolution=64, points=256, top_points=4, proposals=4, max_pushes=2)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    cats = ("phone",)
+    ccfg = CollectConfig(task="pregrasp", categories=cats, instances=2, scenes=("edge",), signature=1)
+    world = build_world("edge", load_objects(ccfg, cats), ccfg, cats)
+    nets = evaluate.load_nets(BASE)
+    ids = np.arange(B, dtype=np.int32) % len(world.objects)
+    return world, nets, ids
+
+
+def _run(setup, method="preafford", grasper="module", seed=0, **kw):
+    world, nets, ids = setup
+    return evaluate.run_episodes(world, nets, dataclasses.replace(BASE, **kw), method, grasper,
+                                 jax.random.key(seed), ids)
+
+
+def test_flat_phones_are_not_grasped_and_necessity_threshold_zero_skips_pushing(setup):
+    direct = _run(setup, "no_pregrasp")
+    assert not direct["invalid"].all()
+    assert not direct["success"][~direct["invalid"]].any()  # flat on the table: no pinch grasp
+    assert (direct["pushes"] == 0).all() and np.all(direct["moved"] < 0.01)
+    # Threshold 0: every scene already counts as graspable, so PreAfford does exactly no_pregrasp.
+    skipped = _run(setup, "preafford", necessity_threshold=0.0)
+    assert (skipped["pushes"] == 0).all()
+    for k in ("success", "invalid", "blocked_grasp"):
+        np.testing.assert_array_equal(skipped[k], direct[k], err_msg=k)
+    np.testing.assert_allclose(skipped["score_before"], direct["score_before"])
+
+
+def test_closed_loop_pushes_until_max_and_open_loop_once(setup):
+    world = setup[0]
+    traces = dict(world.sim.traces), evaluate.TRACES["plan_step"]
+    # Threshold 1: an untrained critic never reaches it, so the loop runs all its pushes.
+    closed = _run(setup, "preafford", necessity_threshold=1.0)
+    valid = ~closed["invalid"]
+    assert valid.any() and (closed["pushes"][valid] == BASE.max_pushes).all()
+    assert np.any(closed["moved"][valid] > 0.01)  # the pushes moved objects
+    assert np.all(closed["score_before"] < 1.0)
+    once = _run(setup, "open_loop", necessity_threshold=1.0, seed=1)
+    assert (once["pushes"][~once["invalid"]] == 1).all()
+    for method in ("random_direction", "center_point"):
+        out = _run(setup, method, necessity_threshold=1.0, seed=2)
+        assert (out["pushes"][~out["invalid"]] == BASE.max_pushes).all()
+    # Same shapes, new keys and methods: the rollouts compiled once; plan_step once per push method.
+    _run(setup, "preafford", necessity_threshold=1.0, seed=3)
+    if traces[0]["push"]:  # programs shared with earlier tests: no new trace at all
+        assert world.sim.traces == traces[0]
+    assert world.sim.traces["push"] <= 1 and world.sim.traces["grasp"] <= 1
+    assert evaluate.TRACES["plan_step"] - traces[1] <= 3
+
+
+def test_sampler_grasper_runs(setup):
+    out = _run(setup, "no_pregrasp", grasper="sampler")
+    assert out["success"].shape == (B,) and not out["success"][~out["invalid"]].any()
+
+
+def test_wilson_interval_hand_computed():
+    lo, hi = evaluate.wilson(0, 10)
+    assert lo == 0.0 and abs(hi - 0.2775) < 1e-3
+    lo, hi = evaluate.wilson(5, 10)
+    assert abs(lo - 0.2366) < 1e-3 and abs(hi - 0.7634) < 1e-3
+    assert evaluate.wilson(0, 0) == (0.0, 1.0)
+
+
+def test_tables_format():
+    rows = [dict(table="2", split="seen", scene=s, method=m, grasper="module", valid=10, invalid=i,
+                 success_rate=r) for s in ("edge", "wall") for m, i, r in (("no_pregrasp", 0, 0.0), ("preafford", 2, 0.5))]
+    rows.append(dict(table="4", split="seen", scene="edge", method="preafford", grasper="sampler", valid=4, invalid=0,
+                     success_rate=None))
+    text = evaluate.format_tables(rows)
+    assert "| method | edge | wall |" in text
+    assert "| preafford | 50.0 (n=10, 2 invalid) | 50.0 (n=10, 2 invalid) |" in text
+    assert "| no_pregrasp | 0.0 (n=10) | 0.0 (n=10) |" in text
+    assert "preafford + sampler | - (n=4)" in text
+
+
+def test_config_errors(tmp_path):
+    with pytest.raises(SystemExit, match="unknown scene"):
+        evaluate.main(["--random-init", "--scenes", "edge", "roof"])
+    with pytest.raises(SystemExit, match="unknown method"):
+        evaluate.main(["--random-init", "--methods", "teleport"])
+    with pytest.raises(SystemExit, match="--grasp CHECKPOINT is required"):
+        evaluate.main([])
+    with pytest.raises(SystemExit, match="does not exist"):
+        evaluate.main(["--grasp", str(tmp_path / "g"), "--push", str(tmp_path / "p")])
+    push = ModuleNetConfig.smoke("push")
+    params = init_params(push, jax.random.key(0))
+    checkpoint.save_module(tmp_path / "p", params, push, step=0, meta={})
+    cfg = evaluate.EvalConfig(grasp=tmp_path / "p", push=tmp_path / "p")
+    with pytest.raises(Exception, match="holds a push module, not a grasp module"):
+        evaluate.load_nets(cfg.validate())
