@@ -15,7 +15,6 @@ all cores replays `--c-episodes` of the same kind of episodes for comparison.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 import tempfile

@@ -39,7 +39,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mjx_preafford import losses as L  # noqa: E402
-from mjx_preafford.networks import ModuleNetConfig, ModuleNets, matrix_to_rotation_6d  # noqa: E402
+from mjx_preafford.networks import ModuleNetConfig, ModuleNets  # noqa: E402
 
 GiB = 2.0 ** 30
 

@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_preafford.config import PRESETS, CollectConfig
+from mjx_preafford import cli
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.placement import FEATURES
 from mjx_preafford.world import World, build_worlds, load_objects
@@ -239,24 +240,11 @@ def format_summary(counts: dict, quotas: Quotas, batches: int, max_batches: int)
 
 def parse(argv=None) -> CollectConfig:
     """`--preset NAME` picks the defaults (default, smoke); every other flag overrides them."""
-    import tyro
-    argv = list(sys.argv[1:] if argv is None else argv)
-    preset = "default"
-    if "--preset" in argv:
-        i = argv.index("--preset")
-        if i + 1 >= len(argv) or argv[i + 1] not in PRESETS:
-            raise SystemExit(f"--preset needs one of {', '.join(PRESETS)}")
-        preset = argv[i + 1]
-        del argv[i:i + 2]
-    return tyro.cli(CollectConfig, default=PRESETS[preset], args=argv, prog="python -m mjx_preafford.collect",
-                    description=__doc__.split("\n\n")[0] + f" Presets (--preset): {', '.join(PRESETS)}.")
+    return cli.parse(CollectConfig, PRESETS, argv, prog="python -m mjx_preafford.collect", doc=__doc__)
 
 
 def main(argv=None) -> None:
-    try:
-        collect(parse(argv))
-    except PreAffordError as exc:
-        raise SystemExit(f"error: {exc}") from None
+    cli.run(lambda: collect(parse(argv)))
 
 
 if __name__ == "__main__":

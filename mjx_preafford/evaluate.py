@@ -44,6 +44,7 @@ import numpy as np
 from mjx_preafford import frames, policy
 from mjx_preafford.actions import sample_grasp
 from mjx_preafford.config import CollectConfig
+from mjx_preafford import cli
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.objects import categories as list_categories
 from mjx_preafford.sim import Episodes
@@ -69,6 +70,8 @@ class EvalConfig:
     scenes: tuple[str, ...] = SCENES
     splits: tuple[Literal["seen", "unseen"], ...] = ("seen", "unseen")
     """seen: the hard training categories; unseen: the hard test categories."""
+    categories: tuple[str, ...] = ()
+    """Evaluate these categories (rows labelled "custom") instead of --splits."""
     methods: tuple[str, ...] = METHODS
     episodes: int = 100
     """Episodes per (method, scene, split), spread over the split's categories."""
@@ -76,6 +79,9 @@ class EvalConfig:
     """Episodes simulated at once (0: 1024 on a GPU, 8 on a CPU)."""
     instances: int = 5
     """Procedural instances per category."""
+    representation: Literal["boxes", "hulls"] = "boxes"
+    signature: int = 8
+    """Collision boxes per object program (as collect --signature)."""
     resolution: int = 448
     points: int = 8192
     top_points: int = 10
@@ -93,6 +99,9 @@ class EvalConfig:
         bad = [m for m in self.methods if m not in METHODS]
         if bad:
             raise PreAffordError(f"unknown method(s) {bad}; choose from {METHODS}")
+        bad = [c for c in self.categories if c not in list_categories()]
+        if bad:
+            raise PreAffordError(f"unknown categor(y/ies) {bad}; choose from {tuple(list_categories())}")
         if self.episodes < 1 or self.batch < 0:
             raise PreAffordError(f"--episodes must be >= 1 and --batch >= 0, got {self.episodes}, {self.batch}")
         if not self.random_init:
@@ -236,10 +245,10 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
     if "4" in cfg.tables:
         runs += [("4", m, "sampler") for m in ("no_pregrasp", "preafford")]
     rows = []
-    for split in cfg.splits:
-        cats = split_categories(split)
+    groups = [("custom", tuple(cfg.categories))] if cfg.categories else [(s, split_categories(s)) for s in cfg.splits]
+    for split, cats in groups:
         ccfg = CollectConfig(task="pregrasp", categories=cats, instances=cfg.instances, scenes=cfg.scenes,
-                             seed=cfg.seed)
+                             seed=cfg.seed, representation=cfg.representation, signature=cfg.signature)
         objects = load_objects(ccfg, cats)
         for s_i, scene in enumerate(cfg.scenes):
             world = build_world(scene, objects, ccfg, cats)
@@ -273,7 +282,7 @@ def format_tables(rows: list[dict]) -> str:
         for split in dict.fromkeys(r["split"] for r in rows if r["table"] == table):
             sub = [r for r in rows if r["table"] == table and r["split"] == split]
             scenes = list(dict.fromkeys(r["scene"] for r in sub))
-            title = "Table II: grasp success" if table == "2" else "Table IV: pre-grasping before a geometric grasp sampler"
+            title = "Table II: grasp success %" if table == "2" else "Table IV: pre-grasping before a geometric grasp sampler"
             out.append(f"### {title} ({split} categories)\n")
             out.append("| method | " + " | ".join(scenes) + " |")
             out.append("|---|" + "---|" * len(scenes))
@@ -289,34 +298,27 @@ def format_tables(rows: list[dict]) -> str:
 
 
 def parse(argv=None) -> EvalConfig:
-    import tyro
-    argv = list(sys.argv[1:] if argv is None else argv)
-    preset = "default"
-    if "--preset" in argv:
-        i = argv.index("--preset")
-        if i + 1 >= len(argv) or argv[i + 1] not in PRESETS:
-            raise SystemExit(f"--preset needs one of {', '.join(PRESETS)}")
-        preset = argv[i + 1]
-        del argv[i:i + 2]
-    return tyro.cli(EvalConfig, default=PRESETS[preset], args=argv, prog="python -m mjx_preafford.evaluate",
-                    description=__doc__.split("\n\n")[0] + f" Presets (--preset): {', '.join(PRESETS)}.")
+    """`--preset NAME` picks the defaults (default, smoke); every other flag overrides them."""
+    return cli.parse(EvalConfig, PRESETS, argv, prog="python -m mjx_preafford.evaluate", doc=__doc__)
 
 
 def main(argv=None) -> None:
-    try:
-        cfg = parse(argv)
-        from tqdm import tqdm
-        bar = tqdm(desc="evaluate", unit="batch", file=sys.stderr)
-        rows = sweep(cfg, progress=lambda msg: (bar.update(1), bar.set_postfix_str(msg)))
-        bar.close()
-    except PreAffordError as exc:
-        raise SystemExit(f"error: {exc}") from None
+    from tqdm import tqdm
+    cfg = cli.run(lambda: parse(argv).validate())
+    bar = tqdm(desc="evaluate", unit="batch", file=sys.stderr)
+    rows = cli.run(lambda: sweep(cfg, progress=lambda msg: (bar.update(1), bar.set_postfix_str(msg))))
+    bar.close()
+    print(write_results(rows, cfg.out))
+
+
+def write_results(rows: list[dict], out: pathlib.Path | None) -> str:
+    """The markdown tables; with `out`, also out/results.json (every cell) and out/tables.md."""
     text = format_tables(rows)
-    print(text)
-    if cfg.out is not None:
-        cfg.out.mkdir(parents=True, exist_ok=True)
-        (cfg.out / "results.json").write_text(json.dumps(rows, indent=1, default=float))
-        (cfg.out / "tables.md").write_text(text + "\n")
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "results.json").write_text(json.dumps(rows, indent=1, default=float))
+        (out / "tables.md").write_text(text + "\n")
+    return text
 
 
 if __name__ == "__main__":

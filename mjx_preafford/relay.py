@@ -33,6 +33,7 @@ import numpy as np
 
 from mjx_preafford.camera import Camera
 from mjx_preafford.dataset import Column, DatasetWriter
+from mjx_preafford import cli
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.pointcloud import render_clouds
 from mjx_preafford.policy import PolicyConfig, grasp_score
@@ -193,10 +194,7 @@ def parse(argv=None) -> RelayRunConfig:
 
 
 def main(argv=None) -> None:
-    try:
-        summary = relay(parse(argv))
-    except PreAffordError as exc:
-        raise SystemExit(f"error: {exc}") from None
+    summary = cli.run(lambda: relay(parse(argv)))
     print(f"relay: {summary['records']} records, {summary['valid']} valid, mean target {summary['mean_target']:+.4f}")
 
 

@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 
 from mjx_preafford import checkpoint, samples
+from mjx_preafford import cli
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.losses import TrainConfig, init_train_state, make_loss_fn, make_train_step, weighted_mean
 from mjx_preafford.networks import ModuleNetConfig, ModuleNets
@@ -314,24 +315,11 @@ def _progress(cfg: TrainRunConfig, step: int):
 
 def parse(argv=None) -> TrainRunConfig:
     """`--preset NAME` picks the defaults (default, smoke); every other flag overrides them."""
-    import tyro
-    argv = list(sys.argv[1:] if argv is None else argv)
-    preset = "default"
-    if "--preset" in argv:
-        i = argv.index("--preset")
-        if i + 1 >= len(argv) or argv[i + 1] not in PRESETS:
-            raise SystemExit(f"--preset needs one of {', '.join(PRESETS)}")
-        preset = argv[i + 1]
-        del argv[i:i + 2]
-    return tyro.cli(TrainRunConfig, default=PRESETS[preset], args=argv, prog="python -m mjx_preafford.train",
-                    description=__doc__.split("\n\n")[0] + f" Presets (--preset): {', '.join(PRESETS)}.")
+    return cli.parse(TrainRunConfig, PRESETS, argv, prog="python -m mjx_preafford.train", doc=__doc__)
 
 
 def main(argv=None) -> None:
-    try:
-        train(parse(argv))
-    except PreAffordError as exc:
-        raise SystemExit(f"error: {exc}") from None
+    cli.run(lambda: train(parse(argv)))
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ and must be dropped: an invalid episode is never a success, and its failure is n
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import jax

@@ -1,0 +1,35 @@
+"""What every `python -m mjx_preafford.<tool>` shares: tyro parsing with `--preset NAME`, and
+PreAffordError turned into a one-line `error: ...` exit instead of a traceback."""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable, TypeVar
+
+from mjx_preafford.errors import PreAffordError
+
+T = TypeVar("T")
+
+
+def parse(config_type: type[T], presets: dict[str, T], argv, *, prog: str, doc: str) -> T:
+    """`--preset NAME` (one of `presets`, default "default") picks the defaults; every other
+    flag overrides them. doc: the module docstring (its first paragraph becomes the help)."""
+    import tyro
+    argv = list(sys.argv[1:] if argv is None else argv)
+    preset = "default"
+    if "--preset" in argv:
+        i = argv.index("--preset")
+        if i + 1 >= len(argv) or argv[i + 1] not in presets:
+            raise SystemExit(f"--preset needs one of {', '.join(presets)}")
+        preset = argv[i + 1]
+        del argv[i:i + 2]
+    return tyro.cli(config_type, default=presets[preset], args=argv, prog=prog,
+                    description=doc.split("\n\n")[0] + f" Presets (--preset): {', '.join(presets)}.")
+
+
+def run(fn: Callable[[], object]) -> object:
+    """Calls fn(); a PreAffordError (bad input, named) exits with `error: <message>`."""
+    try:
+        return fn()
+    except PreAffordError as exc:
+        raise SystemExit(f"error: {exc}") from None

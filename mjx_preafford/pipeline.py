@@ -1,0 +1,128 @@
+"""`python -m mjx_preafford.pipeline`: the whole of PreAfford in one command, from nothing to
+Tables II and IV.
+
+Stages, each a module of its own with its own folder under --out (and each resumable: run the
+same command again after an interruption and every finished stage is skipped, an unfinished
+one continues):
+
+  1. grasp_data   python -m mjx_preafford.collect --task grasp      -> OUT/grasp_data
+  2. grasp_model  python -m mjx_preafford.train --task grasp        -> OUT/grasp_model
+  3. push_data    python -m mjx_preafford.collect --task pregrasp   -> OUT/push_data
+  4. relay        python -m mjx_preafford.relay                     -> OUT/relay
+  5. push_model   python -m mjx_preafford.train --task pregrasp     -> OUT/push_model
+  6. evaluate     python -m mjx_preafford.evaluate (tables II, IV)  -> OUT/evaluate/tables.md
+
+Each stage's settings are that module's own config, nested here (`--grasp-data.batch 4096`,
+`--grasp-model.steps 50000`, `--evaluate.episodes 500`, ...); the folders that link the stages
+(out, data, relay, grasp, push, pregrasp), the seed and the evaluation's object representation
+(the push data's) are set by the pipeline and cannot be overridden. `--stages` runs a subset (their inputs must exist).
+
+  python -m mjx_preafford.pipeline --preset smoke --out runs/pipeline_smoke    # CPU, tens of minutes
+  python -m mjx_preafford.pipeline --out runs/preafford                         # GPU defaults
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import time
+from typing import Literal
+
+from mjx_preafford import collect
+from mjx_preafford import evaluate as evaluation
+from mjx_preafford import relay as relaying
+from mjx_preafford import train as training
+from mjx_preafford.config import PRESETS as COLLECT_PRESETS
+from mjx_preafford.config import CollectConfig
+from mjx_preafford import cli
+from mjx_preafford.evaluate import EvalConfig
+from mjx_preafford.relay import RelayRunConfig
+from mjx_preafford.train import TrainRunConfig
+
+STAGES = ("grasp_data", "grasp_model", "push_data", "relay", "push_model", "evaluate")
+Stage = Literal["grasp_data", "grasp_model", "push_data", "relay", "push_model", "evaluate"]
+
+
+@dataclasses.dataclass(frozen=True)
+class PipelineConfig:
+    """Collect, train, relay, train, evaluate (module docstring)."""
+
+    out: pathlib.Path = pathlib.Path("runs/preafford")
+    """Root folder; every stage writes a sub-folder."""
+    stages: tuple[Stage, ...] = STAGES
+    seed: int = 0
+    """Seed of every stage (each stage derives its own streams from it)."""
+    grasp_data: CollectConfig = CollectConfig(task="grasp")
+    grasp_model: TrainRunConfig = TrainRunConfig(task="grasp")
+    push_data: CollectConfig = CollectConfig(task="pregrasp")
+    relay: RelayRunConfig = RelayRunConfig()
+    push_model: TrainRunConfig = TrainRunConfig(task="pregrasp")
+    evaluate: EvalConfig = EvalConfig()
+
+    def resolved(self) -> "PipelineConfig":
+        """The stage configs with their linking folders and the seed set from --out / --seed."""
+        o, r = self.out, dataclasses.replace
+        return r(self,
+                 grasp_data=r(self.grasp_data, task="grasp", out=o / "grasp_data", seed=self.seed),
+                 grasp_model=r(self.grasp_model, task="grasp", data=o / "grasp_data", relay=None,
+                               out=o / "grasp_model", seed=self.seed),
+                 push_data=r(self.push_data, task="pregrasp", out=o / "push_data", seed=self.seed),
+                 relay=r(self.relay, pregrasp=o / "push_data", grasp=o / "grasp_model" / "final", out=o / "relay",
+                         seed=self.seed),
+                 push_model=r(self.push_model, task="pregrasp", data=o / "push_data", relay=o / "relay",
+                              out=o / "push_model", seed=self.seed),
+                 evaluate=r(self.evaluate, grasp=o / "grasp_model" / "final", push=o / "push_model" / "final",
+                            random_init=False, out=o / "evaluate", seed=self.seed,
+                            representation=self.push_data.representation, signature=self.push_data.signature))
+
+
+def _smoke() -> PipelineConfig:
+    data = dict(batch=16, successes=8, failures=24, scenes=("edge", "wall"), instances=2, max_batches=6)
+    nets = dict(steps=40, batch=4, points=512, resolution=96, smoke_sized_nets=True, eval_every=20, val_batches=4,
+                checkpoint_every=20, log_every=5)
+    return PipelineConfig(
+        grasp_data=dataclasses.replace(COLLECT_PRESETS["smoke"], task="grasp", **data),
+        grasp_model=TrainRunConfig(task="grasp", **nets),
+        push_data=CollectConfig(task="pregrasp", **data),
+        relay=RelayRunConfig(batch=8, top_points=4, proposals=4),
+        push_model=TrainRunConfig(task="pregrasp", **nets),
+        evaluate=dataclasses.replace(evaluation.PRESETS["smoke"], scenes=("edge", "wall"), instances=2))
+
+
+PRESETS = {"default": PipelineConfig(), "smoke": _smoke()}
+
+
+def run(cfg: PipelineConfig, log=print) -> list[dict]:
+    """Runs the chosen stages in order. -> the evaluation rows (empty if it did not run)."""
+    cfg = cfg.resolved()
+    rows: list[dict] = []
+    for stage in STAGES:
+        if stage not in cfg.stages:
+            continue
+        t0 = time.perf_counter()
+        log(f"== {stage} -> {cfg.out / stage}")
+        sub = getattr(cfg, stage)
+        if stage in ("grasp_data", "push_data"):
+            collect.collect(sub)
+        elif stage in ("grasp_model", "push_model"):
+            training.train(sub)
+        elif stage == "relay":
+            relaying.relay(sub)
+        else:
+            rows = evaluation.sweep(sub)
+            log(evaluation.write_results(rows, sub.out))
+        log(f"== {stage} done in {time.perf_counter() - t0:.0f} s")
+    return rows
+
+
+def parse(argv=None) -> PipelineConfig:
+    """`--preset NAME` picks the defaults (default, smoke); every other flag overrides them."""
+    return cli.parse(PipelineConfig, PRESETS, argv, prog="python -m mjx_preafford.pipeline", doc=__doc__)
+
+
+def main(argv=None) -> None:
+    cli.run(lambda: run(parse(argv)))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,57 @@
+"""Notebook helpers (explore.py) and the notebook itself, executed cell by cell at CPU size.
+Shares its world (phones, 2 instances, 1 box, edge, pre-grasp placement) with test_evaluate."""
+
+import json
+import pathlib
+
+import numpy as np
+import pytest
+
+from mjx_preafford import explore
+
+NOTEBOOK = pathlib.Path(__file__).parents[1] / "notebooks" / "affordance_maps.ipynb"
+
+
+@pytest.fixture(scope="module")
+def view():
+    return explore.scene_view("edge", "phone", instances=2, resolution=96, points=1024, signature=1)
+
+
+def test_maps_on_one_view(view):
+    obj = view.points[:, 3] > 0.5
+    assert obj.sum() > 10 and view.points.shape == (1024, 4)  # a phone 2-3.6 m away covers few 96 px pixels
+    assert abs(view.rotation[2] @ [0, 0, 1] - 1) < 1e-5  # gravity-aligned cloud frame
+    m = explore.maps(view, explore.networks(), cfg=explore.policy.PolicyConfig(top_points=4, proposals=3))
+    for name in ("grasp_affordance", "push_affordance"):
+        a = m[name]
+        assert np.isnan(a[~obj]).all() and ((a[obj] >= 0) & (a[obj] <= 1)).all(), name
+    assert obj[m["grasp_idx"]] and obj[m["push_idx"]] and 0 <= m["grasp_score"] <= 1
+    # The chosen push is the best-scored proposal at the top-affordance rows.
+    k, j = np.unravel_index(np.argmax(m["push_scores"]), m["push_scores"].shape)
+    assert m["push_rows"][k] == m["push_idx"]
+    np.testing.assert_allclose(m["push_action"], m["push_proposals"][k, j])
+    top = np.argsort(-np.nan_to_num(m["push_affordance"], nan=-1.0), kind="stable")[:4]
+    assert set(m["push_rows"].tolist()) == set(top.tolist())
+
+
+def test_cloud_figure(view):
+    pytest.importorskip("plotly")
+    values = np.where(view.points[:, 3] > 0.5, 0.5, np.nan)
+    fig = explore.cloud_figure(view.points, values, "t")
+    assert [t.name for t in fig.data] == ["environment", "object"]
+    assert len(fig.data[1].x) == int((view.points[:, 3] > 0.5).sum())
+    explore.add_pushes(fig, view.points, np.array([0, 1]), np.zeros((2, 3, 2)), np.ones((2, 3)))
+    assert len(fig.data) == 2 + 6
+
+
+def test_notebook_cells_run():
+    pytest.importorskip("plotly")
+    nb = json.loads(NOTEBOOK.read_text())
+    ns: dict = {}
+    cells = [c for c in nb["cells"] if c["cell_type"] == "code"]
+    assert len(cells) >= 5
+    for cell in cells:
+        src = "".join(cell["source"])
+        exec(compile(src, f"{NOTEBOOK.name}", "exec"), ns)  # noqa: S102 - our own notebook
+    assert ns["SMALL"] and 0 <= ns["m"]["grasp_score"] <= 1
+    assert ns["out"]["success"].shape == (2,)

@@ -1,0 +1,61 @@
+"""`python -m mjx_preafford.pipeline` end to end at toy size (phones on the edge table): every
+stage writes its folder, the tables come out, and a second run skips the finished work.
+Shares its pre-grasp world (phones, 2 instances, 1 box, edge) with tests/test_evaluate.py."""
+
+import dataclasses
+import json
+
+import pytest
+
+from mjx_preafford import pipeline
+from mjx_preafford.config import CollectConfig
+from mjx_preafford.dataset import open_dataset
+from mjx_preafford.evaluate import EvalConfig
+from mjx_preafford.relay import RelayRunConfig
+from mjx_preafford.train import TrainRunConfig
+
+
+def _toy(out) -> pipeline.PipelineConfig:
+    data = dict(categories=("phone",), scenes=("edge",), instances=2, signature=1, batch=8, successes=2, failures=12,
+                max_batches=2, progress=False)
+    nets = dict(steps=2, batch=1, points=256, resolution=64, smoke_sized_nets=True, eval_every=2, val_batches=1,
+                checkpoint_every=2, log_every=1, progress=False)
+    return pipeline.PipelineConfig(
+        out=out, grasp_data=CollectConfig(**data), grasp_model=TrainRunConfig(**nets),
+        push_data=CollectConfig(task="pregrasp", **data), relay=RelayRunConfig(batch=8, top_points=4, proposals=3,
+                                                                              progress=False),
+        push_model=TrainRunConfig(task="pregrasp", **nets),
+        evaluate=EvalConfig(categories=("phone",), scenes=("edge",), methods=("no_pregrasp", "preafford"),
+                            tables=("2",), episodes=8, batch=8, instances=2, resolution=64, points=256,
+                            top_points=4, proposals=4, max_pushes=1))
+
+
+def test_toy_pipeline_runs_every_stage_and_resumes(tmp_path):
+    cfg = _toy(tmp_path)
+    log = []
+    rows = pipeline.run(cfg, log=log.append)
+    for stage in ("grasp_data", "push_data", "relay"):
+        assert len(open_dataset(tmp_path / stage)) > 0, stage
+    assert (tmp_path / "grasp_model" / "final").is_dir() and (tmp_path / "push_model" / "final").is_dir()
+    assert {(r["method"], r["scene"], r["split"]) for r in rows} == {("no_pregrasp", "edge", "custom"),
+                                                                     ("preafford", "edge", "custom")}
+    saved = json.loads((tmp_path / "evaluate" / "results.json").read_text())
+    assert [r["successes"] for r in saved] == [r["successes"] for r in rows]
+    assert "| preafford |" in (tmp_path / "evaluate" / "tables.md").read_text()
+    relay_n = len(open_dataset(tmp_path / "relay"))
+    assert relay_n == len(open_dataset(tmp_path / "push_data"))  # one relay row per push record
+    # Run again: the datasets are complete and the models trained, so nothing is added.
+    before = {s: len(open_dataset(tmp_path / s)) for s in ("grasp_data", "push_data", "relay")}
+    pipeline.run(dataclasses.replace(cfg, stages=("grasp_data", "push_data", "relay")), log=log.append)
+    assert before == {s: len(open_dataset(tmp_path / s)) for s in before}
+
+
+def test_linking_folders_come_from_out(tmp_path):
+    cfg = pipeline.PipelineConfig(out=tmp_path, grasp_model=TrainRunConfig(data=tmp_path / "elsewhere")).resolved()
+    assert cfg.grasp_model.data == tmp_path / "grasp_data" and cfg.relay.grasp == tmp_path / "grasp_model" / "final"
+    assert cfg.push_model.relay == tmp_path / "relay" and cfg.evaluate.push == tmp_path / "push_model" / "final"
+    assert cfg.grasp_data.task == "grasp" and cfg.push_data.task == "pregrasp" and cfg.push_model.task == "pregrasp"
+    with pytest.raises(SystemExit, match="--preset needs one of"):
+        pipeline.parse(["--preset", "huge"])
+    smoke = pipeline.parse(["--preset", "smoke", "--grasp-data.batch", "32"])
+    assert smoke.grasp_data.batch == 32 and smoke.grasp_model.smoke_sized_nets
