@@ -3,11 +3,39 @@ live in session-scoped fixtures and every test that can reuses them."""
 
 from __future__ import annotations
 
+import gc
 import os
 
 os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 
 import pytest  # noqa: E402
+
+# Every compiled XLA CPU program holds memory mappings; a whole suite in one process reaches
+# Linux's default limit (vm.max_map_count = 65530) and LLVM then crashes (SIGSEGV) in the next
+# compile. Measured: ~13k mappings after three test modules. Past this budget, the project's
+# program caches are dropped after a module (later modules recompile what they need).
+MAP_BUDGET = 30_000
+
+
+def _map_count() -> int:
+    try:
+        with open("/proc/self/maps") as f:
+            return sum(1 for _ in f)
+    except OSError:  # not Linux
+        return 0
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _bounded_compiled_programs():
+    yield
+    if _map_count() > MAP_BUDGET:
+        import jax
+
+        from mjx_preafford import train, world
+        world._CACHE.clear()
+        train._COMPILED.clear()
+        jax.clear_caches()
+        gc.collect()
 
 
 @pytest.fixture(scope="session")
