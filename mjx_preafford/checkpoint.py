@@ -22,12 +22,9 @@ from orbax-checkpoint 0.11 to 0.12.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import importlib.metadata
 import json
 import os
-import platform
 import re
 import shutil
 import time
@@ -39,6 +36,7 @@ import jax
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.networks import ModuleNetConfig, init_params
 from mjx_preafford.pointnet2 import BackboneConfig
+from mjx_preafford.versions import package_versions
 
 __all__ = ["CheckpointError", "TrainState", "latest_train_state", "load_module", "load_module_opt_state",
            "load_train_state", "net_config_from_json", "net_config_to_json", "read_train_state_info",
@@ -91,11 +89,7 @@ def net_config_from_json(d: dict) -> ModuleNetConfig:
 
 
 def _versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for name in _PACKAGES:
-        with contextlib.suppress(importlib.metadata.PackageNotFoundError):
-            out[name] = importlib.metadata.version(name)
-    return out
+    return package_versions(_PACKAGES)
 
 
 def _jsonable(value: Any, what: str) -> Any:

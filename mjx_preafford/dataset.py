@@ -20,11 +20,9 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import fcntl
-import importlib.metadata
 import json
 import math
 import os
-import platform
 import time
 from pathlib import Path
 from typing import Any
@@ -34,6 +32,7 @@ import zarr
 from zarr.codecs import ZstdCodec
 
 from mjx_preafford.errors import PreAffordError
+from mjx_preafford.versions import package_versions
 
 __all__ = ["Column", "Dataset", "DatasetError", "DatasetWriter", "open_dataset"]
 
@@ -113,11 +112,7 @@ def _diff(old: Any, new: Any, prefix: str = "") -> list[str]:
 
 
 def _versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for name in _PACKAGES:
-        with contextlib.suppress(importlib.metadata.PackageNotFoundError):
-            out[name] = importlib.metadata.version(name)
-    return out
+    return package_versions(_PACKAGES)
 
 
 def _now() -> str:
