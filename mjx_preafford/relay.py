@@ -86,16 +86,13 @@ class RelayRunConfig:
     """Camera pixels (0: the grasp module's training value)."""
     top_points: int = 10
     proposals: int = 10
-    displacement_scale: float = 0.5
-    rotation_scale: float = 1.5707963
+    penalty: RelayConfig = RelayConfig()
+    """Penalty scales (--penalty.displacement-scale m, --penalty.rotation-scale rad)."""
     seed: int = 0
     progress: bool = True
 
     def policy(self) -> PolicyConfig:
         return PolicyConfig(top_points=self.top_points, proposals=self.proposals)
-
-    def penalties(self) -> RelayConfig:
-        return RelayConfig(self.displacement_scale, self.rotation_scale)
 
 
 COLUMNS = {name: Column(dtype) for name, dtype in (
@@ -142,12 +139,11 @@ def relay(cfg: RelayRunConfig) -> dict:
     key_json = {"pregrasp": str(Path(cfg.pregrasp).resolve()), "pregrasp_config": rec.dataset.manifest.get("config"),
                 "pregrasp_records": len(rec), "grasp": str(Path(cfg.grasp).resolve()), "grasp_step": meta.get("step"),
                 "points": points, "resolution": resolution, "batch": batch,
-                **{k: getattr(cfg, k) for k in ("top_points", "proposals", "displacement_scale", "rotation_scale")}}
+                "top_points": cfg.top_points, "proposals": cfg.proposals, **dataclasses.asdict(cfg.penalty)}
     writer = DatasetWriter(cfg.out, key_json, COLUMNS, seed=cfg.seed, meta={"task": "relay"})
     try:  # the folder lock is released however the run ends
         ds, n = rec.dataset, len(rec)
         cols = {k: ds[k] for k in ("pos_after", "quat_after", "object_displacement", "rotation", "fell", "unsafe")}
-        pen = cfg.penalties()
         n_batches = -(-n // batch)
         bar = None
         if cfg.progress:
@@ -170,7 +166,7 @@ def relay(cfg: RelayRunConfig) -> dict:
             before, after, seen = np.asarray(before)[:k], np.asarray(after)[:k], np.asarray(seen)[:k]
             target, p_d, p_r, p_s = (np.asarray(x) for x in relay_target(
                 before, after, cols["object_displacement"][idx], cols["rotation"][idx], cols["fell"][idx],
-                cols["unsafe"][idx], pen))
+                cols["unsafe"][idx], cfg.penalty))
             valid = seen & np.isfinite(target)
             counts = {"records": counts["records"] + k, "valid": counts["valid"] + int(valid.sum()),
                       "target_sum": counts["target_sum"] + float(target[valid].sum())}
