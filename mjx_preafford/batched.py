@@ -74,15 +74,16 @@ def _general_frames(mj_models: list[mujoco.MjModel]) -> list[mujoco.MjModel]:
 def _unify_static(mx: list[mjx.Model]) -> list[mjx.Model]:
     """Makes the numpy (static, treedef) fields that may differ harmlessly equal across objects.
 
-    Keyframes are host data the simulator never reads from the model. geom_rbound_hfield is
-    read only by height-field collisions (none here); its elementwise maximum is a safe bound.
-    Any other static difference is left alone and then rejected by `stack_models`.
+    Keyframes and names (models of different scenes name their scenery differently) are host
+    data the simulator never reads from the model. geom_rbound_hfield is read only by
+    height-field collisions (none here); its elementwise maximum is a safe bound. Any other
+    static difference is left alone and then rejected by `stack_models`.
     """
     first = mx[0]
     rbound = np.max([np.asarray(m._impl.geom_rbound_hfield) for m in mx], axis=0)
-    keys = {f: getattr(first, f) for f in ("key_time", "key_qpos", "key_qvel", "key_act", "key_mpos", "key_mquat",
-                                           "key_ctrl") if hasattr(first, f)}
-    return [m.replace(**keys, _impl=m._impl.replace(geom_rbound_hfield=rbound)) for m in mx]
+    host = [f.name for f in dataclasses.fields(first) if f.name.startswith(("key_", "name_")) or f.name == "names"]
+    shared = {f: getattr(first, f) for f in host}
+    return [m.replace(**shared, _impl=m._impl.replace(geom_rbound_hfield=rbound)) for m in mx]
 
 
 def stack_models(mj_models: list[mujoco.MjModel], names: list[str], impl: str = "jax") -> ObjectBank:

@@ -20,7 +20,7 @@ the object's surface, as in data collection), with and without pre-grasping.
 
 An episode any of whose rollouts is invalid (non-finite or runaway physics, initial
 penetration) is dropped and counted, never scored. Every stage is a jit-compiled program
-shared by all batches of a scene (render + plan, push rollout, grasp rollout); the host loops
+shared by all batches (render + plan per scene; the push and grasp rollouts one program for all scenes); the host loops
 over the few closed-loop steps and over batches.
 
   python -m mjx_preafford.evaluate --grasp runs/grasp_model/final --push runs/push_model/final
@@ -48,7 +48,7 @@ from mjx_preafford import cli
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.objects import categories as list_categories
 from mjx_preafford.sim import Episodes
-from mjx_preafford.world import World, build_world, load_objects
+from mjx_preafford.world import World, build_worlds, load_objects
 
 METHODS = ("no_pregrasp", "preafford", "open_loop", "random_direction", "center_point")
 GRASPERS = ("module", "sampler")
@@ -250,8 +250,9 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
         ccfg = CollectConfig(task="pregrasp", categories=cats, instances=cfg.instances, scenes=cfg.scenes,
                              seed=cfg.seed, representation=cfg.representation, signature=cfg.signature)
         objects = load_objects(ccfg, cats)
+        worlds = build_worlds(ccfg, objects, cats)  # one rollout program for all scenes
         for s_i, scene in enumerate(cfg.scenes):
-            world = build_world(scene, objects, ccfg, cats)
+            world = worlds[scene]
             for table, method, grasper in runs:
                 rng = np.random.default_rng([cfg.seed, s_i, len(split)])  # same objects for every method
                 acc = {k: [] for k in ("success", "invalid", "pushes", "fell", "blocked_grasp")}

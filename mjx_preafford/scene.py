@@ -63,6 +63,17 @@ def scene_path(scene: str) -> pathlib.Path:
     return scenes_dir() / f"{scene}.xml"
 
 
+ENV_CONTYPE = 1  # the scenery's collision bit (common.xml)
+# Where padding geoms are parked: below the floor, far from anything that moves.
+PARKED_Z = -5.0
+
+
+def env_geom_count(scene: str) -> int:
+    """Number of static scenery boxes (contype 1 world geoms) in the scene's XML."""
+    spec = mujoco.MjSpec.from_file(str(scene_path(scene)))
+    return sum(1 for g in spec.worldbody.geoms if g.contype == ENV_CONTYPE)
+
+
 def signature_for(num_parts: int) -> int:
     """The smallest box signature that holds `num_parts` boxes."""
     for k in SIGNATURES:
@@ -76,17 +87,30 @@ def _quat_from_yaw(yaw: float) -> np.ndarray:
 
 
 def build_spec(scene: str, obj: ObjectAsset, representation: str = "boxes", *, k: int | None = None,
-               object_pos=(0.0, 0.0), object_yaw: float = 0.0, visual: bool = False) -> mujoco.MjSpec:
+               object_pos=(0.0, 0.0), object_yaw: float = 0.0, visual: bool = False,
+               env_slots: int | None = None) -> mujoco.MjSpec:
     """The MjSpec of `scene` with the gripper and `obj` resting on the table at object_pos (x, y).
 
     k: box count for "boxes" (default: the smallest signature that fits the object).
     visual: also add the object's visual mesh as a non-colliding geom (for the viewer; MJX does
       not need it and would process its hull).
+    env_slots: pad the scenery to this many boxes with tiny boxes parked below the floor, so
+      that scenes with fewer boxes share one model structure, hence one MJX program (the
+      scenery's geometry becomes data, like the objects'). A parked box has its contact slots
+      (paid every step) but never touches anything.
     """
     if representation not in REPRESENTATIONS:
         raise SceneError(f"unknown collision representation {representation!r}; expected one of {REPRESENTATIONS}")
     spec = mujoco.MjSpec.from_file(str(scene_path(scene)))
     table_top = _table_top(spec)
+    if env_slots is not None:
+        n_env = sum(1 for g in spec.worldbody.geoms if g.contype == ENV_CONTYPE)
+        if env_slots < n_env:
+            raise SceneError(f"env_slots {env_slots} is less than scene {scene!r}'s {n_env} scenery boxes")
+        for j in range(env_slots - n_env):
+            spec.worldbody.add_geom(name=f"parked{j}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.01, 0.01, 0.01],
+                                    pos=[0.0, 0.1 * j, PARKED_Z], contype=ENV_CONTYPE, conaffinity=0,
+                                    material="feature_mat")
     for key in list(spec.keys):
         spec.delete(key)
     pos = np.array([object_pos[0], object_pos[1], table_top + obj.rest_height(representation)])

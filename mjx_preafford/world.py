@@ -1,8 +1,9 @@
 """One scene with its objects, ready to collect in: models, the compiled simulator, and the
 jitted samplers for placements, actions, cameras and clouds.
 
-Built once per (scene, objects, representation) on the host; a process-wide cache lets
-repeated collections (tests, notebooks, resumed runs in one process) reuse compiled programs.
+Built once per (scenes, objects, representation) on the host; the scenes built together share
+one compiled simulator (`build_worlds`). A process-wide cache lets repeated collections (tests,
+notebooks, resumed runs in one process) reuse compiled programs.
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ from mjx_preafford.errors import PreAffordError
 from mjx_preafford.objects import ObjectAsset, load_shapenet, make_object
 from mjx_preafford.placement import point_bank, sample_pose
 from mjx_preafford.pointcloud import CloudConfig, make_object_bank, make_scene_bank, render_clouds, sample_surface
-from mjx_preafford.scene import ModelIndex, SceneFeatures, build_model
-from mjx_preafford.sim import Episodes, Simulator
+from mjx_preafford.scene import ModelIndex, SceneFeatures, build_model, env_geom_count
+from mjx_preafford.sim import Episodes, Simulator, SimulatorView
 
 SURFACE_SAMPLES = 512  # per object, for action sampling
 _CACHE: dict = {}
@@ -113,30 +114,59 @@ class World:
 
 
 def build_world(scene: str, objects: list[ObjectAsset], cfg: CollectConfig, categories: tuple[str, ...]) -> World:
-    key = (scene, tuple(o.name for o in objects), tuple(o.source for o in objects), cfg.representation,
+    """The World of one scene (its own program)."""
+    return build_worlds(cfg, objects, categories, scenes=(scene,))[scene]
+
+
+def build_worlds(cfg: CollectConfig, objects: list[ObjectAsset], categories: tuple[str, ...],
+                 scenes: tuple[str, ...] | None = None) -> dict[str, World]:
+    """Worlds of several scenes (default cfg.scenes) that share one compiled simulator.
+
+    "boxes": every scene's scenery is padded to the largest scene's box count
+    (scene.build_spec's env_slots), so all (scene, object) models have one structure and one
+    stacked bank; each World's `sim` is a SimulatorView of its scene's part. One program per
+    primitive then serves every scene: compile time does not grow with the scene count, at the
+    price of the parked boxes' contact slots in the smaller scenes. "hulls": one scene, one object.
+    """
+    scenes = tuple(cfg.scenes if scenes is None else scenes)
+    key = (scenes, tuple(o.name for o in objects), tuple(o.source for o in objects), cfg.representation,
            cfg.signature, cfg.task, jax.local_device_count())
     if key in _CACHE:
         return _CACHE[key]
-    if cfg.representation == "hulls" and len(objects) > 1:
-        raise PreAffordError("--representation hulls compiles one program per object; collect one object at a time "
-                             "(--categories X --instances 1) or use boxes")
+    if cfg.representation == "hulls" and (len(objects) > 1 or len(scenes) > 1):
+        raise PreAffordError("--representation hulls compiles one program per object and scene; collect one object "
+                             "in one scene at a time (--categories X --instances 1 --scenes S) or use boxes")
     for o in objects:
         if cfg.representation == "boxes" and o.num_parts > cfg.signature:
             raise PreAffordError(f"object {o.name} has {o.num_parts} parts, more than --signature {cfg.signature}")
     kw = {"k": cfg.signature} if cfg.representation == "boxes" else {}
-    models = [build_model(scene, o, cfg.representation, **kw) for o in objects]
-    index = ModelIndex.from_model(models[0], scene)
-    sim = Simulator(models[0], stack_models(models, [o.name for o in objects]), index)
+    if len(scenes) > 1:
+        kw["env_slots"] = max(env_geom_count(s) for s in scenes)
+    models = {s: [build_model(s, o, cfg.representation, **kw) for o in objects] for s in scenes}
+    indices = {s: ModelIndex.from_model(models[s][0], s) for s in scenes}
+    first = models[scenes[0]][0]
+    shared_fields = ("gripper_qpos", "finger_qpos", "gripper_act", "finger_act", "object_qpos", "object_geoms",
+                     "gripper_geoms", "env_geoms", "floor_geom", "table_top")
+    for s in scenes[1:]:  # the shared program reads these ids from the first scene's index
+        bad = [f for f in shared_fields if not np.array_equal(getattr(indices[s], f), getattr(indices[scenes[0]], f))]
+        if bad:
+            raise PreAffordError(f"scenes {scenes[0]!r} and {s!r} cannot share a program: their {bad} differ")
+    unsafe = np.zeros((len(scenes) * len(objects), first.ngeom), bool)
+    for i, s in enumerate(scenes):
+        unsafe[i * len(objects):(i + 1) * len(objects), indices[s].feature_geoms] = True
+    flat = [m for s in scenes for m in models[s]]
+    bank = stack_models(flat, [f"{s}/{o.name}" for s in scenes for o in objects])
+    shared = Simulator(first, bank, indices[scenes[0]], unsafe_geoms=unsafe)
     names = tuple(c for c in categories if any(o.category == c for o in objects))
     cat_of = np.array([names.index(o.category) for o in objects])
-    world = World(scene=scene, objects=objects, sim=sim, features=SceneFeatures.from_model(models[0], scene),
-                  category_names=names, category_of=cat_of,
-                  objects_of={c: np.flatnonzero(cat_of == i) for i, c in enumerate(names)}, task=cfg.task,
-                  sim_representation=cfg.representation)
-    world.models = models
-    _CACHE[key] = world
-    return world
-
-
-def build_worlds(cfg: CollectConfig, objects: list[ObjectAsset], categories: tuple[str, ...]) -> dict[str, World]:
-    return {s: build_world(s, objects, cfg, categories) for s in cfg.scenes}
+    worlds = {}
+    for i, s in enumerate(scenes):
+        sim = SimulatorView(shared, i * len(objects), len(objects), indices[s])
+        world = World(scene=s, objects=objects, sim=sim, features=SceneFeatures.from_model(models[s][0], s),
+                      category_names=names, category_of=cat_of,
+                      objects_of={c: np.flatnonzero(cat_of == j) for j, c in enumerate(names)}, task=cfg.task,
+                      sim_representation=cfg.representation)
+        world.models = models[s]
+        worlds[s] = world
+    _CACHE[key] = worlds
+    return worlds

@@ -116,3 +116,43 @@ def test_unknown_scene_is_a_clear_error():
         scene_path("ramp")
     with pytest.raises(SceneError, match="representation 'spheres'"):
         build_model("edge", make_object("phone", 0), "spheres")
+
+
+def test_parked_padding_boxes_change_nothing_in_mujoco_c():
+    """Scenes padded to a common box count (to share one MJX program) simulate exactly like the
+    plain scene: the parked boxes sit below the floor and never touch anything."""
+    from mjx_preafford.scene import PARKED_Z, env_geom_count
+
+    phone = make_object("phone", 0)
+    plain = build_model("wall", phone, object_pos=(-0.1, 0.0))
+    padded = build_model("wall", phone, object_pos=(-0.1, 0.0), env_slots=4)
+    assert env_geom_count("wall") == 2 and env_geom_count("multi") == 5
+    assert padded.ngeom == plain.ngeom + 2
+    parked = [mujoco.mj_name2id(padded, mujoco.mjtObj.mjOBJ_GEOM, f"parked{j}") for j in range(2)]
+    assert all(padded.geom_pos[g][2] == PARKED_Z for g in parked)
+    idx_plain, idx_pad = ModelIndex.from_model(plain, "wall"), ModelIndex.from_model(padded, "wall")
+    assert set(parked) <= set(idx_pad.env_geoms.tolist()) and len(idx_plain.env_geoms) == 2
+    paths = []
+    for m, idx, never in ((plain, idx_plain, set()), (padded, idx_pad, set(parked))):
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        # Fingertips down beside the phone, then push it 12 cm into the wall (x = -0.30).
+        d.ctrl[idx.gripper_act[:3]] = (0.02, 0.0, 0.764)
+        path, touched = [], set()
+        for i in range(900):
+            if i == 400:
+                d.ctrl[idx.gripper_act[0]] = -0.33
+            mujoco.mj_step(m, d)
+            path.append(d.qpos.copy())
+            touched |= {int(g) for c in d.contact[:d.ncon] for g in (c.geom1, c.geom2)}
+        assert not touched & never
+        assert idx.feature_geoms[0] in touched  # the pushed phone reached the wall
+        paths.append(np.array(path))
+    o = idx_plain.object_qpos
+    assert paths[0][-1, o] - paths[0][0, o] < -0.10  # it was pushed
+    np.testing.assert_allclose(paths[1], paths[0], atol=1e-9)
+
+
+def test_too_few_env_slots_is_a_clear_error():
+    with pytest.raises(SceneError, match="env_slots 2 is less than scene 'slot'"):
+        build_model("slot", make_object("phone", 0), env_slots=2)

@@ -177,20 +177,36 @@ def test_push_agrees_with_mujoco_c(edge_case, pushes):
     np.testing.assert_allclose(ref.object_displacement[stay], out["object_displacement"][stay], atol=0.01)
 
 
-def test_driving_the_gripper_into_the_wall_sets_the_collision_flag():
-    from mjx_preafford.objects import make_object
-    from tests.conftest import SimCase
+def test_scenes_share_one_program_and_each_keeps_its_own_unsafe_geoms():
+    """The edge and wall scenes built together run in one compiled push program (the edge scene
+    padded with a parked box where the wall scene has its wall). The same episodes: in the wall
+    scene, fingers driven into the wall are flagged unsafe; in the edge scene there is no wall
+    and nothing is; pushes away from the wall move the phone alike in both scenes."""
+    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.world import build_worlds, load_objects
 
-    case = SimCase("wall", [make_object("phone", 0)])
-    T = case.objects[0].extents[2]
+    cfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"))
+    worlds = build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",))
+    wall, edge = worlds["wall"], worlds["edge"]
+    assert wall.sim.shared is edge.sim.shared and (wall.sim.offset, edge.sim.offset) == (1, 0)
+    assert wall.models[0].ngeom == edge.models[0].ngeom
+    T, L = (wall.objects[0].extents[i] for i in (2, 0))
     # Episodes 0-3 push at a point in front of the wall face (x = -0.30) with no object in
     # between: the fingers hit the wall. Episodes 4-7 push the phone away from the wall.
     act = [[-0.22, y, TOP + 0.01, -0.15, 0.0] for y in (-0.1, -0.03, 0.03, 0.1)]
-    L = case.objects[0].extents[0]
     act += [[-L / 2, 0.0, TOP + T / 2, d, 0.0] for d in (0.05, 0.08, 0.1, 0.12)]
     ep = Episodes(jnp.zeros(8, jnp.int32), jnp.tile(jnp.array([0.0, 0.0, TOP]), (8, 1)),
                   jnp.tile(jnp.array([1.0, 0, 0, 0]), (8, 1)), jnp.asarray(act, jnp.float32))
-    out = case.sim.push(ep)
-    unsafe = np.asarray(out.unsafe)
+    before = wall.sim.traces["push"]
+    out_wall, out_edge = wall.sim.push(ep), edge.sim.push(ep)
+    assert wall.sim.traces["push"] - before <= 1  # one program for both scenes
+    unsafe = np.asarray(out_wall.unsafe)
     assert unsafe[:4].all() and not unsafe[4:].any()
-    assert not np.asarray(out.invalid).any()
+    assert not np.asarray(out_edge.unsafe).any()
+    assert not np.asarray(out_wall.invalid).any() and not np.asarray(out_edge.invalid).any()
+    np.testing.assert_allclose(np.asarray(out_edge.object_displacement)[4:],
+                               np.asarray(out_wall.object_displacement)[4:], atol=0.01)
+    assert (np.asarray(out_wall.object_displacement)[4:, 0] > 0.02).all()
+    # The padded wall model in MuJoCo C: the same displacements.
+    ref = c_outcomes(wall.sim, wall.models, ep, "push")
+    np.testing.assert_allclose(ref.object_displacement, np.asarray(out_wall.object_displacement), atol=0.01)

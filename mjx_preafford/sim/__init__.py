@@ -1,6 +1,6 @@
 """Batched push and grasp primitives in MJX, outcome labels, and the MuJoCo C reference."""
 
 from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig
-from mjx_preafford.sim.rollout import Episodes, GraspOutcome, PushOutcome, Simulator
+from mjx_preafford.sim.rollout import Episodes, GraspOutcome, PushOutcome, Simulator, SimulatorView
 
-__all__ = ["Episodes", "GraspConfig", "GraspOutcome", "OutcomeConfig", "PushConfig", "PushOutcome", "Simulator"]
+__all__ = ["Episodes", "GraspConfig", "GraspOutcome", "OutcomeConfig", "PushConfig", "PushOutcome", "Simulator", "SimulatorView"]

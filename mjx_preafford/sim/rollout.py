@@ -128,12 +128,21 @@ class Simulator:
     Args:
       mj_model: any one of the bank's MjModels (all share the structure): the data template.
       bank: the objects; index: ids of that model (ModelIndex.from_model).
+      unsafe_geoms: (bank.size, ngeom) bool, per bank entry the geoms that a gripper must not
+        touch (p_s); default: index.feature_geoms for every entry. Entries may come from
+        different scenes of one structure (scene.build_spec's env_slots; see `SimulatorView`).
     """
 
     def __init__(self, mj_model: mujoco.MjModel, bank: ObjectBank, index: ModelIndex,
                  push: PushConfig = PushConfig(), grasp: GraspConfig = GraspConfig(),
-                 outcome: OutcomeConfig = OutcomeConfig()):
+                 outcome: OutcomeConfig = OutcomeConfig(), unsafe_geoms: np.ndarray | None = None):
         self.bank, self.index = bank, index
+        if unsafe_geoms is None:
+            unsafe_geoms = np.zeros((bank.size, mj_model.ngeom), bool)
+            unsafe_geoms[:, index.feature_geoms] = True
+        if np.shape(unsafe_geoms) != (bank.size, mj_model.ngeom):
+            raise ValueError(f"unsafe_geoms has shape {np.shape(unsafe_geoms)}, expected {(bank.size, mj_model.ngeom)}")
+        self.unsafe_geoms = jnp.asarray(unsafe_geoms, bool)
         self.push_cfg, self.grasp_cfg, self.outcome_cfg = push, grasp, outcome
         self.dt = float(mj_model.opt.timestep)
         self.nq, self.nu = mj_model.nq, mj_model.nu
@@ -163,80 +172,87 @@ class Simulator:
         """The whole control sequence (n_steps, nu): what MuJoCo C replays for the same episode."""
         return jax.vmap(lambda i: self.ctrl(plan, i * self.dt))(jnp.arange(n_steps))
 
-    def settle(self, model: mjx.Model, object_pos: jnp.ndarray, object_quat: jnp.ndarray):
-        """Places the object, checks penetration, lets it settle with the gripper parked.
-
-        -> (data after settling, penetration (m), nonfinite, unstable).
-        """
+    def initial_data(self, object_pos: jnp.ndarray, object_quat: jnp.ndarray) -> mjx.Data:
+        """The episode's first state: the object placed at rest, the gripper parked at home."""
         idx = self.index
-        obj = idx.object_geoms
-        scenery = np.concatenate([idx.env_geoms, [idx.floor_geom]])
         home = jnp.asarray(HOME_GRIPPER)
         q = jnp.zeros(self.nq).at[idx.gripper_qpos].set(home[:6]).at[idx.finger_qpos].set(home[6:])
         q = q.at[idx.object_qpos:idx.object_qpos + 7].set(jnp.concatenate([object_pos, object_quat]))
-        ctrl = jnp.zeros(self.nu).at[idx.gripper_act].set(home[:6]).at[idx.finger_act].set(home[6:])
-        d = self._data0.replace(qpos=q, qvel=jnp.zeros_like(self._data0.qvel), ctrl=ctrl)
-        d = mjx.forward(model, d)
-        con = d._impl.contact
-        pairs = _pair_mask(con.geom, obj, scenery)
-        penetration = jnp.maximum(0.0, -jnp.min(jnp.where(pairs, con.dist, jnp.inf), initial=jnp.inf))
+        return self._data0.replace(qpos=q, qvel=jnp.zeros_like(self._data0.qvel), ctrl=self.home_ctrl())
 
-        def body(carry, _):
-            d, nonfinite, unstable = carry
-            d = mjx.step(model, d)
-            nonfinite |= ~(jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel)))
-            unstable |= jnp.any(jnp.abs(d.qvel) > MAX_SPEED)
-            return (d, nonfinite, unstable), None
+    def home_ctrl(self) -> jnp.ndarray:
+        home = jnp.asarray(HOME_GRIPPER)
+        return jnp.zeros(self.nu).at[self.index.gripper_act].set(home[:6]).at[self.index.finger_act].set(home[6:])
 
-        init = (d, ~jnp.all(jnp.isfinite(q)), jnp.array(False))
-        (d, nonfinite, unstable), _ = jax.lax.scan(body, init, None, length=self.settle_steps)
-        return d, penetration, nonfinite, unstable
+    def episode(self, model, object_pos, object_quat, action, kind: str,
+                unsafe_geoms: jnp.ndarray | None = None) -> tuple[Trace, jnp.ndarray]:
+        """Settle, carry the action along with the object, run the primitive. -> (trace, world action).
 
-    def simulate(self, model: mjx.Model, d: mjx.Data, plan: prim.Plan, n_steps: int,
-                 snaps: tuple[int, ...]) -> tuple[jnp.ndarray, ...]:
-        """The primitive from a settled state: the gripper is put at the plan's start, then
-        lax.scan over n_steps mjx.step calls records `snaps` (qpos after that many steps) and flags.
+        The object is placed and settles for `settle_steps` with the gripper parked; then the
+        action is carried along with the object (`carry_action`), the gripper is put at the
+        plan's start at rest, and the primitive's controls run for its n_steps. All of it is one
+        lax.scan over mjx.step, switching phase at step settle_steps, so the program holds a
+        single copy of the step (compile time scales with the copies; an explicit mjx.forward
+        per phase would add two more). Contacts that a step reports were computed at the state
+        it started from, so the first step's give the placement's penetration and the first
+        primitive step's give the gripper's start contact.
 
-        -> (snapshots (S, nq), gripper started in contact, nonfinite, unstable, unsafe).
+        unsafe_geoms: (ngeom,) bool, the geoms a gripper contact with which is unsafe (default:
+        the first bank entry's).
         """
         idx = self.index
         gripper, obj = idx.gripper_geoms, idx.object_geoms
         scenery = np.concatenate([idx.env_geoms, [idx.floor_geom]])
-        q0 = d.qpos.at[idx.gripper_qpos].set(jnp.concatenate([plan.waypoints[0], plan.euler]))
-        q0 = q0.at[idx.finger_qpos].set(plan.finger_start)
-        v0 = d.qvel.at[idx.gripper_dof].set(0.0).at[idx.finger_dof].set(0.0)
-        d = mjx.forward(model, d.replace(qpos=q0, qvel=v0, ctrl=self.ctrl(plan, 0.0)))
-        con = d._impl.contact
-        gripper_contact = jnp.any(_pair_mask(con.geom, gripper, np.concatenate([scenery, obj])) & (con.dist < 0))
-        # MJX allocates contact slots statically (one per candidate geom pair, same order every
-        # step), so which slots pair the gripper with a wall or slope is known once, here.
-        unsafe_slots = _pair_mask(con.geom, gripper, idx.feature_geoms)
-        snap_steps = jnp.asarray(snaps)
-        snapshots = jnp.where((snap_steps == 0)[:, None], q0[None], jnp.zeros((len(snaps), self.nq)))
-
-        def body(carry, i):
-            d, snapshots, nonfinite, unstable, unsafe = carry
-            d = mjx.step(model, d.replace(ctrl=self.ctrl(plan, i * self.dt)))
-            unsafe |= jnp.any(unsafe_slots & (d._impl.contact.dist < 0))
-            nonfinite |= ~(jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel)))
-            unstable |= jnp.any(jnp.abs(d.qvel) > MAX_SPEED)
-            snapshots = jnp.where((snap_steps == i + 1)[:, None], d.qpos[None], snapshots)
-            return (d, snapshots, nonfinite, unstable, unsafe), None
-
-        init = (d, snapshots, jnp.array(False), jnp.array(False), jnp.array(False))
-        (_, snapshots, nonfinite, unstable, unsafe), _ = jax.lax.scan(body, init, jnp.arange(n_steps))
-        return snapshots, gripper_contact, nonfinite, unstable, unsafe
-
-    def episode(self, model, object_pos, object_quat, action, kind: str) -> tuple[Trace, jnp.ndarray]:
-        """Settle, carry the action along with the object, run the primitive. -> (trace, world action)."""
-        d, penetration, nf0, us0 = self.settle(model, object_pos, object_quat)
-        o = self.index.object_qpos
-        action = carry_action(action, object_pos, object_quat, d.qpos[o:o + 3], d.qpos[o + 3:o + 7], kind)
-        plan = self.push_plan(action) if kind == "push" else self.grasp_plan(action)
+        o = idx.object_qpos
+        n_settle = self.settle_steps
         n_steps, snaps = (self.push_steps, self.push_snaps) if kind == "push" else (self.grasp_steps, self.grasp_snaps)
-        snapshots, gripper_contact, nf1, us1, unsafe = self.simulate(model, d, plan, n_steps, snaps)
-        trace = Trace(snapshots, nf0 | nf1, us0 | us1, unsafe, penetration, gripper_contact)
-        return trace, action
+        make_plan = self.push_plan if kind == "push" else self.grasp_plan
+        if unsafe_geoms is None:
+            unsafe_geoms = self.unsafe_geoms[0]
+        d = self.initial_data(object_pos, object_quat)
+        snap_steps = jnp.asarray(snaps)
+        plan0 = make_plan(action)  # a placeholder of the right structure until the settle ends
+        zero = jnp.array(False)
+        init = dict(d=d, plan=plan0, action=action, snapshots=jnp.zeros((len(snaps), self.nq)),
+                    nonfinite=~jnp.all(jnp.isfinite(d.qpos)), unstable=zero, unsafe=zero,
+                    penetration=jnp.array(0.0), gripper_contact=zero)
+
+        def body(c, i):
+            d = c["d"]
+            begin = i == n_settle
+            # At the end of the settle: carry the action, plan, put the gripper at the start.
+            act = carry_action(action, object_pos, object_quat, d.qpos[o:o + 3], d.qpos[o + 3:o + 7], kind)
+            act = jnp.where(begin, act, c["action"])
+            plan = jax.tree_util.tree_map(lambda new, old: jnp.where(begin, new, old), make_plan(act), c["plan"])
+            q0 = d.qpos.at[idx.gripper_qpos].set(jnp.concatenate([plan.waypoints[0], plan.euler]))
+            q0 = q0.at[idx.finger_qpos].set(plan.finger_start)
+            v0 = d.qvel.at[idx.gripper_dof].set(0.0).at[idx.finger_dof].set(0.0)
+            d = d.replace(qpos=jnp.where(begin, q0, d.qpos), qvel=jnp.where(begin, v0, d.qvel))
+            snapshots = jnp.where(begin & (snap_steps == 0)[:, None], d.qpos[None], c["snapshots"])
+            k = i - n_settle  # primitive step, negative while settling
+            ctrl = jnp.where(k >= 0, self.ctrl(plan, k * self.dt), self.home_ctrl())
+            d = mjx.step(model, d.replace(ctrl=ctrl))
+            # MJX allocates contact slots statically: each step's contact geoms are constants of
+            # the program (one slot per candidate pair, same order every step), so these masks fold.
+            geom, dist = d._impl.contact.geom, d._impl.contact.dist
+            placed_slots = _pair_mask(geom, obj, scenery)
+            start_slots = _pair_mask(geom, gripper, np.concatenate([scenery, obj]))
+            unsafe_slots = _pair_mask(geom, gripper, np.arange(unsafe_geoms.shape[0])) & (
+                unsafe_geoms[geom[:, 0]] | unsafe_geoms[geom[:, 1]])
+            penetration = jnp.where(i == 0, jnp.maximum(0.0, -jnp.min(jnp.where(placed_slots, dist, jnp.inf), initial=jnp.inf)),
+                                    c["penetration"])
+            gripper_contact = jnp.where(begin, jnp.any(start_slots & (dist < 0)), c["gripper_contact"])
+            unsafe = c["unsafe"] | ((k >= 0) & jnp.any(unsafe_slots & (dist < 0)))
+            nonfinite = c["nonfinite"] | ~(jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel)))
+            unstable = c["unstable"] | jnp.any(jnp.abs(d.qvel) > MAX_SPEED)
+            snapshots = jnp.where((snap_steps == k + 1)[:, None], d.qpos[None], snapshots)
+            return dict(d=d, plan=plan, action=act, snapshots=snapshots, nonfinite=nonfinite, unstable=unstable,
+                        unsafe=unsafe, penetration=penetration, gripper_contact=gripper_contact), None
+
+        c, _ = jax.lax.scan(body, init, jnp.arange(n_settle + n_steps))
+        trace = Trace(c["snapshots"], c["nonfinite"], c["unstable"], c["unsafe"], c["penetration"],
+                      c["gripper_contact"])
+        return trace, c["action"]
 
     def unsound(self, trace: Trace) -> jnp.ndarray:
         """Physics not to be trusted: non-finite or runaway state, or initial penetration."""
@@ -292,17 +308,19 @@ class Simulator:
     def grasp_plan(self, action):
         return prim.grasp_plan(action, self.grasp_cfg)
 
-    def _push_one(self, model, object_pos, object_quat, action) -> PushOutcome:
-        trace, action = self.episode(model, object_pos, object_quat, action, "push")
+    def _push_one(self, model, object_pos, object_quat, action, unsafe_geoms) -> PushOutcome:
+        trace, action = self.episode(model, object_pos, object_quat, action, "push", unsafe_geoms)
         return self.push_labels(trace, action)
 
-    def _grasp_one(self, model, object_pos, object_quat, action) -> GraspOutcome:
-        trace, action = self.episode(model, object_pos, object_quat, action, "grasp")
+    def _grasp_one(self, model, object_pos, object_quat, action, unsafe_geoms) -> GraspOutcome:
+        trace, action = self.episode(model, object_pos, object_quat, action, "grasp", unsafe_geoms)
         return self.grasp_labels(trace, action)
 
     def _batch(self, one, ep: Episodes):
         models = self.bank.take(ep.object_id)
-        return jax.vmap(one, in_axes=(self.bank.axes, 0, 0, 0))(models, ep.object_pos, ep.object_quat, ep.action)
+        unsafe = jnp.take(self.unsafe_geoms, ep.object_id, axis=0)
+        return jax.vmap(one, in_axes=(self.bank.axes, 0, 0, 0, 0))(models, ep.object_pos, ep.object_quat, ep.action,
+                                                                   unsafe)
 
     def _push_batch(self, ep: Episodes) -> PushOutcome:
         self.traces["push"] += 1
@@ -311,6 +329,31 @@ class Simulator:
     def _grasp_batch(self, ep: Episodes) -> GraspOutcome:
         self.traces["grasp"] += 1
         return self._batch(self._grasp_one, ep)
+
+
+class SimulatorView:
+    """One scene's part of a Simulator whose bank holds several scenes' models.
+
+    Episodes index the view's objects (0 .. n-1); `push` / `grasp` shift them by `offset` into
+    the shared bank and run the shared, once-compiled program. `index` is this scene's own
+    ModelIndex (the same ids as the shared one; its feature geoms are this scene's). Everything
+    else (configs, step counts, labels, trace counts) is the shared simulator's.
+    """
+
+    def __init__(self, sim: Simulator, offset: int, size: int, index: ModelIndex):
+        self.shared, self.offset, self.size, self.index = sim, offset, size, index
+
+    def _shift(self, ep: Episodes) -> Episodes:
+        return ep._replace(object_id=jnp.asarray(ep.object_id, jnp.int32) + self.offset)
+
+    def push(self, ep: Episodes) -> PushOutcome:
+        return self.shared.push(self._shift(ep))
+
+    def grasp(self, ep: Episodes) -> GraspOutcome:
+        return self.shared.grasp(self._shift(ep))
+
+    def __getattr__(self, name):
+        return getattr(self.shared, name)
 
 
 def carry_action(action: jnp.ndarray, pos0, quat0, pos1, quat1, kind: str) -> jnp.ndarray:
