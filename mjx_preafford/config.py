@@ -12,6 +12,7 @@ import pathlib
 from typing import Literal
 
 from mjx_preafford.errors import PreAffordError
+from mjx_preafford.scene import MAX_CONTACTS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +49,9 @@ class CollectConfig:
     signature: int = 8
     """Boxes per object in "boxes" mode (1, 4 or 8): every object is padded to this many, so one
     program serves them all; objects with more parts are an error."""
+    max_contacts: int = MAX_CONTACTS
+    """MJX contacts sent to the solver per episode (the deepest ones; 0 = all candidate slots):
+    see scene.MAX_CONTACTS. Keep it above the most contacts ever active (48 measured)."""
     clouds: bool = False
     """Also render and store each record's point cloud(s) (pregrasp: before and after the push)."""
     cloud_points: int = 8192
@@ -77,6 +81,8 @@ class CollectConfig:
             raise PreAffordError(f"--instances must be >= 1, got {self.instances}")
         if self.representation == "boxes" and self.signature not in SIGNATURES:
             raise PreAffordError(f"--signature must be one of {SIGNATURES}, got {self.signature}")
+        if self.max_contacts < 0:
+            raise PreAffordError(f"--max-contacts must be >= 0 (0 = no cap), got {self.max_contacts}")
         if self.shapenet_root is not None and not self.shapenet_root.is_dir():
             raise PreAffordError(f"--shapenet-root {self.shapenet_root} does not exist or is not a folder")
         if self.cloud_points < 1 or self.camera_resolution < 8:

@@ -31,6 +31,12 @@ SCENES = ("edge", "wall", "slope", "slot", "multi")
 REPRESENTATIONS = ("boxes", "hulls")
 # Box counts of the shared-program signatures: every procedural object has 1 to 8 parts.
 SIGNATURES = (1, 4, 8)
+# MJX contacts sent to the constraint solver (`max_contact_points`; MuJoCo C ignores it). MJX
+# gives every candidate geom pair fixed slots (4 per box pair): an 8-box object in the slot
+# scene has 248, i.e. ~1000 pyramidal constraint rows, nearly all inactive. The deepest 96 are
+# kept; the most ever active, counted in MuJoCo C over 192 collector episodes of 7-8-box objects
+# in all four scenes (at most 4 per geom pair, as MJX makes them), was 48. Halves CPU step time.
+MAX_CONTACTS = 96
 
 GRIPPER_JOINTS = ("gripper_x", "gripper_y", "gripper_z", "gripper_yaw", "gripper_pitch", "gripper_roll")
 FINGER_JOINTS = ("finger_left", "finger_right")
@@ -88,7 +94,7 @@ def _quat_from_yaw(yaw: float) -> np.ndarray:
 
 def build_spec(scene: str, obj: ObjectAsset, representation: str = "boxes", *, k: int | None = None,
                object_pos=(0.0, 0.0), object_yaw: float = 0.0, visual: bool = False,
-               env_slots: int | None = None) -> mujoco.MjSpec:
+               env_slots: int | None = None, max_contacts: int | None = MAX_CONTACTS) -> mujoco.MjSpec:
     """The MjSpec of `scene` with the gripper and `obj` resting on the table at object_pos (x, y).
 
     k: box count for "boxes" (default: the smallest signature that fits the object).
@@ -98,6 +104,7 @@ def build_spec(scene: str, obj: ObjectAsset, representation: str = "boxes", *, k
       that scenes with fewer boxes share one model structure, hence one MJX program (the
       scenery's geometry becomes data, like the objects'). A parked box has its contact slots
       (paid every step) but never touches anything.
+    max_contacts: MJX's contact cap (None or 0: every slot goes to the solver); see MAX_CONTACTS.
     """
     if representation not in REPRESENTATIONS:
         raise SceneError(f"unknown collision representation {representation!r}; expected one of {REPRESENTATIONS}")
@@ -113,6 +120,8 @@ def build_spec(scene: str, obj: ObjectAsset, representation: str = "boxes", *, k
                                     material="feature_mat")
     for key in list(spec.keys):
         spec.delete(key)
+    if max_contacts:
+        spec.add_numeric(name="max_contact_points", data=[float(max_contacts)])
     pos = np.array([object_pos[0], object_pos[1], table_top + obj.rest_height(representation)])
     body = spec.worldbody.add_body(name="object", pos=pos, quat=_quat_from_yaw(object_yaw))
     body.add_freejoint(name="object_free")

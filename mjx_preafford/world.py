@@ -130,7 +130,7 @@ def build_worlds(cfg: CollectConfig, objects: list[ObjectAsset], categories: tup
     """
     scenes = tuple(cfg.scenes if scenes is None else scenes)
     key = (scenes, tuple(o.name for o in objects), tuple(o.source for o in objects), cfg.representation,
-           cfg.signature, cfg.task, jax.local_device_count())
+           cfg.signature, cfg.task, jax.local_device_count(), cfg.max_contacts)
     if key in _CACHE:
         return _CACHE[key]
     if cfg.representation == "hulls" and (len(objects) > 1 or len(scenes) > 1):
@@ -140,6 +140,7 @@ def build_worlds(cfg: CollectConfig, objects: list[ObjectAsset], categories: tup
         if cfg.representation == "boxes" and o.num_parts > cfg.signature:
             raise PreAffordError(f"object {o.name} has {o.num_parts} parts, more than --signature {cfg.signature}")
     kw = {"k": cfg.signature} if cfg.representation == "boxes" else {}
+    kw["max_contacts"] = cfg.max_contacts
     if len(scenes) > 1:
         kw["env_slots"] = max(env_geom_count(s) for s in scenes)
     models = {s: [build_model(s, o, cfg.representation, **kw) for o in objects] for s in scenes}

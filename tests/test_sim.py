@@ -3,6 +3,7 @@ recompilation. Small batches (16): MJX on a 2-core CPU has hung at batch 64 (MJX
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -210,3 +211,41 @@ def test_scenes_share_one_program_and_each_keeps_its_own_unsafe_geoms():
     # The padded wall model in MuJoCo C: the same displacements.
     ref = c_outcomes(wall.sim, wall.models, ep, "push")
     np.testing.assert_allclose(ref.object_displacement, np.asarray(out_wall.object_displacement), atol=0.01)
+
+
+def test_capped_contacts_of_8_box_objects_agree_with_uncapped_mujoco_c():
+    """Bowls (7-8 boxes) in the slot scene: MJX keeps the deepest MAX_CONTACTS of its 248
+    contact slots, MuJoCo C keeps every contact. Collector pushes give the same outcomes."""
+    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.scene import MAX_CONTACTS
+    from mjx_preafford.world import build_worlds, load_objects
+
+    cfg = CollectConfig(task="pregrasp", categories=("bowl",), instances=2, signature=8, scenes=("slot",))
+    world = build_worlds(cfg, load_objects(cfg, ("bowl",)), ("bowl",))["slot"]
+    assert world.models[0].numeric("max_contact_points").data[0] == MAX_CONTACTS
+    ep, _ = world.sample(jax.random.key(7), jnp.arange(8, dtype=jnp.int32) % 2)
+    out = world.sim.push(ep)
+    ref = c_outcomes(world.sim, world.models, jax.tree_util.tree_map(np.asarray, ep), "push")
+    invalid = np.asarray(out.invalid)
+    assert (invalid == ref.invalid).all()  # C has no cap: no MJX episode saturated it
+    ok = ~invalid
+    assert ok.sum() >= 6
+    moved = np.linalg.norm(ref.object_displacement[ok, :2], axis=1)
+    assert (moved > 0.02).sum() >= 4  # the pushes reach the bowls
+    err = np.linalg.norm(np.asarray(out.object_displacement)[ok] - ref.object_displacement[ok], axis=1)
+    assert np.median(err) < 0.005 and (err < 0.02).mean() >= 0.75
+    assert (np.asarray(out.fell)[ok] == ref.fell[ok]).all()
+
+
+def test_a_saturated_contact_cap_makes_the_episode_invalid():
+    """With a cap of 2 contacts, a phone resting on the table (4 contacts) saturates it: the
+    episode cannot be trusted and is invalid, neither success nor failure."""
+    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.world import build_worlds, load_objects
+
+    cfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge",),
+                        max_contacts=2)
+    world = build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",))["edge"]
+    ep, _ = world.sample(jax.random.key(0), jnp.zeros(4, jnp.int32))
+    out = world.sim.push(ep)
+    assert np.asarray(out.invalid).all() and not np.asarray(out.fell).any() and not np.asarray(out.start_contact).any()

@@ -122,7 +122,7 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
     trace = Trace(snapshots=snapshots.astype(np.float32), nonfinite=~finite,
                   unstable=~(np.nan_to_num(speeds, nan=np.inf) <= MAX_SPEED).all(axis=(1, 2)),
                   unsafe=np.zeros(n, bool), penetration=np.array(penetration, np.float32),
-                  gripper_contact=np.array(gripper_contact))
+                  gripper_contact=np.array(gripper_contact), saturated=np.zeros(n, bool))
     return trace, action
 
 

@@ -7,7 +7,7 @@ jit-compiled over a batch: vmap over episodes, lax.scan over steps. A second bat
 same size reuses the program (tests count traces).
 
 Invalid episodes: non-finite or runaway state at any step, initial penetration deeper than
-the tolerance, or a gripper that starts in contact with anything. They are flagged `invalid`
+the tolerance, a saturated contact cap, or a gripper that starts in contact with anything. They are flagged `invalid`
 and must be dropped: an invalid episode is never a success, and its failure is not a label.
 """
 
@@ -53,7 +53,9 @@ class Trace(NamedTuple):
     snapshots: (S, nq) qpos after the snapshot step counts of the primitive (0 = its start, after
     settling); nonfinite / unstable: bool, at any step; unsafe: bool, a gripper geom touched a
     wall or slope at any step; penetration: (m) deepest object-scenery penetration as placed;
-    gripper_contact: bool, the gripper started the primitive touching something.
+    gripper_contact: bool, the gripper started the primitive touching something;
+    saturated: bool, at some step every contact slot the solver got was penetrating, so the
+    contact cap (scene.MAX_CONTACTS) may have dropped real contacts (always False in MuJoCo C).
     """
 
     snapshots: jnp.ndarray
@@ -62,6 +64,7 @@ class Trace(NamedTuple):
     unsafe: jnp.ndarray
     penetration: jnp.ndarray
     gripper_contact: jnp.ndarray
+    saturated: jnp.ndarray
 
 
 class PushOutcome(NamedTuple):
@@ -215,7 +218,7 @@ class Simulator:
         zero = jnp.array(False)
         init = dict(d=d, plan=plan0, action=action, snapshots=jnp.zeros((len(snaps), self.nq)),
                     nonfinite=~jnp.all(jnp.isfinite(d.qpos)), unstable=zero, unsafe=zero,
-                    penetration=jnp.array(0.0), gripper_contact=zero)
+                    penetration=jnp.array(0.0), gripper_contact=zero, saturated=zero)
 
         def body(c, i):
             d = c["d"]
@@ -245,19 +248,22 @@ class Simulator:
             unsafe = c["unsafe"] | ((k >= 0) & jnp.any(unsafe_slots & (dist < 0)))
             nonfinite = c["nonfinite"] | ~(jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel)))
             unstable = c["unstable"] | jnp.any(jnp.abs(d.qvel) > MAX_SPEED)
+            saturated = c["saturated"] | jnp.all(dist < 0)
             snapshots = jnp.where((snap_steps == k + 1)[:, None], d.qpos[None], snapshots)
             return dict(d=d, plan=plan, action=act, snapshots=snapshots, nonfinite=nonfinite, unstable=unstable,
-                        unsafe=unsafe, penetration=penetration, gripper_contact=gripper_contact), None
+                        unsafe=unsafe, penetration=penetration, gripper_contact=gripper_contact,
+                        saturated=saturated), None
 
         c, _ = jax.lax.scan(body, init, jnp.arange(n_settle + n_steps))
         trace = Trace(c["snapshots"], c["nonfinite"], c["unstable"], c["unsafe"], c["penetration"],
-                      c["gripper_contact"])
+                      c["gripper_contact"], c["saturated"])
         return trace, c["action"]
 
     def unsound(self, trace: Trace) -> jnp.ndarray:
-        """Physics not to be trusted: non-finite or runaway state, or initial penetration."""
+        """Physics not to be trusted: non-finite or runaway state, initial penetration, or a
+        saturated contact cap."""
         tol = self.outcome_cfg.penetration_tolerance
-        return trace.nonfinite | trace.unstable | (trace.penetration > tol)
+        return trace.nonfinite | trace.unstable | (trace.penetration > tol) | trace.saturated
 
     def invalid(self, trace: Trace) -> jnp.ndarray:
         """Dropped from datasets: unsound physics, or the gripper starting in contact."""
