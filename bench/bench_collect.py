@@ -1,12 +1,14 @@
 """Wall time of `collect` (compile included) for the grasp and pre-grasp datasets.
 
-First compiles every scene's programs (one warm-up batch per scene, timed as `compile_s`),
-then runs the real collector into a temporary folder with the default categories and scenes
-until its quotas (default 10k successes + 30k failures) are met or `--time-limit` passes
-(steady state: every program already compiled), and reports the steady episodes/s and
-records/s and the time to the target: compile + collection, measured when the quotas were met,
-else compile + target / steady record rate (marked extrapolated). MuJoCo C on
-all cores replays `--c-episodes` of the same kind of episodes for comparison.
+Runs the real collector from cold (nothing compiled) into a temporary folder with the default
+categories and scenes until its quotas (default 10k successes + 30k failures) are met or
+`--time-limit` passes. Reports the wall time (compile included), the first batch's time
+(compile + one batch; all scenes share one program), the steady episodes/s of the later
+batches, and per (category, scene) cell the episodes tried and the success rate. When the time
+limit stops the run first, the time to the target is estimated (marked so) from the measured
+steady rate and each cell's measured label rates: the episodes a cell still needs are its
+missing successes / its success rate (or missing failures / failure rate), summed over cells.
+MuJoCo C on all cores replays `--c-episodes` of the same kind of episodes for comparison.
 
   python bench/bench_collect.py --smoke
   python bench/bench_collect.py --json out/collect.json
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import pathlib
 import sys
 import tempfile
 import time
@@ -31,61 +34,78 @@ from mjx_preafford.config import CollectConfig  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
 
-def run(task: str, args) -> dict:
+def run(task: str, args) -> tuple[dict, list[dict]]:
     out = tempfile.mkdtemp(prefix=f"bench_{task}_")
-    cfg = CollectConfig(task=task, out=__import__("pathlib").Path(out), batch=args.batch, successes=args.successes,
+    cfg = CollectConfig(task=task, out=pathlib.Path(out), batch=args.batch, successes=args.successes,
                         failures=args.failures, scenes=tuple(args.scenes), instances=args.instances, progress=False,
-                        max_batches=args.max_batches)
-    orig = C.run_batch
-    # Compile first: one warm-up batch per scene (not stored), so the timed run is steady state.
-    from mjx_preafford.world import build_worlds, load_objects
-    t0 = time.perf_counter()
-    cats = cfg.category_list()
-    worlds = build_worlds(cfg.validate(), load_objects(cfg, cats), cats)
-    for w in worlds.values():
-        orig(w, cfg, jax.random.key(12345), np.resize(np.arange(len(w.objects), dtype=np.int32), cfg.batch))
-    compile_s = time.perf_counter() - t0
-    deadline = time.perf_counter() + args.time_limit
+                        max_batches=args.max_batches, max_contacts=args.max_contacts)
+    t_start = time.perf_counter()
+    deadline = t_start + args.time_limit
+    stamps, tried = [], {}  # batch end times; per cell [episodes, valid, successes]
     orig_accept = C.accept
 
-    def accept(*a, **k):  # stop cleanly at the time limit: the quotas then read as filled
-        keep = orig_accept(*a, **k)
-        if time.perf_counter() > deadline:
+    def accept(rec, quotas, counts, world, scene):  # per-cell tallies; stop cleanly at the time limit
+        for e in range(len(rec["invalid"])):
+            cell = tried.setdefault(f"{world.category_names[world.category_of[rec['object'][e]]]}/{scene}", [0, 0, 0])
+            cell[0] += 1
+            if not rec["invalid"][e]:
+                cell[1] += 1
+                cell[2] += int(bool(rec["success"][e])) if "success" in rec else 0
+        keep = orig_accept(rec, quotas, counts, world, scene)
+        stamps.append(time.perf_counter())
+        if stamps[-1] > deadline:
             raise TimeoutError
         return keep
 
     C.accept = accept
-    t0 = time.perf_counter()
     try:
-        C.collect(cfg)
+        summary = C.collect(cfg)
         stopped = False
     except TimeoutError:
-        stopped = True
+        stopped, summary = True, None
     finally:
         C.accept = orig_accept
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t_start
     from mjx_preafford.dataset import open_dataset
     ds = open_dataset(out)
+    counts = ds.manifest.get("counts") or summary or {}
     n = len(ds)
-    episodes = ds.manifest["counts"]["episodes"] if ds.manifest.get("counts") else 0
-    rate = n / wall if wall and n else None
-    target = args.successes + args.failures
-    done = not stopped and n >= target
-    row = dict(task=task, batch=args.batch, scenes=len(worlds), compile_s=compile_s, records=n, episodes=episodes,
-               wall_s=wall, episodes_per_s=episodes / wall if wall else None, records_per_s=rate,
-               time_to_target_s=compile_s + wall if done else (compile_s + target / rate if rate else None),
-               extrapolated=not done)
-    # MuJoCo C on all cores, same kind of episodes (the last world's sampler).
-    from mjx_preafford.world import _CACHE
-    world = [w for k, w in _CACHE.items() if k[5] == task][0]
+    first = stamps[0] - t_start if stamps else None
+    steady = (len(stamps) - 1) * cfg.batch / (stamps[-1] - stamps[0]) if len(stamps) > 1 else None
+    quotas = C.Quotas(cfg, cfg.category_list())
+    cells, need = [], 0.0
+    for c, sc in quotas.cells:
+        t = tried.get(f"{c}/{sc}", [0, 0, 0])
+        have = counts.get("cells", {}).get(f"{c}/{sc}", {})
+        row = dict(task=task, cell=f"{c}/{sc}", episodes=t[0], valid=t[1], stored=sum(have.values()))
+        missing = {k: max(0, v - have.get(k, 0)) for k, v in quotas.target.items()}
+        if quotas.labelled:
+            rate = t[2] / t[1] if t[1] else 0.0
+            row["success_rate"] = rate
+            per = [missing["success"] / rate if missing["success"] else 0.0,
+                   missing["failure"] / (1 - rate) if missing["failure"] else 0.0] if 0 < rate < 1 else [float("inf")]
+        else:
+            per = [missing["record"] / (t[1] / t[0]) if t[1] else float("inf")]
+        row["episodes_still_needed"] = max(per)
+        need += max(per)
+        cells.append(row)
+    done = not stopped and bool(counts) and quotas.done(counts)
+    row = dict(task=task, batch=cfg.batch, scenes=len(cfg.scenes), max_contacts=cfg.max_contacts,
+               batches=len(stamps), first_batch_s=first, records=n, episodes=counts.get("episodes"),
+               invalid=counts.get("invalid"), wall_s=wall, steady_episodes_per_s=steady,
+               time_to_target_s=wall if done else (wall + need / steady if steady else None), estimated=not done)
+    # MuJoCo C on all cores, same kind of episodes (the edge scene's sampler).
+    from mjx_preafford.world import build_worlds, load_objects
+    cats = cfg.category_list()
+    world = build_worlds(cfg, load_objects(cfg, cats), cats)[cfg.scenes[0]]
     ids = np.random.default_rng(0).integers(0, len(world.objects), args.c_episodes).astype(np.int32)
     ep, _ = world.sample(jax.random.key(0), jax.numpy.asarray(ids))
     ep = jax.tree_util.tree_map(np.asarray, ep)
     timing = {}
     c_outcomes(world.sim, world.models, ep, "grasp" if task == "grasp" else "push", timings=timing)
     row["c_episodes_per_s"] = args.c_episodes / timing["rollout_s"]
-    row["speedup"] = row["episodes_per_s"] / row["c_episodes_per_s"] if row["episodes_per_s"] else None
-    return row
+    row["speedup"] = steady / row["c_episodes_per_s"] if steady else None
+    return row, cells
 
 
 def main(argv=None):
@@ -97,6 +117,7 @@ def main(argv=None):
     ap.add_argument("--scenes", nargs="+", default=["edge", "wall", "slope", "slot"])
     ap.add_argument("--instances", type=int, default=10)
     ap.add_argument("--max-batches", type=int, default=0)
+    ap.add_argument("--max-contacts", type=int, default=CollectConfig.max_contacts)
     ap.add_argument("--time-limit", type=float, default=120.0, help="per task, seconds, compile included")
     ap.add_argument("--c-episodes", type=int, default=256)
     ap.add_argument("--smoke", action="store_true")
@@ -106,10 +127,18 @@ def main(argv=None):
         args.batch, args.successes, args.failures, args.scenes = 8, 2, 4, ["edge"]
         args.instances, args.max_batches, args.c_episodes, args.time_limit = 1, 2, 8, 300.0
     info = header("collection wall time")
-    rows = [run(t, args) for t in args.tasks]
-    print_table(rows, ["task", "batch", "scenes", "compile_s", "records", "episodes", "wall_s", "episodes_per_s",
-                       "records_per_s", "time_to_target_s", "extrapolated", "c_episodes_per_s", "speedup"])
-    write_json(args.json, info, rows)
+    rows, cells = [], []
+    for t in args.tasks:
+        row, cell_rows = run(t, args)
+        rows.append(row)
+        cells += cell_rows
+        print(row, flush=True)
+    print_table(cells, ["task", "cell", "episodes", "valid", "stored", "success_rate", "episodes_still_needed"])
+    print()
+    print_table(rows, ["task", "batch", "scenes", "max_contacts", "batches", "first_batch_s", "records", "episodes",
+                       "invalid", "wall_s", "steady_episodes_per_s", "time_to_target_s", "estimated",
+                       "c_episodes_per_s", "speedup"])
+    write_json(args.json, info, rows + cells)
 
 
 if __name__ == "__main__":

@@ -19,11 +19,14 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from mjx_preafford.sim.kinematics import look_rotation, mat_to_euler_zyx, mat_to_quat, quat_to_mat
 
 # Unit directions toward each feature (placement.FEATURES order: edge +x, wall -x, slope +y, slot -y).
-FEATURE_DIRECTIONS = jnp.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+# Module constants are numpy, not jnp: creating a jax array at import would start the XLA
+# backend, after which jax.distributed can no longer be initialised (multi-host collection).
+FEATURE_DIRECTIONS = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]], np.float32)
 TOWARD_FEATURE = 0.3
 APPROACH_MAX_TILT = 70.0  # deg between the approach and the inward normal
 APPROACH_MAX_RISE = 0.2  # largest upward component of the approach direction
@@ -43,11 +46,11 @@ def _choice(key, weights):
 
 # The open gripper's boxes in its own frame (gripper.xml; local -z = approach, fingers on +-y at
 # 35 mm opening): centre (3,) and half extents (3,) of the palm and the two pads.
-GRIPPER_BOXES = jnp.array([[0.0, 0.0, 0.085, 0.03, 0.05, 0.02],
-                           [0.0, 0.041, 0.0275, 0.01, 0.006, 0.0375],
-                           [0.0, -0.041, 0.0275, 0.01, 0.006, 0.0375]])
+GRIPPER_BOXES = np.array([[0.0, 0.0, 0.085, 0.03, 0.05, 0.02],
+                          [0.0, 0.041, 0.0275, 0.01, 0.006, 0.0375],
+                          [0.0, -0.041, 0.0275, 0.01, 0.006, 0.0375]], np.float32)
 START_BACK = 0.09  # m: the grasp's start TCP lies standoff - depth (GraspConfig) behind p2
-_SIGNS = jnp.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sz in (-1.0, 1.0)])
+_SIGNS = np.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sz in (-1.0, 1.0)], np.float32)
 
 
 def boxes_overlap(ca, ra, ha, cb, rb, hb) -> jnp.ndarray:
@@ -125,7 +128,7 @@ def sample_push(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: 
     p, n = _world(points, normals, pos, quat)
     side = (jnp.abs(n[:, 2]) < 0.7).astype(jnp.float32)
     toward = (jax.random.uniform(k_mode) < TOWARD_FEATURE) & (feature >= 0)
-    f_dir = FEATURE_DIRECTIONS[jnp.clip(feature, 0, 3)]
+    f_dir = jnp.asarray(FEATURE_DIRECTIONS)[jnp.clip(feature, 0, 3)]
     n_xy = n[:, :2] / jnp.maximum(jnp.linalg.norm(n[:, :2], axis=1, keepdims=True), 1e-9)
     faces_away = (n_xy @ f_dir < -0.3).astype(jnp.float32) * side
     i = _choice(k_point, jnp.where(toward, faces_away, side))

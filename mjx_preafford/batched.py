@@ -100,7 +100,8 @@ def stack_models(mj_models: list[mujoco.MjModel], names: list[str], impl: str = 
             raise SceneError(f"object {name!r} has a different model structure from {names[0]!r} "
                              "(another box count, scene or representation): it needs its own ObjectBank")
     mj_models = _general_frames(mj_models)
-    mx = _unify_static([mjx.put_model(m, impl=impl) for m in mj_models])
+    device = jax.local_devices()[0]  # MJX would pick jax.devices()[0]: process 0's in a multi-host run
+    mx = _unify_static([mjx.put_model(m, device=device, impl=impl) for m in mj_models])
     leaves0, treedef0 = _leaves(mx[0])
     all_leaves = [leaves0]
     for name, m in zip(names[1:], mx[1:]):

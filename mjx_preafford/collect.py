@@ -10,11 +10,13 @@ needs, and commits them to a resumable zarr dataset (`dataset`).
   python -m mjx_preafford.collect --batch 4096 --out runs/grasp        # one GPU, or all local GPUs
   python -m mjx_preafford.collect --preset smoke --out runs/smoke      # minutes on a laptop CPU
   python -m mjx_preafford.collect --task pregrasp --out runs/pregrasp
+  # two hosts, the same command on each (process 0 writes; --out on process 0's disk):
+  python -m mjx_preafford.collect --batch 8192 --coordinator host0:1234 --num-processes 2 --process-id {0,1}
 
 Determinism: batch b uses the key fold_in(key(seed), b) and host choices seeded by (seed, b);
 the quotas that steer them are part of each commit, so a resumed run continues exactly where
-an uninterrupted one would be. On another number of devices the records are the same episodes
-with the same labels; states after gripper contact then agree to physical tolerance only
+an uninterrupted one would be. On another number of devices (or processes) the records are the same
+episodes with the same labels; states after gripper contact then agree to physical tolerance only
 (XLA rounds differently once the batch is split, and contact dynamics amplify it).
 """
 
@@ -30,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_preafford.config import PRESETS, CollectConfig
-from mjx_preafford import cli
+from mjx_preafford import cli, distributed
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.placement import FEATURES
 from mjx_preafford.world import World, build_worlds, load_objects
@@ -124,8 +126,7 @@ def accept(out: dict, quotas: Quotas, counts: dict, world: World, scene: str) ->
 def run_batch(world: World, cfg: CollectConfig, key: jax.Array, ids: np.ndarray) -> dict:
     """Sample, simulate and (optionally) render one batch. -> numpy columns, leading axis B."""
     ep, feature = world.sample(key, jnp.asarray(ids))
-    ep = world.shard(ep)
-    out = world.sim.grasp(ep) if cfg.task == "grasp" else world.sim.push(ep)
+    out = world.simulate(ep)
     k_cam = jax.random.fold_in(key, 1)
     cams = world.cameras(k_cam, out.object_pos_before)
     rec = {"object": ids, "feature": np.asarray(feature), "placed_pos": np.asarray(ep.object_pos),
@@ -152,34 +153,52 @@ def run_batch(world: World, cfg: CollectConfig, key: jax.Array, ids: np.ndarray)
 
 
 def collect(cfg: CollectConfig) -> dict:
-    """Runs the collection to its quotas (or max_batches). -> final counts summary."""
+    """Runs the collection to its quotas (or max_batches). -> final counts summary.
+
+    Multi-host (cfg.coordinator): call it in every process with the same config before any other
+    JAX computation; process 0 writes, all return the same counts.
+    """
     from mjx_preafford.dataset import DatasetWriter
     cfg = cfg.validate()
+    distributed.initialize(cfg.coordinator, cfg.num_processes, cfg.process_id)
     if cfg.batch == 0:
         cfg = dataclasses.replace(cfg, batch=default_batch())
-    n_dev = jax.local_device_count()
+    n_dev = jax.device_count()
     if cfg.batch % n_dev:
-        raise PreAffordError(f"--batch {cfg.batch} is not divisible by the {n_dev} local devices; "
+        where = f"of {jax.process_count()} processes" if jax.process_count() > 1 else "local"
+        raise PreAffordError(f"--batch {cfg.batch} is not divisible by the {n_dev} {where} devices; "
                              f"use a multiple of {n_dev}")
     categories = cfg.category_list()
     objects = load_objects(cfg, categories)
     quotas = Quotas(cfg, categories)
     meta = {"objects": [{"name": o.name, "category": o.category, "source": o.source} for o in objects],
             "scenes": list(cfg.scenes), "categories": list(categories), "features": list(FEATURES),
-            "device": str(jax.devices()[0]), "devices": n_dev}
+            "device": str(jax.devices()[0]), "devices": n_dev, "processes": jax.process_count()}
     cols = columns(cfg)
-    writer = DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta)
-    counts = writer.counts or quotas.empty()
+    writer, state = None, None
+    if distributed.is_main():  # only process 0 touches the dataset; the others get its state
+        try:
+            writer = DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta)
+            state = {"counts": writer.counts or quotas.empty(), "next_batch": writer.next_batch}
+        except PreAffordError as exc:
+            state = {"error": str(exc), "type": type(exc).__name__}
+            distributed.broadcast_json(state)
+            raise
+    state = distributed.broadcast_json(state)
+    if "error" in state:
+        raise PreAffordError(f"process 0 could not open --out {cfg.out}: {state['error']}")
+    counts = state["counts"]
     if quotas.done(counts):
-        writer.close()
+        if writer is not None:
+            writer.close()
         return counts
     try:  # the folder lock is released however the run ends (a notebook may retry)
         worlds = build_worlds(cfg, objects, categories)
         max_batches = cfg.max_batches or 20 * math.ceil((cfg.successes + cfg.failures) / cfg.batch) + 20
         root = jax.random.key(cfg.seed)
-        bar = _progress(cfg, quotas, counts)
+        bar = _progress(cfg, quotas, counts) if writer is not None else None
         start, episodes0 = time.perf_counter(), counts["episodes"]
-        b = writer.next_batch
+        b = state["next_batch"]
         while not quotas.done(counts) and b < max_batches:
             rng = np.random.default_rng([cfg.seed, b])
             scene, ids = choose_batch(rng, worlds, quotas, counts, cfg.batch)
@@ -189,7 +208,8 @@ def collect(cfg: CollectConfig) -> dict:
                        scene=np.full(cfg.batch, list(cfg.scenes).index(scene), np.int8),
                        category=np.array([categories.index(worlds[scene].category_names[worlds[scene].category_of[i]])
                                           for i in ids], np.int8))
-            writer.append(b, {k: v[keep] for k, v in rec.items() if k in cols}, counts)
+            if writer is not None:
+                writer.append(b, {k: v[keep] for k, v in rec.items() if k in cols}, counts)
             b += 1
             if bar is not None:
                 rate = (counts["episodes"] - episodes0) / (time.perf_counter() - start)
@@ -198,11 +218,13 @@ def collect(cfg: CollectConfig) -> dict:
         if bar is not None:
             bar.close()
         summary = summarize(counts, quotas)
-        if quotas.done(counts):
+        if quotas.done(counts) and writer is not None:
             writer.done(summary)
     finally:
-        writer.close()
-    print(format_summary(counts, quotas, b, max_batches))
+        if writer is not None:
+            writer.close()
+    if distributed.is_main():
+        print(format_summary(counts, quotas, b, max_batches))
     return counts
 
 

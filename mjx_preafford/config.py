@@ -62,6 +62,15 @@ class CollectConfig:
     """Give up after this many batches (0 = 20 x the batches that would suffice with no rejection)."""
     progress: bool = True
     """Show a tqdm progress bar."""
+    coordinator: str | None = None
+    """Multi-host collection through jax.distributed: "host:port" of process 0 (then also
+    --num-processes and --process-id), or "auto" to let JAX read a cluster's environment
+    (SLURM, ...). Every process runs the same command; batches are sharded over all devices of
+    all processes and process 0 writes the dataset. None: one process."""
+    num_processes: int = 1
+    """Processes of a multi-host run (with --coordinator host:port)."""
+    process_id: int = 0
+    """This process's rank, 0 .. num_processes - 1 (with --coordinator host:port)."""
 
     def validate(self) -> "CollectConfig":
         from mjx_preafford.objects import get_category
@@ -81,6 +90,13 @@ class CollectConfig:
             raise PreAffordError(f"--instances must be >= 1, got {self.instances}")
         if self.representation == "boxes" and self.signature not in SIGNATURES:
             raise PreAffordError(f"--signature must be one of {SIGNATURES}, got {self.signature}")
+        if self.num_processes < 1 or not 0 <= self.process_id < self.num_processes:
+            raise PreAffordError(f"--process-id {self.process_id} must lie in 0 .. --num-processes - 1 "
+                                 f"(--num-processes {self.num_processes})")
+        if self.coordinator not in (None, "auto") and ":" not in self.coordinator:
+            raise PreAffordError(f"--coordinator {self.coordinator!r}: expected host:port or auto")
+        if self.coordinator is None and self.num_processes > 1:
+            raise PreAffordError(f"--num-processes {self.num_processes} needs --coordinator host:port")
         if self.max_contacts < 0:
             raise PreAffordError(f"--max-contacts must be >= 0 (0 = no cap), got {self.max_contacts}")
         if self.shapenet_root is not None and not self.shapenet_root.is_dir():
@@ -98,9 +114,9 @@ class CollectConfig:
 
     def dataset_key(self) -> dict:
         """What makes two runs the same dataset (compared on resume): everything but the output
-        folder, the progress bar and the give-up limit."""
+        folder, the progress bar, the give-up limit and the process layout."""
         d = dataclasses.asdict(self)
-        for k in ("out", "progress", "max_batches"):
+        for k in ("out", "progress", "max_batches", "coordinator", "num_processes", "process_id"):
             d.pop(k)
         d["categories"] = list(self.category_list())
         d["scenes"] = list(self.scenes)

@@ -42,7 +42,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_preafford import frames, policy
-from mjx_preafford.actions import sample_grasp
 from mjx_preafford.config import CollectConfig
 from mjx_preafford import cli
 from mjx_preafford.errors import PreAffordError
@@ -158,14 +157,6 @@ def plan_step(params_g, params_p, cloud, key, *, net_g, net_p, pcfg, push_method
     return score, grasp, push
 
 
-def sampler_grasps(world: World, key, ids, pos, quat):
-    """The geometric baseline grasp (B, 6): one actions.sample_grasp draw on the true surface."""
-    keys = jax.random.split(key, ids.shape[0])
-    one = lambda k, i, p, q: sample_grasp(k, world.surface_points[i], world.surface_normals[i], p, q,  # noqa: E731
-                                          world.boxes[i], world.features.table_top)
-    return jax.vmap(one)(keys, jnp.asarray(ids), pos, quat)
-
-
 def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str, key, ids) -> dict:
     """One batch of one method. -> numpy (B,): success, invalid, pushes, fell, blocked_grasp (the
     gripper started the grasp in contact: a failure), moved (m, the object's xy travel),
@@ -209,7 +200,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
         quat = jnp.where(act[:, None], out.object_quat_after, quat)
         fell |= active & (np.asarray(pos[:, 2]) < world.sim.index.table_top - world.sim.outcome_cfg.fell_drop)
     if grasper == "sampler":
-        grasp = sampler_grasps(world, jax.random.fold_in(k_loop, 10_000), ids, pos, quat)
+        grasp = world.grasp_actions(jax.random.fold_in(k_loop, 10_000), ids, pos, quat)
     out = world.sim.grasp(world.shard(Episodes(jnp.asarray(ids, jnp.int32), pos, quat, grasp)))
     # A grasp whose gripper starts in contact is a failed grasp (out.success is False then).
     invalid |= np.asarray(out.invalid & ~out.start_contact)

@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 
 from mjx_preafford import checkpoint, samples
+from mjx_preafford.cache import LRUCache
 from mjx_preafford import cli
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.losses import TrainConfig, init_train_state, make_loss_fn, make_train_step, weighted_mean
@@ -38,7 +39,7 @@ from mjx_preafford.pointnet2 import gather_points
 GPU_BATCH, CPU_BATCH = 64, 8
 # Fields that change nothing in the trained parameters: free to differ on resume.
 _RUN_ONLY = ("out", "steps", "eval_every", "checkpoint_every", "log_every", "val_batches", "progress")
-_COMPILED: dict = {}  # (net, train) -> jitted (train step, eval): tests and notebooks reuse them
+_COMPILED = LRUCache(maxsize=4)  # (net, train) -> jitted (train step, eval): tests and notebooks reuse them
 
 
 @dataclasses.dataclass(frozen=True)

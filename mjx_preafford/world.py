@@ -15,8 +15,10 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from mjx_preafford import distributed
 from mjx_preafford.actions import sample_grasp, sample_push
 from mjx_preafford.batched import stack_models
+from mjx_preafford.cache import LRUCache
 from mjx_preafford.camera import CameraConfig, Intrinsics, sample_camera
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.errors import PreAffordError
@@ -27,7 +29,7 @@ from mjx_preafford.scene import ModelIndex, SceneFeatures, build_model, env_geom
 from mjx_preafford.sim import Episodes, Simulator, SimulatorView
 
 SURFACE_SAMPLES = 512  # per object, for action sampling
-_CACHE: dict = {}
+_CACHE = LRUCache(maxsize=8)  # recent worlds (compiled simulators and samplers) for reuse
 
 
 def load_objects(cfg: CollectConfig, categories: tuple[str, ...]) -> list[ObjectAsset]:
@@ -64,8 +66,7 @@ class World:
         self._banks: dict = {}
         self.sample = jax.jit(self._sample)
         self.cameras = jax.jit(self._cameras)
-        devices = np.array(jax.local_devices())
-        self.mesh = Mesh(devices, ("batch",))
+        self.mesh = Mesh(np.array(jax.local_devices()), ("batch",))
 
     sim_representation: str = "boxes"
 
@@ -76,25 +77,44 @@ class World:
         def one(k, i):
             k_pose, k_act = jax.random.split(k)
             pose = sample_pose(k_pose, self.features, self.collision[i], mode)
-            pts, nrm = self.surface_points[i], self.surface_normals[i]
             if self.task == "grasp":
-                action = sample_grasp(k_act, pts, nrm, pose.pos, pose.quat, self.boxes[i], self.features.table_top)
+                action = self._grasp_action(k_act, i, pose.pos, pose.quat)
             else:
-                action = sample_push(k_act, pts, nrm, pose.pos, pose.quat, pose.feature)
+                action = sample_push(k_act, self.surface_points[i], self.surface_normals[i], pose.pos, pose.quat,
+                                     pose.feature)
             return pose, action
 
         pose, action = jax.vmap(one)(jax.random.split(key, ids.shape[0]), ids)
         return Episodes(ids.astype(jnp.int32), pose.pos, pose.quat, action), pose.feature
+
+    def _grasp_action(self, key, i, pos, quat):
+        """One collector grasp (6,) of object i at pose (pos (3,), quat (4,)): actions.sample_grasp
+        on its surface samples."""
+        return sample_grasp(key, self.surface_points[i], self.surface_normals[i], pos, quat, self.boxes[i],
+                            self.features.table_top)
+
+    def grasp_actions(self, key, ids, pos, quat):
+        """Collector grasps (B, 6) of objects ids (B,) at poses pos (B, 3), quat (B, 4)."""
+        return jax.vmap(self._grasp_action)(jax.random.split(key, ids.shape[0]), jnp.asarray(ids), pos, quat)
 
     def _cameras(self, key, targets):
         return jax.vmap(lambda k, t: sample_camera(k, self.camera_config, t))(jax.random.split(key, targets.shape[0]),
                                                                              targets)
 
     def shard(self, ep: Episodes) -> Episodes:
-        """Puts the batch axis across all local devices (a no-op with one)."""
+        """Puts the batch axis across this process's devices (a no-op with one)."""
         if self.mesh.devices.size == 1:
             return ep
         return jax.device_put(ep, NamedSharding(self.mesh, PartitionSpec("batch")))
+
+    def simulate(self, ep: Episodes):
+        """The task's primitive on a batch that every process holds whole (leading axis B):
+        each process runs its part on its own devices; -> the whole batch's outcomes, on every
+        process (one process: the outcomes of `sim`)."""
+        part = distributed.local_slice(ep.object_id.shape[0])
+        mine = self.shard(jax.tree_util.tree_map(lambda x: x[part], ep))
+        out = self.sim.grasp(mine) if self.task == "grasp" else self.sim.push(mine)
+        return distributed.gather(out)
 
     def render(self, key, ids, pos, quat, cams, n_points: int, resolution: int):
         """PointClouds (leading axis B) of the objects ids (B,) at poses pos (B, 3), quat (B, 4),

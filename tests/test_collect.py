@@ -88,6 +88,10 @@ def test_another_config_in_the_same_out_is_a_clear_error(grasp_run):
     (["--scenes", "ramp"], "unknown scene 'ramp'"),
     (["--shapenet-root", "/nonexistent/shapenet"], "does not exist"),
     (["--signature", "3"], "--signature must be one of"),
+    (["--max-contacts", "-1"], "--max-contacts must be >= 0"),
+    (["--num-processes", "2"], "--num-processes 2 needs --coordinator host:port"),
+    (["--coordinator", "node0"], "--coordinator 'node0': expected host:port or auto"),
+    (["--coordinator", "node0:1234", "--num-processes", "2", "--process-id", "2"], "--process-id 2 must lie in"),
 ])
 def test_bad_flags_are_clear_errors(tmp_path, flags, message):
     with pytest.raises(PreAffordError, match=message):
@@ -117,18 +121,14 @@ collect(cfg)
 """
 
 
-def test_fake_multi_device_run_equals_one_device(grasp_run, tmp_path):
-    out_one, _ = grasp_run
-    out = tmp_path / "multi"
+def _config_json(out) -> str:
     cfg = {k: (str(v) if isinstance(v, pathlib.Path) else v) for k, v in dataclasses.asdict(TINY).items()}
     cfg["out"] = str(out)
-    cfg = {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()}
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
-    proc = subprocess.run([sys.executable, "-c", FAKE_DEVICES, json.dumps(cfg)], env=env, capture_output=True,
-                          text=True, timeout=900)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "ERROR: --batch 6 is not divisible by the 4 local devices" in proc.stdout
-    a, b = _columns(out_one), _columns(out)
+    return json.dumps({k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()})
+
+
+def _assert_same_records(out_a, out_b):
+    a, b = _columns(out_a), _columns(out_b)
     np.testing.assert_array_equal(a["fell"], b["fell"])
     stay = ~a["fell"]
     for k in a:
@@ -143,6 +143,59 @@ def test_fake_multi_device_run_equals_one_device(grasp_run, tmp_path):
             np.testing.assert_allclose(a[k][rows], b[k][rows], atol=0.02 if after else 1e-4, err_msg=k)
         else:
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_fake_multi_device_run_equals_one_device(grasp_run, tmp_path):
+    out_one, _ = grasp_run
+    out = tmp_path / "multi"
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
+    proc = subprocess.run([sys.executable, "-c", FAKE_DEVICES, _config_json(out)], env=env, capture_output=True,
+                          text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ERROR: --batch 6 is not divisible by the 4 local devices" in proc.stdout
+    _assert_same_records(out_one, out)
+
+
+TWO_HOSTS = """
+import dataclasses, json, sys
+from mjx_preafford.collect import collect
+from mjx_preafford.config import CollectConfig
+cfg = CollectConfig(**json.loads(sys.argv[1]))
+counts = collect(dataclasses.replace(cfg, coordinator=sys.argv[2], num_processes=2, process_id=int(sys.argv[3])))
+import jax
+assert jax.process_count() == 2 and jax.device_count() == 4, jax.devices()
+print("COUNTS", json.dumps(counts, sort_keys=True))
+"""
+
+
+def test_two_process_run_through_jax_distributed_equals_one_device(grasp_run, tmp_path):
+    """Two processes of 2 fake CPU devices each, joined by jax.distributed (gloo collectives):
+    the batch is split over all 4 devices, process 0 writes, and the dataset equals the
+    one-device run's; both processes end with the same counts."""
+    import socket
+
+    out_one, _ = grasp_run
+    out = tmp_path / "hosts"
+    with socket.socket() as sock:
+        sock.bind(("localhost", 0))
+        port = sock.getsockname()[1]
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    procs = [subprocess.Popen([sys.executable, "-c", TWO_HOSTS, _config_json(out), f"localhost:{port}", str(i)],
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in (0, 1)]
+    results = []
+    try:
+        for p in procs:
+            stdout, stderr = p.communicate(timeout=900)
+            results.append((p.returncode, stdout, stderr))
+    finally:
+        for p in procs:
+            p.kill()
+    for rc, stdout, stderr in results:
+        assert rc == 0, stderr[-3000:]
+    counts = [next(line for line in r[1].splitlines() if line.startswith("COUNTS")) for r in results]
+    assert counts[0] == counts[1]
+    assert "episodes" in counts[0]
+    _assert_same_records(out_one, out)
 
 
 def test_clouds_are_stored_on_request(tmp_path):
@@ -167,3 +220,16 @@ def test_clouds_are_stored_on_request(tmp_path):
 def _columns_of(cfg):
     from mjx_preafford.collect import columns
     return columns(cfg)
+
+
+def test_importing_the_package_does_not_start_jax():
+    """jax.distributed must be initialised before the XLA backend starts, so no module may
+    create a jax array at import time."""
+    code = ("import importlib, pkgutil, mjx_preafford\n"
+            "from jax._src import xla_bridge\n"
+            "for m in pkgutil.walk_packages(mjx_preafford.__path__, 'mjx_preafford.'):\n"
+            "    if not m.name.endswith('__main__'):  # that one runs the CLI\n"
+            "        importlib.import_module(m.name)\n"
+            "        assert not xla_bridge._backends, m.name\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]

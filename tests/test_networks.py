@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from mjx_preafford import losses as L
 from mjx_preafford.networks import (ModuleNetConfig, ModuleNets, init_params,
@@ -17,11 +18,7 @@ B, N = 6, 128
 
 
 def _rot(axis, angle):
-    c, s = math.cos(angle), math.sin(angle)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    r = np.eye(3)
-    r[i, i], r[i, j], r[j, i], r[j, j] = c, -s, s, c
-    return r
+    return Rotation.from_rotvec(angle * np.eye(3)[axis]).as_matrix()
 
 
 def _random_rotations(rng, n):

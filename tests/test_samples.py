@@ -3,12 +3,12 @@ on tiny hand-made datasets (tests/synthetic.py; no simulation)."""
 
 from __future__ import annotations
 
-import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from mjx_preafford import frames, samples
 from mjx_preafford.camera import Camera, Intrinsics
@@ -53,16 +53,6 @@ def _base_rotation(cam_rotation):
     return np.stack([x, np.cross(z, x), z])
 
 
-def _euler_zyx(yaw, pitch, roll):
-    def rot(axis, a):
-        c, s = math.cos(a), math.sin(a)
-        i, j = [(1, 2), (2, 0), (0, 1)][axis]
-        r = np.eye(3)
-        r[i, i], r[i, j], r[j, i], r[j, j] = c, -s, s, c
-        return r
-    return rot(2, yaw) @ rot(1, pitch) @ rot(0, roll)
-
-
 def test_clouds_are_the_collectors_render_in_its_frame(grasp):
     raw, b, info = grasp["raw"], grasp["batch"], grasp["info"]
     intr = Intrinsics(RES, RES, 35.0)
@@ -97,7 +87,7 @@ def test_grasp_action_in_the_cloud_frame_maps_back_to_the_world(grasp):
     np.testing.assert_allclose(back[:, :3], raw["action"][ok, :3], atol=1e-5)
     got = np.asarray(rotation_6d_to_matrix(b["action"][ok]))
     for k, a in enumerate(raw["action"][ok]):
-        want = _euler_zyx(*a[3:6])
+        want = Rotation.from_euler("ZYX", a[3:6]).as_matrix()  # intrinsic z-y-x
         np.testing.assert_allclose(np.asarray(frames.euler_zyx_to_mat_batched(back[k, 3:6])), want, atol=1e-5)
         np.testing.assert_allclose(got[k], r[k] @ want, atol=1e-5)  # independent: R_cloud = R R_world
 

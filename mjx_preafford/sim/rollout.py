@@ -149,7 +149,8 @@ class Simulator:
         self.push_cfg, self.grasp_cfg, self.outcome_cfg = push, grasp, outcome
         self.dt = float(mj_model.opt.timestep)
         self.nq, self.nu = mj_model.nq, mj_model.nu
-        self._data0 = mjx.make_data(mj_model)
+        # On this process's device: MJX would pick jax.devices()[0], process 0's in a multi-host run.
+        self._data0 = mjx.make_data(mj_model, device=jax.local_devices()[0])
         self.traces = {"push": 0, "grasp": 0}  # Python-side trace counts (recompilation checks)
         dt = self.dt
         self.settle_steps = steps(outcome.settle_time, dt)
@@ -349,14 +350,15 @@ class SimulatorView:
     def __init__(self, sim: Simulator, offset: int, size: int, index: ModelIndex):
         self.shared, self.offset, self.size, self.index = sim, offset, size, index
 
-    def _shift(self, ep: Episodes) -> Episodes:
+    def shift(self, ep: Episodes) -> Episodes:
+        """The episodes with object ids into the shared bank (what `shared.push` takes)."""
         return ep._replace(object_id=jnp.asarray(ep.object_id, jnp.int32) + self.offset)
 
     def push(self, ep: Episodes) -> PushOutcome:
-        return self.shared.push(self._shift(ep))
+        return self.shared.push(self.shift(ep))
 
     def grasp(self, ep: Episodes) -> GraspOutcome:
-        return self.shared.grasp(self._shift(ep))
+        return self.shared.grasp(self.shift(ep))
 
     def __getattr__(self, name):
         return getattr(self.shared, name)
