@@ -165,8 +165,9 @@ def collect(cfg: CollectConfig) -> dict:
         cfg = dataclasses.replace(cfg, batch=default_batch())
     n_dev = jax.device_count()
     if cfg.batch % n_dev:
-        where = f"of {jax.process_count()} processes" if jax.process_count() > 1 else "local"
-        raise PreAffordError(f"--batch {cfg.batch} is not divisible by the {n_dev} {where} devices; "
+        n_proc = jax.process_count()
+        where = f"{n_dev} devices of {n_proc} processes" if n_proc > 1 else f"{n_dev} local devices"
+        raise PreAffordError(f"--batch {cfg.batch} is not divisible by the {where}; "
                              f"use a multiple of {n_dev}")
     categories = cfg.category_list()
     objects = load_objects(cfg, categories)

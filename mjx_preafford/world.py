@@ -29,7 +29,8 @@ from mjx_preafford.scene import ModelIndex, SceneFeatures, build_model, env_geom
 from mjx_preafford.sim import Episodes, Simulator, SimulatorView
 
 SURFACE_SAMPLES = 512  # per object, for action sampling
-_CACHE = LRUCache(maxsize=8)  # recent worlds (compiled simulators and samplers) for reuse
+_CACHE = LRUCache(maxsize=8)  # recent worlds (jitted samplers) for reuse
+_SIMULATORS = LRUCache(maxsize=8)  # recent compiled simulators, shared by grasp and pre-grasp worlds
 
 
 def load_objects(cfg: CollectConfig, categories: tuple[str, ...]) -> list[ObjectAsset]:
@@ -147,12 +148,35 @@ def build_worlds(cfg: CollectConfig, objects: list[ObjectAsset], categories: tup
     stacked bank; each World's `sim` is a SimulatorView of its scene's part. One program per
     primitive then serves every scene: compile time does not grow with the scene count, at the
     price of the parked boxes' contact slots in the smaller scenes. "hulls": one scene, one object.
+    The simulator does not depend on the task, so grasp and pre-grasp worlds of the same objects
+    share it too (a pipeline's evaluation reuses the collections' programs).
     """
     scenes = tuple(cfg.scenes if scenes is None else scenes)
-    key = (scenes, tuple(o.name for o in objects), tuple(o.source for o in objects), cfg.representation,
-           cfg.signature, cfg.task, jax.local_device_count(), cfg.max_contacts)
+    sim_key = (scenes, tuple(o.name for o in objects), tuple(o.source for o in objects), cfg.representation,
+               cfg.signature, jax.local_device_count(), cfg.max_contacts)
+    key = (*sim_key, cfg.task)
     if key in _CACHE:
         return _CACHE[key]
+    if sim_key not in _SIMULATORS:
+        _SIMULATORS[sim_key] = _build_simulator(cfg, objects, scenes)
+    shared, models, indices = _SIMULATORS[sim_key]
+    names = tuple(c for c in categories if any(o.category == c for o in objects))
+    cat_of = np.array([names.index(o.category) for o in objects])
+    worlds = {}
+    for i, s in enumerate(scenes):
+        sim = SimulatorView(shared, i * len(objects), len(objects), indices[s])
+        world = World(scene=s, objects=objects, sim=sim, features=SceneFeatures.from_model(models[s][0], s),
+                      category_names=names, category_of=cat_of,
+                      objects_of={c: np.flatnonzero(cat_of == j) for j, c in enumerate(names)}, task=cfg.task,
+                      sim_representation=cfg.representation)
+        world.models = models[s]
+        worlds[s] = world
+    _CACHE[key] = worlds
+    return worlds
+
+
+def _build_simulator(cfg: CollectConfig, objects: list[ObjectAsset], scenes: tuple[str, ...]):
+    """-> (the Simulator shared by `scenes`, MjModels per scene, ModelIndex per scene)."""
     if cfg.representation == "hulls" and (len(objects) > 1 or len(scenes) > 1):
         raise PreAffordError("--representation hulls compiles one program per object and scene; collect one object "
                              "in one scene at a time (--categories X --instances 1 --scenes S) or use boxes")
@@ -177,17 +201,4 @@ def build_worlds(cfg: CollectConfig, objects: list[ObjectAsset], categories: tup
         unsafe[i * len(objects):(i + 1) * len(objects), indices[s].feature_geoms] = True
     flat = [m for s in scenes for m in models[s]]
     bank = stack_models(flat, [f"{s}/{o.name}" for s in scenes for o in objects])
-    shared = Simulator(first, bank, indices[scenes[0]], unsafe_geoms=unsafe)
-    names = tuple(c for c in categories if any(o.category == c for o in objects))
-    cat_of = np.array([names.index(o.category) for o in objects])
-    worlds = {}
-    for i, s in enumerate(scenes):
-        sim = SimulatorView(shared, i * len(objects), len(objects), indices[s])
-        world = World(scene=s, objects=objects, sim=sim, features=SceneFeatures.from_model(models[s][0], s),
-                      category_names=names, category_of=cat_of,
-                      objects_of={c: np.flatnonzero(cat_of == j) for j, c in enumerate(names)}, task=cfg.task,
-                      sim_representation=cfg.representation)
-        world.models = models[s]
-        worlds[s] = world
-    _CACHE[key] = worlds
-    return worlds
+    return Simulator(first, bank, indices[scenes[0]], unsafe_geoms=unsafe), models, indices

@@ -33,6 +33,7 @@ def _bounded_compiled_programs():
 
         from mjx_preafford import train, world
         world._CACHE.clear()
+        world._SIMULATORS.clear()
         train._COMPILED.clear()
         jax.clear_caches()
         gc.collect()

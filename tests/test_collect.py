@@ -1,5 +1,6 @@
 """`python -m mjx_preafford.collect` at tiny sizes: runs finish, balancing holds, resuming
-equals an uninterrupted run, fake multi-device equals one device, bad inputs are clear errors."""
+equals an uninterrupted run, two processes of two fake devices each (jax.distributed) equal one
+device, bad inputs are clear errors."""
 
 from __future__ import annotations
 
@@ -105,22 +106,6 @@ def test_unwritable_out_is_a_clear_error(tmp_path):
         collect(dataclasses.replace(TINY, out=blocker / "ds"))
 
 
-FAKE_DEVICES = """
-import dataclasses, json, sys
-import jax
-from mjx_preafford.collect import collect
-from mjx_preafford.config import CollectConfig
-from mjx_preafford.errors import PreAffordError
-cfg = CollectConfig(**json.loads(sys.argv[1]))
-assert jax.local_device_count() == 4, jax.devices()
-try:
-    collect(dataclasses.replace(cfg, batch=6))
-except PreAffordError as exc:
-    print("ERROR:", exc)
-collect(cfg)
-"""
-
-
 def _config_json(out) -> str:
     cfg = {k: (str(v) if isinstance(v, pathlib.Path) else v) for k, v in dataclasses.asdict(TINY).items()}
     cfg["out"] = str(out)
@@ -145,33 +130,29 @@ def _assert_same_records(out_a, out_b):
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
-def test_fake_multi_device_run_equals_one_device(grasp_run, tmp_path):
-    out_one, _ = grasp_run
-    out = tmp_path / "multi"
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
-    proc = subprocess.run([sys.executable, "-c", FAKE_DEVICES, _config_json(out)], env=env, capture_output=True,
-                          text=True, timeout=900)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "ERROR: --batch 6 is not divisible by the 4 local devices" in proc.stdout
-    _assert_same_records(out_one, out)
-
-
 TWO_HOSTS = """
 import dataclasses, json, sys
 from mjx_preafford.collect import collect
 from mjx_preafford.config import CollectConfig
+from mjx_preafford.errors import PreAffordError
 cfg = CollectConfig(**json.loads(sys.argv[1]))
-counts = collect(dataclasses.replace(cfg, coordinator=sys.argv[2], num_processes=2, process_id=int(sys.argv[3])))
+cfg = dataclasses.replace(cfg, coordinator=sys.argv[2], num_processes=2, process_id=int(sys.argv[3]))
+try:
+    collect(dataclasses.replace(cfg, batch=6))
+except PreAffordError as exc:
+    print("ERROR:", exc)
+counts = collect(cfg)
 import jax
-assert jax.process_count() == 2 and jax.device_count() == 4, jax.devices()
+assert jax.process_count() == 2 and jax.device_count() == 4 and jax.local_device_count() == 2, jax.devices()
 print("COUNTS", json.dumps(counts, sort_keys=True))
 """
 
 
 def test_two_process_run_through_jax_distributed_equals_one_device(grasp_run, tmp_path):
     """Two processes of 2 fake CPU devices each, joined by jax.distributed (gloo collectives):
-    the batch is split over all 4 devices, process 0 writes, and the dataset equals the
-    one-device run's; both processes end with the same counts."""
+    each process shards its half of every batch over its 2 devices, process 0 writes, and the
+    dataset equals the one-device run's; both processes end with the same counts. A batch the
+    4 devices do not divide is a clear error on both."""
     import socket
 
     out_one, _ = grasp_run
@@ -192,6 +173,8 @@ def test_two_process_run_through_jax_distributed_equals_one_device(grasp_run, tm
             p.kill()
     for rc, stdout, stderr in results:
         assert rc == 0, stderr[-3000:]
+    for r in results:
+        assert "ERROR: --batch 6 is not divisible by the 4 devices of 2 processes" in r[1]
     counts = [next(line for line in r[1].splitlines() if line.startswith("COUNTS")) for r in results]
     assert counts[0] == counts[1]
     assert "episodes" in counts[0]
