@@ -86,7 +86,7 @@ def main(argv=None):
                 print(f"# skipped {primitive}/{representation}/{geoms}/{batch}: time budget", flush=True)
                 continue
             ep = episodes(world, batch, seed=batch + geoms)
-            fn = sim.shared.push if primitive == "push" else sim.shared.grasp  # the jitted program
+            fn = sim.shared.push_program if primitive == "push" else sim.shared.grasp_program  # jitted
             ep_shared = sim.shift(ep)
             t0 = time.perf_counter()
             compiled = fn.lower(ep_shared).compile()

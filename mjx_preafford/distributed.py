@@ -1,5 +1,5 @@
-"""Multi-host runs through `jax.distributed`: start-up and the host-side collectives of the
-collector.
+"""Device placement: multi-host runs through `jax.distributed` (start-up and the host-side
+collectives of the collector) and committed inputs for jitted programs.
 
 The collector runs SPMD on the host: every process executes the same host loop. A batch is
 sampled from the same key on every process (identical values); each process simulates its own
@@ -56,6 +56,21 @@ def broadcast_json(obj=None):
     buf = np.zeros(n, np.uint8)
     buf[:len(data)] = data
     return json.loads(bytes(multihost_utils.broadcast_one_to_all(buf)).decode())
+
+
+def on_local_device(tree):
+    """Arrays committed to this process's first device, unless already spread over several.
+
+    jit keys its program cache on whether inputs are committed to a device: host arrays and the
+    device outputs of an earlier call would otherwise compile the same program twice.
+    """
+    device = jax.local_devices()[0]
+
+    def one(x):
+        if isinstance(x, jax.Array) and len(x.sharding.device_set) > 1:
+            return x
+        return jax.device_put(x, device)
+    return jax.tree_util.tree_map(one, tree)
 
 
 def local_slice(n: int) -> slice:

@@ -126,8 +126,9 @@ class World:
                                        make_scene_bank([self.scene]))
         obj_bank, scene_bank = self._banks[resolution]
         keys = jax.random.split(key, len(ids))
-        return render_clouds(obj_bank, scene_bank, jnp.asarray(ids), jnp.zeros(len(ids), jnp.int32), pos, quat, cams,
-                             keys, intrinsics=intrinsics, config=CloudConfig.for_points(n_points), batch_size=64)
+        args = distributed.on_local_device((jnp.asarray(ids), jnp.zeros(len(ids), jnp.int32), pos, quat, cams, keys))
+        return render_clouds(obj_bank, scene_bank, *args, intrinsics=intrinsics, config=CloudConfig.for_points(n_points),
+                             batch_size=64)
 
     def clouds(self, key, ids, pos, quat, cams, n_points: int, resolution: int) -> np.ndarray:
         """`render`'s points (B, n_points, 4) as float16 (what a dataset stores)."""

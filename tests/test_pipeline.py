@@ -25,7 +25,7 @@ def _toy(out) -> pipeline.PipelineConfig:
         push_data=CollectConfig(task="pregrasp", **data), relay=RelayRunConfig(batch=8, top_points=4, proposals=3,
                                                                               progress=False),
         push_model=TrainRunConfig(task="pregrasp", **nets),
-        evaluate=EvalConfig(categories=("phone",), scenes=("edge",), methods=("no_pregrasp", "preafford"),
+        evaluate=EvalConfig(categories=("phone",), scenes=("edge",), methods=("no_pregrasp", "preafford"), signature=1,
                             tables=("2",), episodes=8, batch=8, instances=2, resolution=64, points=256,
                             top_points=4, proposals=4, max_pushes=1))
 

@@ -22,6 +22,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_preafford.batched import ObjectBank
+from mjx_preafford.distributed import on_local_device
 from mjx_preafford.scene import HOME_GRIPPER, ModelIndex
 from mjx_preafford.sim import primitives as prim
 from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig, steps
@@ -161,8 +162,16 @@ class Simulator:
         self.push_snaps = (0, steps(push.approach_time, dt), steps(push.approach_time + push.push_time, dt),
                            self.push_steps)
         self.grasp_snaps = (0, steps(grasp.approach_time + grasp.close_time, dt), self.grasp_steps)
-        self.push = jax.jit(self._push_batch)
-        self.grasp = jax.jit(self._grasp_batch)
+        self.push_program = jax.jit(self._push_batch)  # the jitted programs (`.lower` for AOT timing)
+        self.grasp_program = jax.jit(self._grasp_batch)
+
+    def push(self, ep: Episodes) -> PushOutcome:
+        """Push rollouts of a batch (leading axis B), one compiled program per batch shape."""
+        return self.push_program(on_local_device(ep))
+
+    def grasp(self, ep: Episodes) -> GraspOutcome:
+        """Grasp rollouts of a batch (leading axis B), one compiled program per batch shape."""
+        return self.grasp_program(on_local_device(ep))
 
     # ---- pure pieces ---------------------------------------------------------------------
     def ctrl(self, plan: prim.Plan, t: jnp.ndarray) -> jnp.ndarray:
