@@ -182,7 +182,7 @@ def collect(cfg: CollectConfig) -> dict:
             writer = DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta)
             state = {"counts": writer.counts or quotas.empty(), "next_batch": writer.next_batch}
         except PreAffordError as exc:
-            state = {"error": str(exc), "type": type(exc).__name__}
+            state = {"error": str(exc)}
             distributed.broadcast_json(state)
             raise
     state = distributed.broadcast_json(state)

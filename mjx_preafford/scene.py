@@ -74,10 +74,13 @@ ENV_CONTYPE = 1  # the scenery's collision bit (common.xml)
 PARKED_Z = -5.0
 
 
+def _env_boxes(spec: mujoco.MjSpec) -> int:
+    return sum(1 for g in spec.worldbody.geoms if g.contype == ENV_CONTYPE)
+
+
 def env_geom_count(scene: str) -> int:
     """Number of static scenery boxes (contype 1 world geoms) in the scene's XML."""
-    spec = mujoco.MjSpec.from_file(str(scene_path(scene)))
-    return sum(1 for g in spec.worldbody.geoms if g.contype == ENV_CONTYPE)
+    return _env_boxes(mujoco.MjSpec.from_file(str(scene_path(scene))))
 
 
 def signature_for(num_parts: int) -> int:
@@ -111,7 +114,7 @@ def build_spec(scene: str, obj: ObjectAsset, representation: str = "boxes", *, k
     spec = mujoco.MjSpec.from_file(str(scene_path(scene)))
     table_top = _table_top(spec)
     if env_slots is not None:
-        n_env = sum(1 for g in spec.worldbody.geoms if g.contype == ENV_CONTYPE)
+        n_env = _env_boxes(spec)
         if env_slots < n_env:
             raise SceneError(f"env_slots {env_slots} is less than scene {scene!r}'s {n_env} scenery boxes")
         for j in range(env_slots - n_env):

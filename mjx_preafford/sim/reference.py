@@ -80,7 +80,7 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
         mujoco.mj_forward(m, d)
         penetration.append(max([0.0] + [-float(c.dist) for c in _contacts(d, obj, scenery)]))
         states.append(_get_state(m, d))
-    ctrl_home = np.broadcast_to(_home_ctrl(sim), (n, sim.settle_steps, sim.nu))
+    ctrl_home = np.broadcast_to(np.asarray(sim.home_ctrl(), np.float64), (n, sim.settle_steps, sim.nu))
     settle = _rollout(batch_models, states, ctrl_home, nthread, clock)
     nq, nv = sim.nq, batch_models[0].nv
     settled = settle[:, -1]
@@ -124,13 +124,6 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
                   unsafe=np.zeros(n, bool), penetration=np.array(penetration, np.float32),
                   gripper_contact=np.array(gripper_contact), saturated=np.zeros(n, bool))
     return trace, action
-
-
-def _home_ctrl(sim: Simulator) -> np.ndarray:
-    idx = sim.index
-    u = np.zeros(sim.nu)
-    u[idx.gripper_act], u[idx.finger_act] = HOME_GRIPPER[:6], HOME_GRIPPER[6:]
-    return u
 
 
 def c_outcomes(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: str,

@@ -198,7 +198,7 @@ class Simulator:
         return jnp.zeros(self.nu).at[self.index.gripper_act].set(home[:6]).at[self.index.finger_act].set(home[6:])
 
     def episode(self, model, object_pos, object_quat, action, kind: str,
-                unsafe_geoms: jnp.ndarray | None = None) -> tuple[Trace, jnp.ndarray]:
+                unsafe_geoms: jnp.ndarray) -> tuple[Trace, jnp.ndarray]:
         """Settle, carry the action along with the object, run the primitive. -> (trace, world action).
 
         The object is placed and settles for `settle_steps` with the gripper parked; then the
@@ -210,8 +210,8 @@ class Simulator:
         it started from, so the first step's give the placement's penetration and the first
         primitive step's give the gripper's start contact.
 
-        unsafe_geoms: (ngeom,) bool, the geoms a gripper contact with which is unsafe (default:
-        the first bank entry's).
+        unsafe_geoms: (ngeom,) bool, the geoms a gripper contact with which is unsafe (this
+        episode's bank entry's row of `self.unsafe_geoms`).
         """
         idx = self.index
         gripper, obj = idx.gripper_geoms, idx.object_geoms
@@ -220,8 +220,6 @@ class Simulator:
         n_settle = self.settle_steps
         n_steps, snaps = (self.push_steps, self.push_snaps) if kind == "push" else (self.grasp_steps, self.grasp_snaps)
         make_plan = self.push_plan if kind == "push" else self.grasp_plan
-        if unsafe_geoms is None:
-            unsafe_geoms = self.unsafe_geoms[0]
         d = self.initial_data(object_pos, object_quat)
         snap_steps = jnp.asarray(snaps)
         plan0 = make_plan(action)  # a placeholder of the right structure until the settle ends
@@ -356,8 +354,8 @@ class SimulatorView:
     else (configs, step counts, labels, trace counts) is the shared simulator's.
     """
 
-    def __init__(self, sim: Simulator, offset: int, size: int, index: ModelIndex):
-        self.shared, self.offset, self.size, self.index = sim, offset, size, index
+    def __init__(self, sim: Simulator, offset: int, index: ModelIndex):
+        self.shared, self.offset, self.index = sim, offset, index
 
     def shift(self, ep: Episodes) -> Episodes:
         """The episodes with object ids into the shared bank (what `shared.push` takes)."""
