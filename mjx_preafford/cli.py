@@ -1,5 +1,6 @@
-"""What every `python -m mjx_preafford.<tool>` shares: tyro parsing with `--preset NAME`, and
-PreAffordError turned into a one-line `error: ...` exit instead of a traceback."""
+"""What every `python -m mjx_preafford.<tool>` shares: tyro parsing with `--preset NAME`,
+JAX's persistent compilation cache (`compile_cache`), and PreAffordError turned into a one-line
+`error: ...` exit instead of a traceback."""
 
 from __future__ import annotations
 
@@ -28,7 +29,10 @@ def parse(config_type: type[T], presets: dict[str, T], argv, *, prog: str, doc: 
 
 
 def run(fn: Callable[[], object]) -> object:
-    """Calls fn(); a PreAffordError (bad input, named) exits with `error: <message>`."""
+    """Calls fn() with the compilation cache on; a PreAffordError (bad input, named) exits with
+    `error: <message>`."""
+    from mjx_preafford import compile_cache
+    compile_cache.enable()
     try:
         return fn()
     except PreAffordError as exc:

@@ -7,6 +7,9 @@ import gc
 import os
 
 os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+# The CLIs turn on a persistent compilation cache in ~/.cache; the suite must not write there
+# (tests/test_cache.py checks the cache in processes of its own).
+os.environ.setdefault("MJX_PREAFFORD_COMPILE_CACHE", "off")
 
 import pytest  # noqa: E402
 
