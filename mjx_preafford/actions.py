@@ -21,7 +21,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_preafford.sim.config import GraspConfig
 from mjx_preafford.sim.kinematics import look_rotation, mat_to_euler_zyx, mat_to_quat, quat_to_mat
+from mjx_preafford.sim.primitives import GRIPPER_BOXES_OPEN
 
 # Unit directions toward each feature (placement.FEATURES order: edge +x, wall -x, slope +y, slot -y).
 # Module constants are numpy, not jnp: creating a jax array at import would start the XLA
@@ -44,12 +46,7 @@ def _choice(key, weights):
     return jax.random.choice(key, w.shape[0], p=w / jnp.sum(w))
 
 
-# The open gripper's boxes in its own frame (gripper.xml; local -z = approach, fingers on +-y at
-# 35 mm opening): centre (3,) and half extents (3,) of the palm and the two pads.
-GRIPPER_BOXES = np.array([[0.0, 0.0, 0.085, 0.03, 0.05, 0.02],
-                          [0.0, 0.041, 0.0275, 0.01, 0.006, 0.0375],
-                          [0.0, -0.041, 0.0275, 0.01, 0.006, 0.0375]], np.float32)
-START_BACK = 0.09  # m: the grasp's start TCP lies standoff - depth (GraspConfig) behind p2
+START_BACK = GraspConfig().standoff - GraspConfig().depth  # m: the grasp primitive's start TCP lies this far behind p2
 _SIGNS = np.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sz in (-1.0, 1.0)], np.float32)
 
 
@@ -69,11 +66,11 @@ def start_is_clear(p2, rot, boxes_world, table_top: float, back: float = START_B
     """Whether the open gripper at its start pose (TCP back * approach behind p2) overlaps none
     of the object's boxes (K, 10, world frame) and stays above the table top."""
     tcp = p2 + rot[:, 2] * back
-    centres = tcp + GRIPPER_BOXES[:, :3] @ rot.T
+    centres = tcp + GRIPPER_BOXES_OPEN[:, :3] @ rot.T
     obj_rot = quat_to_mat(boxes_world[:, 3:7])
     hit = jax.vmap(lambda c, h: jax.vmap(lambda cb, rb, hb: boxes_overlap(c, rot, h, cb, rb, hb))(
-        boxes_world[:, :3], obj_rot, boxes_world[:, 7:10]))(centres, GRIPPER_BOXES[:, 3:])
-    corners = centres[:, None, :] + (_SIGNS[None] * GRIPPER_BOXES[:, None, 3:]) @ rot.T
+        boxes_world[:, :3], obj_rot, boxes_world[:, 7:10]))(centres, GRIPPER_BOXES_OPEN[:, 3:])
+    corners = centres[:, None, :] + (_SIGNS[None] * GRIPPER_BOXES_OPEN[:, None, 3:]) @ rot.T
     return ~jnp.any(hit) & jnp.all(corners[..., 2] > table_top + 0.002)
 
 

@@ -74,6 +74,35 @@ def test_gripper_follows_position_targets_and_opens_70mm():
     np.testing.assert_allclose(site.xmat.reshape(3, 3), rz @ ry @ rx, atol=1e-9)
 
 
+
+@pytest.mark.parametrize("opening", ["closed", "open"])
+def test_gripper_geometry_constants_match_the_compiled_model(opening):
+    """sim/primitives.py's palm/pad boxes, fingertip offset and stroke (used by the push plan and
+    the collector's start-pose check) against MuJoCo's compiled gripper, in the TCP frame."""
+    from mjx_preafford.sim import primitives as P
+    m = build_model("edge", make_object("phone", 0))
+    idx = ModelIndex.from_model(m, "edge")
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    d.qpos[idx.gripper_qpos] = [0.05, -0.1, 1.1, 0.4, -0.3, 0.2]  # any pose: compared in the TCP frame
+    d.qpos[idx.finger_qpos] = P.FINGER_OPEN if opening == "open" else P.FINGER_CLOSED
+    mujoco.mj_forward(m, d)
+    tcp, rot = d.site("tcp").xpos, d.site("tcp").xmat.reshape(3, 3)
+    expect = P.GRIPPER_BOXES_OPEN if opening == "open" else np.stack([P.PALM_BOX, P.PAD_BOX, P.PAD_BOX * [1, -1, 1, 1, 1, 1]])
+    for name, box in zip(("palm", "finger_left", "finger_right"), expect):
+        g = d.geom(name)
+        np.testing.assert_allclose(rot.T @ (g.xpos - tcp), box[:3], atol=1e-6, err_msg=name)
+        np.testing.assert_allclose(m.geom(name).size, box[3:], atol=1e-7, err_msg=name)
+        np.testing.assert_allclose(rot.T @ g.xmat.reshape(3, 3), np.eye(3), atol=1e-9, err_msg=name)
+    pad = d.geom("finger_left")
+    assert rot.T @ (pad.xpos - tcp) @ [0, 0, 1] - m.geom("finger_left").size[2] == pytest.approx(-P.TIP_OFFSET, abs=1e-7)
+    assert m.geom("finger_left").size[0] == pytest.approx(P.TIP_HALF_WIDTH)
+    if opening == "closed":
+        outer = rot.T @ (pad.xpos - tcp) @ [0, 1, 0] + m.geom("finger_left").size[1]
+        assert outer == pytest.approx(P.TIP_HALF_CLOSED, abs=1e-7)
+    finger = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "finger_left")
+    np.testing.assert_allclose(m.jnt_range[finger], [P.FINGER_CLOSED, P.FINGER_OPEN])
+
 @pytest.mark.parametrize("representation", ["boxes", "hulls"])
 def test_phone_lying_flat_stays_within_1mm_for_2s(representation):
     m = build_model("edge", make_object("phone", 3), representation)

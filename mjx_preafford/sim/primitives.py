@@ -14,15 +14,25 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
 from mjx_preafford.sim.config import GraspConfig, PushConfig
 from mjx_preafford.sim.kinematics import euler_zyx_to_mat
 
-TIP_OFFSET = 0.010  # m, TCP to fingertip along the approach axis (gripper.xml)
-TIP_HALF_WIDTH = 0.010  # m, half the pad width (local x)
-TIP_HALF_CLOSED = 0.012  # m, half the closed pair's thickness (local y: two 12 mm pads)
-FINGER_OPEN = 0.035  # m per finger: 70 mm stroke
+# The gripper's geometry in its TCP frame (gripper.xml; tests/test_scenes.py checks every number
+# against the compiled MuJoCo model). Boxes: centre (3,) and half extents (3,), metres.
+PALM_BOX = np.array([0.0, 0.0, 0.085, 0.03, 0.05, 0.02])
+PAD_BOX = np.array([0.0, 0.006, 0.0275, 0.01, 0.006, 0.0375])  # left pad, fingers closed
+FINGER_OPEN = 0.035  # m per finger (slide along +-y): 70 mm stroke
 FINGER_CLOSED = 0.0
+TIP_OFFSET = float(PAD_BOX[5] - PAD_BOX[2])  # m, TCP to fingertip along the approach axis (10 mm)
+TIP_HALF_WIDTH = float(PAD_BOX[3])  # m, half the pad width (local x)
+TIP_HALF_CLOSED = float(PAD_BOX[1] + PAD_BOX[4])  # m, half the closed pair's thickness (local y: two 12 mm pads)
+_MIRROR = np.array([1.0, -1.0, 1.0, 1.0, 1.0, 1.0])
+_OPEN = np.array([0.0, FINGER_OPEN, 0.0, 0.0, 0.0, 0.0])
+# The open gripper's three boxes (palm, left pad, right pad): what the collector's start-pose
+# check keeps clear of the object.
+GRIPPER_BOXES_OPEN = np.stack([PALM_BOX, PAD_BOX + _OPEN, (PAD_BOX + _OPEN) * _MIRROR]).astype(np.float32)
 
 
 class Plan(NamedTuple):
