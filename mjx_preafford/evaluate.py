@@ -51,7 +51,7 @@ from mjx_preafford.world import World, build_worlds, load_objects
 
 METHODS = ("no_pregrasp", "preafford", "open_loop", "random_direction", "center_point")
 GRASPERS = ("module", "sampler")
-TRACES = {"plan_step": 0}  # Python-side trace counts (recompilation checks)
+TRACES = {"grasp_step": 0, "push_step": 0}  # Python-side trace counts (recompilation checks)
 SCENES = ("edge", "wall", "slope", "slot", "multi")
 
 
@@ -144,17 +144,21 @@ def load_nets(cfg: EvalConfig):
     return tuple(nets)
 
 
-@functools.partial(jax.jit, static_argnames=("net_g", "net_p", "pcfg", "push_method"))
-def plan_step(params_g, params_p, cloud, key, *, net_g, net_p, pcfg, push_method):
-    """One closed-loop decision per cloud, in world actions.
-    -> score (B,) graspability, grasp (B, 6), push (B, 5)."""
-    TRACES["plan_step"] += 1  # runs at trace time only
-    k_g, k_p = jax.random.split(key)
-    score, g = policy.grasp_score(net_g, params_g, cloud.points, k_g, pcfg)
-    p = policy.choose_push(net_p, params_p, cloud.points, k_p, pcfg, push_method)
-    grasp = frames.grasp_to_world(cloud.rotation, cloud.origin, g.point, g.action)
-    push = frames.push_to_world(cloud.rotation, cloud.origin, p.point, p.action)
-    return score, grasp, push
+@functools.partial(jax.jit, static_argnames=("net", "pcfg"))
+def grasp_step(params, cloud, key, *, net, pcfg):
+    """The grasp module's decision per cloud: the necessity check / closed-loop stop score and
+    the best grasp in world actions. -> score (B,) graspability, grasp (B, 6)."""
+    TRACES["grasp_step"] += 1  # runs at trace time only
+    score, g = policy.grasp_score(net, params, cloud.points, key, pcfg)
+    return score, frames.grasp_to_world(cloud.rotation, cloud.origin, g.point, g.action)
+
+
+@functools.partial(jax.jit, static_argnames=("net", "pcfg", "push_method"))
+def push_step(params, cloud, key, *, net, pcfg, push_method):
+    """The pre-grasp decision per cloud (PreAfford's or a baseline's). -> push (B, 5), world."""
+    TRACES["push_step"] += 1
+    p = policy.choose_push(net, params, cloud.points, key, pcfg, push_method)
+    return frames.push_to_world(cloud.rotation, cloud.origin, p.point, p.action)
 
 
 def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str, key, ids) -> dict:
@@ -173,7 +177,6 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     active = np.full(b, method != "no_pregrasp")
     steps = 1 if method == "open_loop" else pcfg.max_pushes
     push_method = method if method in policy.PUSH_METHODS else "preafford"
-    plan = functools.partial(plan_step, net_g=net_g, net_p=net_p, pcfg=pcfg, push_method=push_method)
     score0 = None
     for t in range(steps + 1):
         k_t = jax.random.fold_in(k_loop, t)
@@ -181,7 +184,8 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
         # No object point in view (occluded) leaves nothing to act on: dropped like unstable
         # physics. An object that fell off the table is out of view too, but a failure.
         invalid |= ~np.asarray(cloud.valid) & ~fell
-        score, grasp, push = plan(params_g, params_p, cloud, jax.random.fold_in(k_t, 1))
+        k_g, k_p = jax.random.split(jax.random.fold_in(k_t, 1))
+        score, grasp = grasp_step(params_g, cloud, k_g, net=net_g, pcfg=pcfg)
         score = np.asarray(score)
         score0 = score if score0 is None else score0
         # The necessity check (t = 0) and the closed loop's stop both read the grasp score;
@@ -189,7 +193,8 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
         if t == 0 or method != "open_loop":
             active &= score < pcfg.necessity_threshold
         if t == steps or not active.any():
-            break
+            break  # the push module runs only where a push will be executed
+        push = push_step(params_p, cloud, k_p, net=net_p, pcfg=pcfg, push_method=push_method)
         out = world.sim.push(world.shard(Episodes(jnp.asarray(ids, jnp.int32), pos, quat, push)))
         act = jnp.asarray(active)
         # A push that starts with the gripper touching something is the policy's doing, not

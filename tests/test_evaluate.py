@@ -49,7 +49,7 @@ def test_flat_phones_are_not_grasped_and_necessity_threshold_zero_skips_pushing(
 
 def test_closed_loop_pushes_until_max_and_open_loop_once(setup):
     world = setup[0]
-    traces = dict(world.sim.traces), evaluate.TRACES["plan_step"]
+    traces = dict(world.sim.traces), dict(evaluate.TRACES)
     # Threshold 1: an untrained critic never reaches it, so the loop runs all its pushes.
     closed = _run(setup, "preafford", necessity_threshold=1.0)
     valid = ~closed["invalid"]
@@ -61,15 +61,21 @@ def test_closed_loop_pushes_until_max_and_open_loop_once(setup):
     for method in ("random_direction", "center_point"):
         out = _run(setup, method, necessity_threshold=1.0, seed=2)
         assert (out["pushes"][~out["invalid"]] == BASE.max_pushes).all()
-    # Same shapes, new keys and methods: the rollouts compiled once; plan_step once per push method.
+    # Same shapes, new keys and methods: the rollouts compiled once, the grasp decision once for
+    # every method, the push decision once per push method.
     _run(setup, "preafford", necessity_threshold=1.0, seed=3)
     if traces[0]["push"]:  # programs shared with earlier tests: no new trace at all
         assert world.sim.traces == traces[0]
     assert world.sim.traces["push"] <= 1 and world.sim.traces["grasp"] <= 1
-    assert evaluate.TRACES["plan_step"] - traces[1] <= 3
+    assert evaluate.TRACES["grasp_step"] - traces[1]["grasp_step"] <= 1
+    assert evaluate.TRACES["push_step"] - traces[1]["push_step"] <= 3
 
 
-def test_sampler_grasper_runs(setup):
+def test_sampler_grasper_runs_and_no_pregrasp_never_asks_the_push_module(setup, monkeypatch):
+    def no_push(*args, **kwargs):
+        raise AssertionError("no_pregrasp ran the push module")
+
+    monkeypatch.setattr(evaluate, "push_step", no_push)
     out = _run(setup, "no_pregrasp", grasper="sampler")
     assert out["success"].shape == (B,) and not out["success"][~out["invalid"]].any()
 
