@@ -21,7 +21,8 @@ def test_maps_on_one_view(view):
     obj = view.points[:, 3] > 0.5
     assert obj.sum() > 10 and view.points.shape == (1024, 4)  # a phone 2-3.6 m away covers few 96 px pixels
     assert abs(view.rotation[2] @ [0, 0, 1] - 1) < 1e-5  # gravity-aligned cloud frame
-    m = explore.maps(view, explore.networks(), cfg=explore.policy.PolicyConfig(top_points=4, proposals=3))
+    cfg = explore.policy.PolicyConfig(top_points=4, proposals=4)  # the notebook's SMALL sizes: programs shared
+    m = explore.maps(view, explore.networks(), cfg=cfg)
     for name in ("grasp_affordance", "push_affordance"):
         a = m[name]
         assert np.isnan(a[~obj]).all() and ((a[obj] >= 0) & (a[obj] <= 1)).all(), name
