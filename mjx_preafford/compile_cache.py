@@ -3,8 +3,8 @@
 An MJX rollout program takes 15-90 s to compile (2-core CPU, H200); a resumed collection, a
 pipeline stage run again or a second evaluation sweep of the same shapes would compile it all
 again. With the cache on, XLA's compiled executables are written to disk and a later process
-that builds the same program loads it instead (measured on a 2-core CPU, jax 0.10.2: a pre-grasp
-push program's lower + compile 15.7 s cold, 5.0 s from the cache; what remains is tracing).
+that builds the same program loads it instead (a pre-grasp push program's lower + compile on a
+2-core CPU: 14.5 s cold, 4.6 s from the cache, the rest being tracing; BENCHMARKS.md).
 
 Where it goes (first match):
   MJX_PREAFFORD_COMPILE_CACHE=off (or 0, none)  -> no cache
