@@ -86,6 +86,8 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
                    missing["failure"] / (1 - rate) if missing["failure"] else 0.0] if 0 < rate < 1 else [float("inf")]
         else:
             per = [missing["record"] / (t[1] / t[0]) if t[1] else float("inf")]
+        if counts.get("tried") and quotas.given_up(counts, c, sc):
+            per, row["given_up"] = [0.0], True  # the collector sends it no more episodes
         row["episodes_still_needed"] = max(per)
         need += max(per)
         cells.append(row)
@@ -133,7 +135,7 @@ def main(argv=None):
         rows.append(row)
         cells += cell_rows
         print(row, flush=True)
-    print_table(cells, ["task", "cell", "episodes", "valid", "stored", "success_rate", "episodes_still_needed"])
+    print_table(cells, ["task", "cell", "episodes", "valid", "stored", "success_rate", "given_up", "episodes_still_needed"])
     print()
     print_table(rows, ["task", "batch", "scenes", "max_contacts", "batches", "first_batch_s", "records", "episodes",
                        "invalid", "wall_s", "steady_episodes_per_s", "time_to_target_s", "estimated",

@@ -35,6 +35,7 @@ from mjx_preafford.config import PRESETS, CollectConfig
 from mjx_preafford import cli, distributed
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.placement import FEATURES
+from mjx_preafford.stats import wilson
 from mjx_preafford.world import World, build_worlds, load_objects
 
 GPU_BATCH, CPU_BATCH = 4096, 16
@@ -68,7 +69,15 @@ def columns(cfg: CollectConfig) -> dict:
 
 
 class Quotas:
-    """Per-(category, scene) targets. grasp: successes and failures apart; pregrasp: records."""
+    """Per-(category, scene) targets. grasp: successes and failures apart; pregrasp: records.
+
+    A cell is *given up* when it cannot be filled within its budget of `cfg.cell_budget` x its
+    quota episodes: once even the upper end of the 95 % Wilson interval of a missing label's
+    rate per episode tried says the missing records would take more than the budget left (or
+    the budget is spent). Random grasps on a flat phone almost never succeed, so without this a
+    cell that cannot produce successes would take every later batch. Given-up cells get no more
+    episodes and are reported (summary, manifest) with what they hold.
+    """
 
     def __init__(self, cfg: CollectConfig, categories: tuple[str, ...]):
         self.cells = [(c, s) for c in categories for s in cfg.scenes]
@@ -78,17 +87,39 @@ class Quotas:
             self.target = {"success": math.ceil(cfg.successes / n), "failure": math.ceil(cfg.failures / n)}
         else:
             self.target = {"record": math.ceil((cfg.successes + cfg.failures) / n)}
+        self.budget = cfg.cell_budget * sum(self.target.values())  # episodes per cell
 
     def empty(self) -> dict:
-        return {"cells": {f"{c}/{s}": {k: 0 for k in self.target} for c, s in self.cells},
-                "invalid": 0, "surplus": 0, "episodes": 0}
+        """Counts of a new dataset: stored records per cell and label ("cells"), episodes tried
+        per cell ("tried", invalid included) and valid episodes seen per cell and label ("seen",
+        surplus included: the rates the give-up rule reads)."""
+        names = [f"{c}/{s}" for c, s in self.cells]
+        return {"cells": {k: {lab: 0 for lab in self.target} for k in names}, "tried": {k: 0 for k in names},
+                "seen": {k: {lab: 0 for lab in self.target} for k in names}, "invalid": 0, "surplus": 0,
+                "episodes": 0}
 
-    def remaining(self, counts: dict, category: str, scene: str) -> int:
+    def missing(self, counts: dict, category: str, scene: str) -> int:
         cell = counts["cells"][f"{category}/{scene}"]
         return sum(max(0, t - cell[k]) for k, t in self.target.items())
 
+    def given_up(self, counts: dict, category: str, scene: str) -> bool:
+        key = f"{category}/{scene}"
+        tried, cell, seen = counts["tried"][key], counts["cells"][key], counts["seen"][key]
+        if tried == 0 or self.missing(counts, category, scene) == 0:
+            return False
+        need = max((t - cell[lab]) / max(wilson(seen[lab], tried)[1], 1e-12)
+                   for lab, t in self.target.items() if cell[lab] < t)
+        return tried + need > self.budget
+
+    def remaining(self, counts: dict, category: str, scene: str) -> int:
+        """Records the cell still needs; 0 once it is full or given up."""
+        return 0 if self.given_up(counts, category, scene) else self.missing(counts, category, scene)
+
     def done(self, counts: dict) -> bool:
         return all(self.remaining(counts, c, s) == 0 for c, s in self.cells)
+
+    def given_up_cells(self, counts: dict) -> list[str]:
+        return [f"{c}/{s}" for c, s in self.cells if self.given_up(counts, c, s)]
 
 
 def choose_batch(rng: np.random.Generator, worlds: dict[str, World], quotas: Quotas, counts: dict, batch: int):
@@ -109,12 +140,14 @@ def accept(out: dict, quotas: Quotas, counts: dict, world: World, scene: str) ->
     keep = np.zeros(len(out["invalid"]), bool)
     counts["episodes"] += len(keep)
     for e in range(len(keep)):
+        name = f"{world.category_names[world.category_of[out['object'][e]]]}/{scene}"
+        counts["tried"][name] += 1
         if out["invalid"][e]:
             counts["invalid"] += 1
             continue
-        cat = world.category_names[world.category_of[out["object"][e]]]
-        cell = counts["cells"][f"{cat}/{scene}"]
+        cell = counts["cells"][name]
         label = ("success" if out["success"][e] else "failure") if quotas.labelled else "record"
+        counts["seen"][name][label] += 1
         if cell[label] < quotas.target[label]:
             cell[label] += 1
             keep[e] = True
@@ -243,21 +276,28 @@ def _progress(cfg: CollectConfig, quotas: Quotas, counts: dict):
 
 def summarize(counts: dict, quotas: Quotas) -> dict:
     return {"stored": _stored(counts), "invalid": counts["invalid"], "surplus": counts["surplus"],
-            "episodes": counts["episodes"], "targets": quotas.target}
+            "episodes": counts["episodes"], "targets": quotas.target, "given_up": quotas.given_up_cells(counts)}
 
 
 def format_summary(counts: dict, quotas: Quotas, batches: int, max_batches: int) -> str:
     keys = list(quotas.target)
-    lines = [f"{'cell':28s}" + "".join(f"{k:>10s}" for k in keys) + f"{'target':>10s}"]
+    lines = [f"{'cell':28s}" + "".join(f"{k:>10s}" for k in keys) + f"{'target':>10s}{'tried':>10s}"]
     for c, s in quotas.cells:
-        cell = counts["cells"][f"{c}/{s}"]
-        lines.append(f"{c + '/' + s:28s}" + "".join(f"{cell[k]:>10d}" for k in keys)
-                     + f"{'/'.join(str(quotas.target[k]) for k in keys):>10s}")
+        name = f"{c}/{s}"
+        cell = counts["cells"][name]
+        lines.append(f"{name:28s}" + "".join(f"{cell[k]:>10d}" for k in keys)
+                     + f"{'/'.join(str(quotas.target[k]) for k in keys):>10s}{counts['tried'][name]:>10d}"
+                     + ("  given up" if quotas.given_up(counts, c, s) else ""))
     lines.append(f"episodes {counts['episodes']}, invalid {counts['invalid']} (dropped), surplus {counts['surplus']} "
                  f"(cell already full), batches {batches}")
+    given_up = quotas.given_up_cells(counts)
+    if given_up:
+        lines.append(f"{len(given_up)} cell(s) given up short of their quota: at the label rates seen there, filling them "
+                     f"would take more than --cell-budget {quotas.budget / sum(quotas.target.values()):g} x the "
+                     f"quota ({quotas.budget:,.0f} episodes per cell); raise --cell-budget to insist")
     if not quotas.done(counts):
-        lines.append(f"stopped at --max-batches {max_batches} before every cell was full: the cells above with "
-                     "counts under their targets rarely produce that label; rerun with a larger --max-batches to go on")
+        lines.append(f"stopped at --max-batches {max_batches} before every cell was full or given up; rerun with a "
+                     "larger --max-batches to go on")
     return "\n".join(lines)
 
 

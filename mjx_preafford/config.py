@@ -58,6 +58,11 @@ class CollectConfig:
     """Points per stored cloud."""
     camera_resolution: int = 448
     """Square image size of the virtual depth camera (pixels; fovy 35 deg)."""
+    cell_budget: float = 10.0
+    """Episodes a (category, scene) cell may use, as a multiple of its quota (successes +
+    failures per cell). A cell is given up, short, once the label rates seen there say it cannot
+    be filled within that (random grasps of flat objects almost never succeed); the summary and
+    the manifest name it."""
     max_batches: int = 0
     """Give up after this many batches (0 = 20 x the batches that would suffice with no rejection)."""
     progress: bool = True
@@ -97,6 +102,8 @@ class CollectConfig:
             raise PreAffordError(f"--coordinator {self.coordinator!r}: expected host:port or auto")
         if self.coordinator is None and self.num_processes > 1:
             raise PreAffordError(f"--num-processes {self.num_processes} needs --coordinator host:port")
+        if not self.cell_budget > 0:
+            raise PreAffordError(f"--cell-budget must be > 0, got {self.cell_budget}")
         if self.max_contacts < 0:
             raise PreAffordError(f"--max-contacts must be >= 0 (0 = no cap), got {self.max_contacts}")
         if self.shapenet_root is not None and not self.shapenet_root.is_dir():

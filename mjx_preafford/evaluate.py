@@ -47,6 +47,7 @@ from mjx_preafford import cli
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.objects import categories as list_categories
 from mjx_preafford.sim import Episodes
+from mjx_preafford.stats import wilson
 from mjx_preafford.world import World, build_worlds, load_objects
 
 METHODS = ("no_pregrasp", "preafford", "open_loop", "random_direction", "center_point")
@@ -214,16 +215,6 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     moved = np.linalg.norm(np.asarray(pos[:, :2] - ep.object_pos[:, :2]), axis=1)
     return dict(success=success, invalid=invalid, pushes=pushes, fell=fell, score_before=score0, score_after=score,
                 blocked_grasp=np.asarray(out.start_contact), moved=moved)
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate k / n (0, 1 when n = 0)."""
-    if n == 0:
-        return 0.0, 1.0
-    p = k / n
-    c = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    m = (p + z * z / (2 * n)) / (1 + z * z / n)
-    return max(0.0, m - c), min(1.0, m + c)
 
 
 def default_batch() -> int:

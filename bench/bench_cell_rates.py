@@ -1,0 +1,87 @@
+"""Per (category, scene) cell: how often the collector's episodes are valid and succeed, and how
+many episodes the default quotas therefore need. Physics in MuJoCo C on all cores (no GPU).
+
+The collector (`collect.py`) fills every cell to ceil(successes / cells) successes and
+ceil(failures / cells) failures (pre-grasp: records). A cell whose success rate is r and valid
+fraction v needs max(S / r, F / (1 - r)) / v episodes, so rare-success cells decide how long a
+collection runs, whatever the simulator's speed. This replays `--episodes` per cell from the
+collector's own samplers (`World.sample`) in MuJoCo C (`sim.reference.c_outcomes`, the
+simulator's own label functions; MJX agrees with it in 94-100 % of episodes, BENCHMARKS.md),
+and prints those rates and the episodes to the quotas; divide by a measured MJX episodes/s for
+a time.
+
+  python bench/bench_cell_rates.py --episodes 64                    # minutes on 2 cores
+  python bench/bench_cell_rates.py --task pregrasp --json out/rates.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from common import header, print_table, write_json  # noqa: E402
+
+from mjx_preafford.collect import Quotas  # noqa: E402
+from mjx_preafford.config import CollectConfig  # noqa: E402
+from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
+from mjx_preafford.world import build_worlds, load_objects  # noqa: E402
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", choices=["grasp", "pregrasp"], default="grasp")
+    ap.add_argument("--episodes", type=int, default=128, help="per cell")
+    ap.add_argument("--scenes", nargs="+", default=list(CollectConfig.scenes))
+    ap.add_argument("--instances", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    info = header(f"collection cell rates ({args.task})")
+    cfg = CollectConfig(task=args.task, scenes=tuple(args.scenes), instances=args.instances)
+    cats = cfg.category_list()
+    worlds = build_worlds(cfg, load_objects(cfg, cats), cats)
+    quotas = Quotas(cfg, cats)
+    kind = "grasp" if args.task == "grasp" else "push"
+    rows, t0 = [], time.perf_counter()
+    for s, world in worlds.items():
+        for c in cats:
+            rng = np.random.default_rng([args.seed, len(rows)])
+            ids = rng.choice(world.objects_of[c], args.episodes).astype(np.int32)
+            ep, _ = world.sample(jax.random.fold_in(jax.random.key(args.seed), len(rows)), jnp.asarray(ids))
+            out = c_outcomes(world.sim, world.models, jax.tree_util.tree_map(np.asarray, ep), kind)
+            valid = ~np.asarray(out.invalid)
+            row = dict(cell=f"{c}/{s}", episodes=args.episodes, valid=float(valid.mean()))
+            if quotas.labelled:
+                k = int(np.asarray(out.success)[valid].sum())
+                n = int(valid.sum())
+                rate = k / n if n else float("nan")
+                row.update(successes=k, success_rate=rate)
+                need_s, need_f = quotas.target["success"], quotas.target["failure"]
+                per_valid = max(need_s / rate if rate > 0 else math.inf, need_f / (1 - rate) if rate < 1 else math.inf)
+            else:
+                per_valid = quotas.target["record"]
+            row["episodes_to_quota"] = per_valid / row["valid"] if row["valid"] > 0 else math.inf
+            rows.append(row)
+            print(f"{row['cell']:22s} valid {row['valid']:.2f}"
+                  + (f" success {row['success_rate']:.3f}" if quotas.labelled else "")
+                  + f"  ({time.perf_counter() - t0:.0f} s)", flush=True)
+    total = sum(r["episodes_to_quota"] for r in rows)
+    cols = ["cell", "episodes", "valid"] + (["successes", "success_rate"] if quotas.labelled else []) + [
+        "episodes_to_quota"]
+    print_table(rows, cols)
+    per_cell = ", ".join(f"{k} {v}" for k, v in quotas.target.items())
+    print(f"\nquotas per cell: {per_cell}; episodes to fill every cell: {total:,.0f} "
+          f"(inf: a cell with no success in {args.episodes} episodes); C time {time.perf_counter() - t0:.0f} s")
+    write_json(args.json, info, rows + [dict(cell="total", episodes_to_quota=total)])
+
+
+if __name__ == "__main__":
+    main()
