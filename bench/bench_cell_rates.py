@@ -78,8 +78,9 @@ def main(argv=None):
         "episodes_to_quota"]
     print_table(rows, cols)
     per_cell = ", ".join(f"{k} {v}" for k, v in quotas.target.items())
-    print(f"\nquotas per cell: {per_cell}; episodes to fill every cell: {total:,.0f} "
-          f"(inf: a cell with no success in {args.episodes} episodes); C time {time.perf_counter() - t0:.0f} s")
+    note = f" (inf: a cell with no success in {args.episodes} episodes)" if quotas.labelled else ""
+    print(f"\nquotas per cell: {per_cell}; episodes to fill every cell without giving up: {total:,.0f}{note}; "
+          f"C time {time.perf_counter() - t0:.0f} s")
     write_json(args.json, info, rows + [dict(cell="total", episodes_to_quota=total)])
 
 

@@ -86,8 +86,9 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
                    missing["failure"] / (1 - rate) if missing["failure"] else 0.0] if 0 < rate < 1 else [float("inf")]
         else:
             per = [missing["record"] / (t[1] / t[0]) if t[1] else float("inf")]
-        if counts.get("tried") and quotas.given_up(counts, c, sc):
-            per, row["given_up"] = [0.0], True  # the collector sends it no more episodes
+        if counts.get("tried") and quotas.remaining(counts, c, sc) == 0:
+            per = [0.0]  # full, or what is missing given up: the collector sends it no more episodes
+        row["given_up"] = ",".join(quotas.given_up_labels(counts, c, sc)) if counts.get("tried") else None
         row["episodes_still_needed"] = max(per)
         need += max(per)
         cells.append(row)

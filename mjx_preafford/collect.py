@@ -71,12 +71,12 @@ def columns(cfg: CollectConfig) -> dict:
 class Quotas:
     """Per-(category, scene) targets. grasp: successes and failures apart; pregrasp: records.
 
-    A cell is *given up* when it cannot be filled within its budget of `cfg.cell_budget` x its
-    quota episodes: once even the upper end of the 95 % Wilson interval of a missing label's
-    rate per episode tried says the missing records would take more than the budget left (or
-    the budget is spent). Random grasps on a flat phone almost never succeed, so without this a
-    cell that cannot produce successes would take every later batch. Given-up cells get no more
-    episodes and are reported (summary, manifest) with what they hold.
+    A cell's label is *given up* when it cannot be filled within the cell's budget of
+    `cfg.cell_budget` x its quota episodes: once even the upper end of the 95 % Wilson interval
+    of that label's rate per episode tried says its missing records would take more than the
+    budget (or the budget is spent). Random grasps of a flat phone almost never succeed, so
+    without this a cell that cannot produce successes would take every later batch; with it the
+    cell goes on only until its failures are full. Short cells are reported (summary, manifest).
     """
 
     def __init__(self, cfg: CollectConfig, categories: tuple[str, ...]):
@@ -98,28 +98,26 @@ class Quotas:
                 "seen": {k: {lab: 0 for lab in self.target} for k in names}, "invalid": 0, "surplus": 0,
                 "episodes": 0}
 
-    def missing(self, counts: dict, category: str, scene: str) -> int:
-        cell = counts["cells"][f"{category}/{scene}"]
-        return sum(max(0, t - cell[k]) for k, t in self.target.items())
-
-    def given_up(self, counts: dict, category: str, scene: str) -> bool:
+    def given_up_labels(self, counts: dict, category: str, scene: str) -> list[str]:
         key = f"{category}/{scene}"
         tried, cell, seen = counts["tried"][key], counts["cells"][key], counts["seen"][key]
-        if tried == 0 or self.missing(counts, category, scene) == 0:
-            return False
-        need = max((t - cell[lab]) / max(wilson(seen[lab], tried)[1], 1e-12)
-                   for lab, t in self.target.items() if cell[lab] < t)
-        return tried + need > self.budget
+        if tried == 0:
+            return []
+        return [lab for lab, t in self.target.items()
+                if cell[lab] < t and tried + (t - cell[lab]) / max(wilson(seen[lab], tried)[1], 1e-12) > self.budget]
 
     def remaining(self, counts: dict, category: str, scene: str) -> int:
-        """Records the cell still needs; 0 once it is full or given up."""
-        return 0 if self.given_up(counts, category, scene) else self.missing(counts, category, scene)
+        """Records the cell still needs of the labels it can still fill (0: full or given up)."""
+        cell, dropped = counts["cells"][f"{category}/{scene}"], self.given_up_labels(counts, category, scene)
+        return sum(max(0, t - cell[k]) for k, t in self.target.items() if k not in dropped)
 
     def done(self, counts: dict) -> bool:
         return all(self.remaining(counts, c, s) == 0 for c, s in self.cells)
 
-    def given_up_cells(self, counts: dict) -> list[str]:
-        return [f"{c}/{s}" for c, s in self.cells if self.given_up(counts, c, s)]
+    def short_cells(self, counts: dict) -> dict[str, list[str]]:
+        """Cells that were given up on a label, short of its quota: {"cat/scene": [labels]}."""
+        out = {f"{c}/{s}": self.given_up_labels(counts, c, s) for c, s in self.cells}
+        return {k: v for k, v in out.items() if v}
 
 
 def choose_batch(rng: np.random.Generator, worlds: dict[str, World], quotas: Quotas, counts: dict, batch: int):
@@ -276,7 +274,7 @@ def _progress(cfg: CollectConfig, quotas: Quotas, counts: dict):
 
 def summarize(counts: dict, quotas: Quotas) -> dict:
     return {"stored": _stored(counts), "invalid": counts["invalid"], "surplus": counts["surplus"],
-            "episodes": counts["episodes"], "targets": quotas.target, "given_up": quotas.given_up_cells(counts)}
+            "episodes": counts["episodes"], "targets": quotas.target, "given_up": quotas.short_cells(counts)}
 
 
 def format_summary(counts: dict, quotas: Quotas, batches: int, max_batches: int) -> str:
@@ -287,12 +285,12 @@ def format_summary(counts: dict, quotas: Quotas, batches: int, max_batches: int)
         cell = counts["cells"][name]
         lines.append(f"{name:28s}" + "".join(f"{cell[k]:>10d}" for k in keys)
                      + f"{'/'.join(str(quotas.target[k]) for k in keys):>10s}{counts['tried'][name]:>10d}"
-                     + ("  given up" if quotas.given_up(counts, c, s) else ""))
+                     + "".join(f"  {lab} given up" for lab in quotas.given_up_labels(counts, c, s)))
     lines.append(f"episodes {counts['episodes']}, invalid {counts['invalid']} (dropped), surplus {counts['surplus']} "
                  f"(cell already full), batches {batches}")
-    given_up = quotas.given_up_cells(counts)
+    given_up = quotas.short_cells(counts)
     if given_up:
-        lines.append(f"{len(given_up)} cell(s) given up short of their quota: at the label rates seen there, filling them "
+        lines.append(f"{len(given_up)} cell(s) left short of a label's quota: at the label rates seen there, filling it "
                      f"would take more than --cell-budget {quotas.budget / sum(quotas.target.values()):g} x the "
                      f"quota ({quotas.budget:,.0f} episodes per cell); raise --cell-budget to insist")
     if not quotas.done(counts):

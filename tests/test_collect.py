@@ -67,42 +67,46 @@ def test_resumed_run_equals_uninterrupted(grasp_run, tmp_path):
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
-def test_a_cell_is_given_up_when_even_the_wilson_upper_rate_cannot_fill_it_in_budget():
-    """Quotas.given_up against the hand-computed rule: 250 successes + 750 failures per cell,
-    budget 10 x 1000 episodes; with no success in n episodes the Wilson upper rate is
-    z^2 / (n + z^2), so the cell is given up once n + 250 (n + z^2) / z^2 > 10,000."""
+def test_a_label_is_given_up_when_even_the_wilson_upper_rate_cannot_fill_it_in_budget():
+    """Quotas against the hand-computed rule: 250 successes + 750 failures per cell, budget
+    10 x 1000 episodes; with no success in n episodes the Wilson upper rate is z^2 / (n + z^2),
+    so successes are given up once n + 250 (n + z^2) / z^2 > 10,000; failures go on to 750."""
     cfg = CollectConfig(task="grasp", categories=("phone",), scenes=("edge",), successes=250, failures=750)
     q = Quotas(cfg, ("phone",))
     assert q.target == {"success": 250, "failure": 750} and q.budget == 10_000
     z2 = 1.96 ** 2
-    n_star = next(n for n in range(1, 10_000) if n + 250 * (n + z2) / z2 > 10_000)  # 150
-    for n in (n_star - 1, n_star):
+    n_star = next(n for n in range(1, 10_000) if n + 250 * (n + z2) / z2 > 10_000)
+    assert n_star == 148  # 66.08 n > 9,750
+    for n in (n_star - 1, n_star, 750):
         counts = q.empty()
         counts["tried"]["phone/edge"] = n
         counts["seen"]["phone/edge"]["failure"] = n
-        counts["cells"]["phone/edge"]["failure"] = min(n, 750)
-        assert q.given_up(counts, "phone", "edge") == (n == n_star), n
-        assert q.remaining(counts, "phone", "edge") == (0 if n == n_star else 250 + 750 - min(n, 750))
-        assert q.done(counts) == (n == n_star)
-    # A cell that produces both labels keeps going; a full one is never "given up"; nor an untried one.
+        counts["cells"]["phone/edge"]["failure"] = n
+        assert q.given_up_labels(counts, "phone", "edge") == ([] if n < n_star else ["success"]), n
+        assert q.remaining(counts, "phone", "edge") == (750 - n if n >= n_star else 1000 - n)
+        assert q.done(counts) == (n == 750)
+    assert q.short_cells(counts) == {"phone/edge": ["success"]}
+    # A cell that produces both labels keeps going; a full one has nothing given up; nor an untried one.
     counts = q.empty()
     counts["tried"]["phone/edge"], counts["seen"]["phone/edge"] = 400, {"success": 40, "failure": 360}
-    assert not q.given_up(counts, "phone", "edge")
+    assert q.given_up_labels(counts, "phone", "edge") == []
     counts["cells"]["phone/edge"] = {"success": 250, "failure": 750}
-    assert not q.given_up(counts, "phone", "edge") and q.done(counts)
-    assert not q.given_up(q.empty(), "phone", "edge")
+    assert q.given_up_labels(counts, "phone", "edge") == [] and q.done(counts)
+    assert q.given_up_labels(q.empty(), "phone", "edge") == []
 
 
 def test_cells_that_cannot_succeed_are_given_up_and_the_run_ends(grasp_run, tmp_path):
     """Random grasps of flat phones and books on the edge table (TINY) practically never
-    succeed: with a budget of 1 x the quota both cells are given up after the first batch, the
-    run ends (not at --max-batches), the summary and manifest name them, and a rerun adds nothing."""
+    succeed: with a budget of 1 x the quota both cells give up their success after the first
+    batch, which filled their failures, so the run ends (not at --max-batches), the summary and
+    manifest name them, and a rerun adds nothing."""
     out = tmp_path / "ds"
     cfg = dataclasses.replace(TINY, out=out, cell_budget=1.0, max_batches=5)
     counts = collect(cfg)
     ds = open_dataset(out)
     assert counts["episodes"] == 8 and ds.manifest["next_batch"] == 1
-    assert sorted(ds.manifest["summary"]["given_up"]) == ["book/edge", "phone/edge"]
+    assert ds.manifest["summary"]["given_up"] == {"phone/edge": ["success"], "book/edge": ["success"]}
+    assert all(counts["cells"][c]["failure"] == 2 for c in ("book/edge", "phone/edge"))
     assert all(counts["cells"][c]["success"] == 0 for c in ("book/edge", "phone/edge"))
     assert sum(counts["tried"].values()) == 8 and sum(sum(v.values()) for v in counts["seen"].values()) == 8 - counts["invalid"]
     assert collect(cfg) == counts and len(open_dataset(out)) == len(ds)
