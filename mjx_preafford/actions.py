@@ -12,7 +12,9 @@ grasp (6,): a surface point p2 whose normal is not facing down into the table (n
 push (5,): a surface point p1 on a side (|n_z| < 0.7) and a displacement whose length is
   |N(0.12, 0.05)| clipped to [0.02, 0.30] m. 70 % of pushes go into the surface at p1 (the
   inward normal turned by up to +-45 deg); 30 % go toward the episode's feature with a Gaussian
-  angle (sd 20 deg), from a point whose normal faces away from it.
+  angle (sd 20 deg), from a point whose normal faces away from it. Of 16 such pushes (same
+  mode) the first whose closed-gripper start pose is clear of the object is kept: on a cap's
+  concave brim a third of the pushes otherwise start in contact (invalid episodes).
 """
 
 from __future__ import annotations
@@ -21,9 +23,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_preafford.sim.config import GraspConfig
-from mjx_preafford.sim.kinematics import look_rotation, mat_to_euler_zyx, mat_to_quat, quat_to_mat
-from mjx_preafford.sim.primitives import GRIPPER_BOXES_OPEN
+from mjx_preafford.sim.config import GraspConfig, PushConfig
+from mjx_preafford.sim.kinematics import euler_zyx_to_mat, look_rotation, mat_to_euler_zyx, mat_to_quat, quat_to_mat
+from mjx_preafford.sim.primitives import GRIPPER_BOXES_CLOSED, GRIPPER_BOXES_OPEN, push_plan
 
 # Unit directions toward each feature (placement.FEATURES order: edge +x, wall -x, slope +y, slot -y).
 # Module constants are numpy, not jnp: creating a jax array at import would start the XLA
@@ -62,16 +64,30 @@ def boxes_overlap(ca, ra, ha, cb, rb, hb) -> jnp.ndarray:
     return ~jnp.any(separated)
 
 
-def start_is_clear(p2, rot, boxes_world, table_top: float, back: float = START_BACK):
-    """Whether the open gripper at its start pose (TCP back * approach behind p2) overlaps none
-    of the object's boxes (K, 10, world frame) and stays above the table top."""
-    tcp = p2 + rot[:, 2] * back
-    centres = tcp + GRIPPER_BOXES_OPEN[:, :3] @ rot.T
+def gripper_is_clear(tcp, rot, gripper_boxes, boxes_world, table_top: float):
+    """Whether the gripper's boxes (G, 6: centre, half extents in its TCP frame) at TCP
+    position tcp (3,) and orientation rot (3, 3) overlap none of the object's boxes (K, 10,
+    world frame) and stay above the table top."""
+    centres = tcp + gripper_boxes[:, :3] @ rot.T
     obj_rot = quat_to_mat(boxes_world[:, 3:7])
     hit = jax.vmap(lambda c, h: jax.vmap(lambda cb, rb, hb: boxes_overlap(c, rot, h, cb, rb, hb))(
-        boxes_world[:, :3], obj_rot, boxes_world[:, 7:10]))(centres, GRIPPER_BOXES_OPEN[:, 3:])
-    corners = centres[:, None, :] + (_SIGNS[None] * GRIPPER_BOXES_OPEN[:, None, 3:]) @ rot.T
+        boxes_world[:, :3], obj_rot, boxes_world[:, 7:10]))(centres, gripper_boxes[:, 3:])
+    corners = centres[:, None, :] + (_SIGNS[None] * gripper_boxes[:, None, 3:]) @ rot.T
     return ~jnp.any(hit) & jnp.all(corners[..., 2] > table_top + 0.002)
+
+
+def start_is_clear(p2, rot, boxes_world, table_top: float, back: float = START_BACK):
+    """Whether the open gripper at its grasp start pose (TCP back * approach behind p2) is clear
+    of the object's boxes (K, 10, world frame) and the table."""
+    return gripper_is_clear(p2 + rot[:, 2] * back, rot, GRIPPER_BOXES_OPEN, boxes_world, table_top)
+
+
+def push_start_is_clear(action, boxes_world, table_top: float, cfg: PushConfig = PushConfig()):
+    """Whether the closed gripper at the push primitive's start pose for action (5,) is clear of
+    the object's boxes (K, 10, world frame) and the table."""
+    plan = push_plan(action, table_top, cfg)
+    return gripper_is_clear(plan.waypoints[0], euler_zyx_to_mat(plan.euler), GRIPPER_BOXES_CLOSED, boxes_world,
+                            table_top)
 
 
 def boxes_in_world(boxes, pos, quat):
@@ -119,12 +135,28 @@ def _turn(u, angle):
 
 
 def sample_push(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: jnp.ndarray, quat: jnp.ndarray,
-                feature: jnp.ndarray) -> jnp.ndarray:
-    """A push (5,) on an object at a pose; feature: index into FEATURE_DIRECTIONS (or -1: none)."""
-    k_mode, k_point, k_angle, k_len = jax.random.split(key, 4)
+                feature: jnp.ndarray, boxes: jnp.ndarray | None = None, table_top: float = 0.75,
+                candidates: int = 16) -> jnp.ndarray:
+    """A push (5,) on an object at a pose; feature: index into FEATURE_DIRECTIONS (or -1: none).
+    boxes: (K, 10) its collision boxes (object frame): then `candidates` pushes of the same mode
+    (toward the feature or not) are drawn and the first whose start pose is clear of the object
+    and the table is kept (the first one if none is), so fewer episodes start in contact."""
+    k_mode, k_rest = jax.random.split(key)
+    toward = (jax.random.uniform(k_mode) < TOWARD_FEATURE) & (feature >= 0)
+    if boxes is None:
+        return _push(k_rest, points, normals, pos, quat, feature, toward)
+    acts = jax.vmap(lambda k: _push(k, points, normals, pos, quat, feature, toward))(
+        jax.random.split(k_rest, candidates))
+    world_boxes = boxes_in_world(boxes, pos, quat)
+    clear = jax.vmap(lambda a: push_start_is_clear(a, world_boxes, table_top))(acts)
+    return acts[jnp.argmax(clear)]
+
+
+def _push(key, points, normals, pos, quat, feature, toward):
+    """One push of the given mode (toward: bool) -> (5,)."""
+    k_point, k_angle, k_len = jax.random.split(key, 3)
     p, n = _world(points, normals, pos, quat)
     side = (jnp.abs(n[:, 2]) < 0.7).astype(jnp.float32)
-    toward = (jax.random.uniform(k_mode) < TOWARD_FEATURE) & (feature >= 0)
     f_dir = jnp.asarray(FEATURE_DIRECTIONS)[jnp.clip(feature, 0, 3)]
     n_xy = n[:, :2] / jnp.maximum(jnp.linalg.norm(n[:, :2], axis=1, keepdims=True), 1e-9)
     faces_away = (n_xy @ f_dir < -0.3).astype(jnp.float32) * side

@@ -82,7 +82,7 @@ class World:
                 action = self._grasp_action(k_act, i, pose.pos, pose.quat)
             else:
                 action = sample_push(k_act, self.surface_points[i], self.surface_normals[i], pose.pos, pose.quat,
-                                     pose.feature)
+                                     pose.feature, self.boxes[i], self.features.table_top)
             return pose, action
 
         pose, action = jax.vmap(one)(jax.random.split(key, ids.shape[0]), ids)

@@ -249,3 +249,26 @@ def test_a_saturated_contact_cap_makes_the_episode_invalid():
     ep, _ = world.sample(jax.random.key(0), jnp.zeros(4, jnp.int32))
     out = world.sim.push(ep)
     assert np.asarray(out.invalid).all() and not np.asarray(out.fell).any() and not np.asarray(out.start_contact).any()
+
+
+def test_collector_pushes_start_clear_of_a_caps_brim():
+    """Push sampling keeps the first of 16 same-mode pushes whose closed-gripper start pose is
+    clear of the object: in MuJoCo C, pushes on caps (concave brim and crown) that start with the
+    gripper touching something drop from the plain sampler's share to (almost) none."""
+    from mjx_preafford.actions import sample_push
+    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.sim.reference import c_traces
+    from mjx_preafford.world import build_worlds, load_objects
+
+    cfg = CollectConfig(task="pregrasp", categories=("cap",), instances=4, signature=8, scenes=("edge",))
+    world = build_worlds(cfg, load_objects(cfg, ("cap",)), ("cap",))["edge"]
+    ids = jnp.arange(48, dtype=jnp.int32) % 4
+    ep, feature = world.sample(jax.random.key(1), ids)
+    plain = jax.jit(jax.vmap(lambda k, i, p, q, f: sample_push(k, world.surface_points[i], world.surface_normals[i],
+                                                             p, q, f)))(
+        jax.random.split(jax.random.key(2), 48), ids, ep.object_pos, ep.object_quat, feature)
+    touching = {}
+    for name, action in (("checked", ep.action), ("plain", plain)):
+        e = jax.tree_util.tree_map(np.asarray, ep._replace(action=action))
+        touching[name] = c_traces(world.sim, world.models, e, "push")[0].gripper_contact.mean()
+    assert touching["plain"] >= 0.15 and touching["checked"] <= 0.05, touching

@@ -33,6 +33,8 @@ _OPEN = np.array([0.0, FINGER_OPEN, 0.0, 0.0, 0.0, 0.0])
 # The open gripper's three boxes (palm, left pad, right pad): what the collector's start-pose
 # check keeps clear of the object.
 GRIPPER_BOXES_OPEN = np.stack([PALM_BOX, PAD_BOX + _OPEN, (PAD_BOX + _OPEN) * _MIRROR]).astype(np.float32)
+# ... and closed, as the push primitive holds them.
+GRIPPER_BOXES_CLOSED = np.stack([PALM_BOX, PAD_BOX, PAD_BOX * _MIRROR]).astype(np.float32)
 
 
 class Plan(NamedTuple):
