@@ -52,6 +52,11 @@ def enable() -> pathlib.Path | None:
         print(f"warning: compilation cache {folder} is not writable ({exc.strerror}); compiling without it "
               "(set MJX_PREAFFORD_COMPILE_CACHE to another folder or to off)", file=sys.stderr)
         return None
+    try:  # JAX bounds the cache only with filelock (a dependency of this package); without it, JAX
+        import filelock  # noqa: F401  # fails every cache read, so run unbounded instead
+        jax.config.update("jax_compilation_cache_max_size", MAX_BYTES)
+    except ImportError:
+        print(f"warning: filelock is not installed; the compilation cache {folder} is not size-bounded",
+              file=sys.stderr)
     jax.config.update("jax_compilation_cache_dir", str(folder))
-    jax.config.update("jax_compilation_cache_max_size", MAX_BYTES)
     return folder
