@@ -78,19 +78,12 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
         t = tried.get(f"{c}/{sc}", [0, 0, 0])
         have = counts.get("cells", {}).get(f"{c}/{sc}", {})
         row = dict(task=task, cell=f"{c}/{sc}", episodes=t[0], valid=t[1], stored=sum(have.values()))
-        missing = {k: max(0, v - have.get(k, 0)) for k, v in quotas.target.items()}
         if quotas.labelled:
-            rate = t[2] / t[1] if t[1] else 0.0
-            row["success_rate"] = rate
-            per = [missing["success"] / rate if missing["success"] else 0.0,
-                   missing["failure"] / (1 - rate) if missing["failure"] else 0.0] if 0 < rate < 1 else [float("inf")]
-        else:
-            per = [missing["record"] / (t[1] / t[0]) if t[1] else float("inf")]
-        if counts.get("tried") and quotas.remaining(counts, c, sc) == 0:
-            per = [0.0]  # full, or what is missing given up: the collector sends it no more episodes
-        row["given_up"] = ",".join(quotas.given_up_labels(counts, c, sc)) if counts.get("tried") else None
-        row["episodes_still_needed"] = max(per)
-        need += max(per)
+            row["success_rate"] = t[2] / t[1] if t[1] else 0.0
+        given_up = quotas.given_up_labels(counts, c, sc) if counts.get("tried") else []
+        row["given_up"] = ",".join(given_up) or None
+        row["episodes_still_needed"] = still_needed(quotas.target, have, t[0], t[1], t[2], given_up, quotas.budget)
+        need += row["episodes_still_needed"]
         cells.append(row)
     done = not stopped and bool(counts) and quotas.done(counts)
     row = dict(task=task, batch=cfg.batch, scenes=len(cfg.scenes), max_contacts=cfg.max_contacts,
@@ -111,6 +104,39 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     return row, cells
 
 
+def still_needed(target: dict, have: dict, tried: int, valid: int, successes: int, given_up: list[str],
+                 budget: float) -> float:
+    """Episodes a cell still takes, from its label rates per episode tried: the slowest missing
+    label that is not given up, at most the budget the collector has left for the cell (it gives
+    a label up before spending more; inf: a missing label never seen, within no budget)."""
+    seen = {"success": successes, "failure": valid - successes, "record": valid}
+    per = [(t - have.get(lab, 0)) * tried / seen[lab] if seen[lab] else float("inf")
+           for lab, t in target.items() if have.get(lab, 0) < t and lab not in given_up]
+    return min(max(per, default=0.0), max(0.0, budget - tried))
+
+
+def estimate_from(path: str) -> None:
+    """Re-derives each task's time to its quotas from a saved --json (cells and steady rate)."""
+    import json
+    rows = json.load(open(path))["rows"]
+    for task in [r for r in rows if "batch" in r]:
+        cfg = CollectConfig(task=task["task"], scenes=tuple(CollectConfig.scenes))
+        quotas = C.Quotas(cfg, cfg.category_list())
+        need = 0.0
+        for r in (r for r in rows if r.get("task") == task["task"] and "cell" in r):
+            given_up = (r.get("given_up") or "").split(",") if r.get("given_up") else []
+            if quotas.labelled:
+                k = round(r["success_rate"] * r["valid"])
+                have = {"success": min(k, quotas.target["success"])}
+                have["failure"] = r["stored"] - have["success"]
+            else:
+                k, have = 0, {"record": r["stored"]}
+            need += still_needed(quotas.target, have, r["episodes"], r["valid"], k, given_up, quotas.budget)
+        t = task["wall_s"] + need / task["steady_episodes_per_s"]
+        print(f"{task['task']}: {need:,.0f} more episodes at {task['steady_episodes_per_s']:.1f}/s -> "
+              f"time to quotas ~{t:.0f} s (estimated; measured wall so far {task['wall_s']:.0f} s)")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--tasks", nargs="+", default=["grasp", "pregrasp"])
@@ -125,7 +151,10 @@ def main(argv=None):
     ap.add_argument("--c-episodes", type=int, default=256)
     ap.add_argument("--smoke", action="store_true")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--estimate-from", default=None, help="a saved --json: re-derive the time to the quotas, run nothing")
     args = ap.parse_args(argv)
+    if args.estimate_from:
+        return estimate_from(args.estimate_from)
     if args.smoke:
         args.batch, args.successes, args.failures, args.scenes = 8, 2, 4, ["edge"]
         args.instances, args.max_batches, args.c_episodes, args.time_limit = 1, 2, 8, 300.0
