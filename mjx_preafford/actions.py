@@ -143,24 +143,30 @@ def sample_push(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: 
     and the table is kept (the first one if none is), so fewer episodes start in contact."""
     k_mode, k_rest = jax.random.split(key)
     toward = (jax.random.uniform(k_mode) < TOWARD_FEATURE) & (feature >= 0)
-    if boxes is None:
-        return _push(k_rest, points, normals, pos, quat, feature, toward)
-    acts = jax.vmap(lambda k: _push(k, points, normals, pos, quat, feature, toward))(
-        jax.random.split(k_rest, candidates))
-    world_boxes = boxes_in_world(boxes, pos, quat)
-    clear = jax.vmap(lambda a: push_start_is_clear(a, world_boxes, table_top))(acts)
-    return acts[jnp.argmax(clear)]
-
-
-def _push(key, points, normals, pos, quat, feature, toward):
-    """One push of the given mode (toward: bool) -> (5,)."""
-    k_point, k_angle, k_len = jax.random.split(key, 3)
+    # What every candidate shares: the surface in the world frame and the point weights of the mode.
     p, n = _world(points, normals, pos, quat)
     side = (jnp.abs(n[:, 2]) < 0.7).astype(jnp.float32)
     f_dir = jnp.asarray(FEATURE_DIRECTIONS)[jnp.clip(feature, 0, 3)]
     n_xy = n[:, :2] / jnp.maximum(jnp.linalg.norm(n[:, :2], axis=1, keepdims=True), 1e-9)
     faces_away = (n_xy @ f_dir < -0.3).astype(jnp.float32) * side
-    i = _choice(k_point, jnp.where(toward, faces_away, side))
+    weights = jnp.where(toward, faces_away, side)
+
+    def one(k):
+        return _push(k, p, n_xy, weights, f_dir, toward)
+
+    if boxes is None:
+        return one(k_rest)
+    acts = jax.vmap(one)(jax.random.split(k_rest, candidates))
+    world_boxes = boxes_in_world(boxes, pos, quat)
+    clear = jax.vmap(lambda a: push_start_is_clear(a, world_boxes, table_top))(acts)
+    return acts[jnp.argmax(clear)]
+
+
+def _push(key, p, n_xy, weights, f_dir, toward):
+    """One push of the given mode (toward: bool) from world surface points p (M, 3) with unit
+    horizontal normals n_xy (M, 2) and point weights (M,); f_dir (2,) toward the feature. -> (5,)."""
+    k_point, k_angle, k_len = jax.random.split(key, 3)
+    i = _choice(k_point, weights)
     inward = -n_xy[i]
     direction = jnp.where(toward, _turn(f_dir, jnp.deg2rad(20.0) * jax.random.normal(k_angle)),
                           _turn(inward, jax.random.uniform(k_angle, minval=-jnp.pi / 4, maxval=jnp.pi / 4)))
