@@ -1,4 +1,5 @@
-"""A small least-recently-used cache for compiled programs held by the host.
+"""Caches: a small least-recently-used cache for compiled programs held by the host, and the
+folder under which on-disk caches live (`cache_root`).
 
 Every compiled XLA program keeps memory (and, on Linux, memory mappings: a process holding too
 many reaches vm.max_map_count and crashes in the next compile). Notebooks and test sessions
@@ -9,6 +10,15 @@ the old ones go.
 from __future__ import annotations
 
 import collections
+import os
+import pathlib
+
+
+def cache_root() -> pathlib.Path:
+    """Where the on-disk caches live (coacd decompositions, XLA programs): $MJX_PREAFFORD_CACHE,
+    default ~/.cache/mjx_preafford."""
+    root = os.environ.get("MJX_PREAFFORD_CACHE")
+    return pathlib.Path(root) if root else pathlib.Path.home() / ".cache" / "mjx_preafford"
 
 
 class LRUCache:

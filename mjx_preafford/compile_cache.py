@@ -22,14 +22,14 @@ import os
 import pathlib
 import sys
 
+from mjx_preafford.cache import cache_root
+
 MAX_BYTES = 4 << 30
 _OFF = ("off", "0", "none", "false", "")
 
 
 def default_dir() -> pathlib.Path:
-    root = os.environ.get("MJX_PREAFFORD_CACHE")
-    base = pathlib.Path(root) if root else pathlib.Path.home() / ".cache" / "mjx_preafford"
-    return base / "xla"
+    return cache_root() / "xla"
 
 
 def enable() -> pathlib.Path | None:

@@ -17,6 +17,7 @@ import tempfile
 
 import numpy as np
 
+from mjx_preafford.cache import cache_root
 from mjx_preafford.objects.record import validate_mesh
 
 
@@ -55,9 +56,7 @@ def cap_vertices(points: np.ndarray, cap: int) -> np.ndarray:
 
 
 def default_cache_dir() -> pathlib.Path:
-    root = os.environ.get("MJX_PREAFFORD_CACHE")
-    base = pathlib.Path(root) if root else pathlib.Path.home() / ".cache" / "mjx_preafford"
-    return base / "coacd"
+    return cache_root() / "coacd"
 
 
 def cache_key(vertices: np.ndarray, faces: np.ndarray, params: DecompositionParams) -> str:
