@@ -87,6 +87,7 @@ class Quotas:
             self.target = {"success": math.ceil(cfg.successes / n), "failure": math.ceil(cfg.failures / n)}
         else:
             self.target = {"record": math.ceil((cfg.successes + cfg.failures) / n)}
+        self.cell_budget = cfg.cell_budget
         self.budget = cfg.cell_budget * sum(self.target.values())  # episodes per cell
 
     def empty(self) -> dict:
@@ -99,12 +100,14 @@ class Quotas:
                 "episodes": 0}
 
     def given_up_labels(self, counts: dict, category: str, scene: str) -> list[str]:
+        """The cell's labels given up (see the class docstring); the Wilson upper bound of k / n
+        is positive for every n > 0."""
         key = f"{category}/{scene}"
         tried, cell, seen = counts["tried"][key], counts["cells"][key], counts["seen"][key]
         if tried == 0:
             return []
         return [lab for lab, t in self.target.items()
-                if cell[lab] < t and tried + (t - cell[lab]) / max(wilson(seen[lab], tried)[1], 1e-12) > self.budget]
+                if cell[lab] < t and tried + (t - cell[lab]) / wilson(seen[lab], tried)[1] > self.budget]
 
     def remaining(self, counts: dict, category: str, scene: str) -> int:
         """Records the cell still needs of the labels it can still fill (0: full or given up)."""
@@ -291,7 +294,7 @@ def format_summary(counts: dict, quotas: Quotas, batches: int, max_batches: int)
     given_up = quotas.short_cells(counts)
     if given_up:
         lines.append(f"{len(given_up)} cell(s) left short of a label's quota: at the label rates seen there, filling it "
-                     f"would take more than --cell-budget {quotas.budget / sum(quotas.target.values()):g} x the "
+                     f"would take more than --cell-budget {quotas.cell_budget:g} x the "
                      f"quota ({quotas.budget:,.0f} episodes per cell); raise --cell-budget to insist")
     if not quotas.done(counts):
         lines.append(f"stopped at --max-batches {max_batches} before every cell was full or given up; rerun with a "

@@ -88,7 +88,7 @@ def test_gripper_geometry_constants_match_the_compiled_model(opening):
     d.qpos[idx.finger_qpos] = P.FINGER_OPEN if opening == "open" else P.FINGER_CLOSED
     mujoco.mj_forward(m, d)
     tcp, rot = d.site("tcp").xpos, d.site("tcp").xmat.reshape(3, 3)
-    expect = P.GRIPPER_BOXES_OPEN if opening == "open" else np.stack([P.PALM_BOX, P.PAD_BOX, P.PAD_BOX * [1, -1, 1, 1, 1, 1]])
+    expect = P.GRIPPER_BOXES_OPEN if opening == "open" else P.GRIPPER_BOXES_CLOSED
     for name, box in zip(("palm", "finger_left", "finger_right"), expect):
         g = d.geom(name)
         np.testing.assert_allclose(rot.T @ (g.xpos - tcp), box[:3], atol=1e-6, err_msg=name)
