@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_collect import still_needed  # noqa: E402
 from common import header, print_table, write_json  # noqa: E402
 
 from mjx_preafford.collect import Quotas  # noqa: E402
@@ -59,16 +60,11 @@ def main(argv=None):
             out = c_outcomes(world.sim, world.models, jax.tree_util.tree_map(np.asarray, ep), kind)
             valid = ~np.asarray(out.invalid)
             row = dict(cell=f"{c}/{s}", episodes=args.episodes, valid=float(valid.mean()))
+            n = int(valid.sum())
+            k = int(np.asarray(out.success)[valid].sum()) if quotas.labelled else 0
             if quotas.labelled:
-                k = int(np.asarray(out.success)[valid].sum())
-                n = int(valid.sum())
-                rate = k / n if n else float("nan")
-                row.update(successes=k, success_rate=rate)
-                need_s, need_f = quotas.target["success"], quotas.target["failure"]
-                per_valid = max(need_s / rate if rate > 0 else math.inf, need_f / (1 - rate) if rate < 1 else math.inf)
-            else:
-                per_valid = quotas.target["record"]
-            row["episodes_to_quota"] = per_valid / row["valid"] if row["valid"] > 0 else math.inf
+                row.update(successes=k, success_rate=k / n if n else float("nan"))
+            row["episodes_to_quota"] = still_needed(quotas.target, {}, args.episodes, n, k, [], math.inf)
             rows.append(row)
             print(f"{row['cell']:22s} valid {row['valid']:.2f}"
                   + (f" success {row['success_rate']:.3f}" if quotas.labelled else "")

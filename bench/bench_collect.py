@@ -41,17 +41,12 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
                         max_batches=args.max_batches, max_contacts=args.max_contacts)
     t_start = time.perf_counter()
     deadline = t_start + args.time_limit
-    stamps, tried = [], {}  # batch end times; per cell [episodes, valid, successes]
+    stamps, live = [], {}  # batch end times; the collector's in-memory counts (per-cell tried / seen)
     orig_accept = C.accept
 
-    def accept(rec, quotas, counts, world, scene):  # per-cell tallies; stop cleanly at the time limit
-        for e in range(len(rec["invalid"])):
-            cell = tried.setdefault(f"{world.category_names[world.category_of[rec['object'][e]]]}/{scene}", [0, 0, 0])
-            cell[0] += 1
-            if not rec["invalid"][e]:
-                cell[1] += 1
-                cell[2] += int(bool(rec["success"][e])) if "success" in rec else 0
+    def accept(rec, quotas, counts, world, scene):  # stop cleanly at the time limit
         keep = orig_accept(rec, quotas, counts, world, scene)
+        live["counts"] = counts  # includes the batch a timeout leaves uncommitted
         stamps.append(time.perf_counter())
         if stamps[-1] > deadline:
             raise TimeoutError
@@ -75,7 +70,8 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     quotas = C.Quotas(cfg, cfg.category_list())
     cells, need = [], 0.0
     for c, sc in quotas.cells:
-        t = tried.get(f"{c}/{sc}", [0, 0, 0])
+        seen = live["counts"]["seen"][f"{c}/{sc}"] if live else {}
+        t = [live["counts"]["tried"][f"{c}/{sc}"] if live else 0, sum(seen.values()), seen.get("success", 0)]
         have = counts.get("cells", {}).get(f"{c}/{sc}", {})
         row = dict(task=task, cell=f"{c}/{sc}", episodes=t[0], valid=t[1], stored=sum(have.values()))
         if quotas.labelled:
