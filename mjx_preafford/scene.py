@@ -18,6 +18,7 @@ simulator needs once, on the host.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
 import pathlib
 
@@ -50,8 +51,22 @@ OBJECT_FRICTION = (0.5, 0.005, 0.0001)
 OBJECT_CONTYPE, OBJECT_CONAFFINITY = 2, 1 | 4 | 8
 # Stiffer than MuJoCo's default contact (time constant 0.02 s): a light object squeezed by the
 # 25 N pads would otherwise sink ~1.6 mm into them, letting a 70 mm stroke close on a 73 mm
-# phone. 0.005 s (2.5 steps of 2 ms, above the 2-step stability floor) cuts that to ~0.1 mm.
-OBJECT_SOLREF = (0.005, 1.0)
+# phone. 0.008 s (2 steps of 4 ms: MuJoCo's and MJX's stability floor, below which both raise
+# it anyway) cuts that to ~0.3 mm.
+OBJECT_SOLREF = (0.008, 1.0)
+
+
+def physics_key() -> dict:
+    """What the simulated physics depends on besides a collection's config: the scene XMLs
+    (timestep, solver, gains, geometry: a SHA-256 of their bytes), the object contact constants
+    and the primitives' configs. Stored in every dataset's config and compared on resume."""
+    from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig
+    digest = hashlib.sha256()
+    for path in sorted(scenes_dir().glob("*.xml")):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return {"scenes_xml_sha256": digest.hexdigest(), "object_friction": list(OBJECT_FRICTION),
+            "object_solref": list(OBJECT_SOLREF), "push": dataclasses.asdict(PushConfig()),
+            "grasp": dataclasses.asdict(GraspConfig()), "outcome": dataclasses.asdict(OutcomeConfig())}
 
 
 def scenes_dir() -> pathlib.Path:

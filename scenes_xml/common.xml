@@ -7,8 +7,13 @@
   Solver settings follow what keeps MJX fast under vmap (shared/MJX-NOTES.md): few Newton
   iterations and line-search steps, since a batch runs until its slowest episode converges, and
   the Euler integrator with eulerdamp off (joint damping is then explicit; the gripper's gains
-  in gripper.xml are chosen so that damping * dt / inertia stays below 0.3, well inside the
-  explicit stability limit of 2 at dt = 2 ms).
+  in gripper.xml are chosen so that damping * dt / inertia stays below 0.8, inside the
+  explicit stability limit of 2 at dt = 4 ms).
+
+  Timestep 4 ms: in MuJoCo C, the same collector episodes at 4 ms (with the phases of
+  sim/config.py) and at 2 ms (with the longer phases used before) got the same grasp label in
+  98.5 % and left pushed objects 1.8 mm apart (median), about the spread between MJX and C at one
+  timestep (bench/bench_physics.py, BENCHMARKS.md); at 5 ms the fingers blew up in most grasps.
 
   Collision bits (contype / conaffinity), so that only pairs that matter get contact slots:
     1 = environment (table, wall, slope, slot)    contype 1, conaffinity 0
@@ -20,7 +25,7 @@
 -->
 <mujoco>
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" iterations="10" ls_iterations="8" integrator="Euler" cone="pyramidal"
+  <option timestep="0.004" iterations="10" ls_iterations="8" integrator="Euler" cone="pyramidal"
           solver="Newton" gravity="0 0 -9.81">
     <flag eulerdamp="disable"/>
   </option>

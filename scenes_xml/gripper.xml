@@ -15,10 +15,10 @@
   Gravity compensation (gravcomp=1) holds the gripper up like an arm would; the position gains
   then only fight contact forces.
 
-  Gains (dt = 2 ms, explicit damping since eulerdamp is off):
-    slides: kp 2000 N/m, damping 60 N s/m on a 0.43 kg moving mass: omega*dt = 0.14,
-            damping*dt/m = 0.28; a 1 kg load sags 5 mm. Force capped at 100 N.
-    hinges: kp 30 N m/rad, damping 1 N m s/rad, armature 0.005 kg m^2.
+  Gains (dt = 4 ms, explicit damping since eulerdamp is off):
+    slides: kp 2000 N/m, damping 60 N s/m on a 0.43 kg moving mass: omega*dt = 0.27,
+            damping*dt/m = 0.56; a 1 kg load sags 5 mm. Force capped at 100 N.
+    hinges: kp 30 N m/rad, damping 1 N m s/rad, armature 0.005 kg m^2 (damping*dt/armature 0.8).
     fingers: kp 600 N/m, damping 8 N s/m, armature 0.01 kg; force capped at 25 N per finger,
             about the EG2-4C's rated grip.
   Dimensions (metres):
@@ -26,13 +26,15 @@
     the table around an object 60 mm tall while the palm stays clear of it;
     palm 60 x 100 x 40 mm, so the palm covers the fingers at full opening.
   Pads have friction 1.2 (rubber pads); MuJoCo takes the larger of the two geoms' frictions.
-  Contacts are stiffer than the default (solref time constant 5 ms, as for objects): see scene.py.
+  Contacts are stiffer than the default (solref time constant 8 ms, as for objects): see scene.py.
 -->
 <mujoco model="gripper">
   <compiler angle="radian" autolimits="true"/>
+  <!-- The scenes' timestep (common.xml), so the gripper alone moves as it does in a scene. -->
+  <option timestep="0.004"/>
   <default>
     <default class="gripper">
-      <geom type="box" contype="4" conaffinity="1" condim="3" friction="1.2 0.005 0.0001" solref="0.005 1"
+      <geom type="box" contype="4" conaffinity="1" condim="3" friction="1.2 0.005 0.0001" solref="0.008 1"
             rgba="0.15 0.16 0.18 1"/>
       <default class="gripper_slide">
         <joint type="slide" damping="60" armature="0" limited="false"/>

@@ -15,7 +15,7 @@ from mjx_preafford.errors import SceneError
 from mjx_preafford.objects import make_object
 from mjx_preafford.scene import ModelIndex, build_model
 
-STEPS = 300  # 0.6 s: a drop from 3 cm lands and settles
+STEPS = 150  # 0.6 s at the 4 ms step: a drop from 3 cm lands and settles
 
 
 def _tilted_drop(m: mujoco.MjModel, idx: ModelIndex) -> np.ndarray:
@@ -63,9 +63,13 @@ def test_object_bank_matches_each_objects_own_c_model(bank_case):
     for e, i in enumerate(np.asarray(ids)):
         ref = _c_rollout(models[i], np.asarray(qpos[e]), STEPS)
         sl = slice(idx.object_qpos, idx.object_qpos + 3)
-        np.testing.assert_allclose(out[e, sl], ref[sl], atol=2e-3, err_msg=objs[i].name)
+        # The tilted can slides ~1 cm on landing; MJX and C part by 3 mm there at the 4 ms step
+        # (1 mm at 2 ms): one step's contact impulse. Identity is checked by tilt and height.
+        np.testing.assert_allclose(out[e, sl], ref[sl], atol=4e-3, err_msg=objs[i].name)
         # Tilt after landing: each object settles according to its own geometry.
-        tilt = lambda q: np.degrees(2 * np.arccos(np.clip(abs(q[idx.object_qpos + 3]), 0, 1)))
+        # (The angle of the object's z axis from the vertical: the can's spin about it is chaotic.)
+        tilt = lambda q: np.degrees(np.arccos(np.clip(1 - 2 * np.sum(q[idx.object_qpos + 4:idx.object_qpos + 6] ** 2)
+                                                      / np.sum(q[idx.object_qpos + 3:idx.object_qpos + 7] ** 2), -1, 1)))
         assert abs(tilt(out[e]) - tilt(ref)) < 2.0, objs[i].name
     # Each episode simulated its own object (not one object for all): every object settles flat
     # on its base, its centre of mass at table height plus its own com height.

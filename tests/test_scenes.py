@@ -17,10 +17,10 @@ def test_every_xml_loads_and_holds_its_home_pose(name):
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)
     start = d.qpos.copy()
-    mujoco.mj_step(m, d, 500)  # 1 s: gravity compensation and the home targets hold the gripper
+    assert m.opt.timestep == pytest.approx(0.004)
+    mujoco.mj_step(m, d, 250)  # 1 s: gravity compensation and the home targets hold the gripper
     assert np.isfinite(d.qpos).all()
     np.testing.assert_allclose(d.qpos, start, atol=1e-6)
-    assert m.opt.timestep == pytest.approx(0.002)
     assert m.nmat > 0 or name == "gripper"  # mjx.ray needs a material
 
 
@@ -111,7 +111,7 @@ def test_phone_lying_flat_stays_within_1mm_for_2s(representation):
     mujoco.mj_resetDataKeyframe(m, d, 0)
     start = d.qpos[idx.object_qpos:idx.object_qpos + 3].copy()
     path = []
-    for _ in range(1000):  # 2 s at dt = 2 ms
+    for _ in range(round(2.0 / m.opt.timestep)):  # 2 s
         mujoco.mj_step(m, d)
         path.append(d.qpos[idx.object_qpos:idx.object_qpos + 3].copy())
     assert np.abs(np.array(path) - start).max() < 1e-3
@@ -119,18 +119,19 @@ def test_phone_lying_flat_stays_within_1mm_for_2s(representation):
 
 
 def test_gripper_driven_into_the_wall_touches_it_and_stays_stable():
-    """Ten seconds of pressing the fingers into the wall at dt = 2 ms: no blow-up, bounded force."""
+    """Twelve seconds of moving and then pressing the fingers into the wall: no blow-up, bounded force."""
     m = build_model("wall", make_object("phone", 0), object_pos=(0.2, 0.0))
     idx = ModelIndex.from_model(m, "wall")
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)
     d.ctrl[idx.gripper_act] = [-0.26, 0.0, 0.80, 0.0, 0.0, 0.0]
     d.ctrl[idx.finger_act] = 0.0
-    mujoco.mj_step(m, d, 1000)
+    per_second = round(1.0 / m.opt.timestep)
+    mujoco.mj_step(m, d, 2 * per_second)
     d.ctrl[idx.gripper_act[0]] = -0.40  # 10 cm past the wall face: pressed against it
     touched = False
     wall = idx.feature_geoms[0]
-    for _ in range(5000):
+    for _ in range(10 * per_second):
         mujoco.mj_step(m, d)
         touched |= any(wall in (c.geom1, c.geom2) for c in d.contact[:d.ncon])
     assert touched
