@@ -121,13 +121,16 @@ class CollectConfig:
 
     def dataset_key(self) -> dict:
         """What makes two runs the same dataset (compared on resume): everything but the output
-        folder, the progress bar, the give-up limit and the process layout."""
+        folder, the progress bar, the give-up limit and the process layout, plus the physics
+        (`scene.physics_key`)."""
         d = dataclasses.asdict(self)
         for k in ("out", "progress", "max_batches", "coordinator", "num_processes", "process_id"):
             d.pop(k)
         d["categories"] = list(self.category_list())
         d["scenes"] = list(self.scenes)
         d["shapenet_root"] = str(self.shapenet_root) if self.shapenet_root else None
+        from mjx_preafford.scene import physics_key
+        d["physics"] = physics_key()  # a dataset never mixes episodes of two physics settings
         return d
 
 

@@ -8,6 +8,7 @@ import dataclasses
 import json
 import os
 import pathlib
+import shutil
 import subprocess
 import sys
 
@@ -18,6 +19,7 @@ from mjx_preafford.collect import Quotas, collect, parse
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.dataset import open_dataset
 from mjx_preafford.errors import PreAffordError
+from mjx_preafford.scene import scenes_dir
 
 TINY = CollectConfig(task="grasp", batch=8, successes=2, failures=4, scenes=("edge",), categories=("phone", "book"),
                      instances=2, signature=1, max_batches=3, progress=False)
@@ -129,6 +131,19 @@ def test_another_config_in_the_same_out_is_a_clear_error(grasp_run):
         collect(dataclasses.replace(TINY, out=out, successes=5))
 
 
+def test_a_dataset_of_other_physics_is_not_resumed(grasp_run, tmp_path, monkeypatch):
+    """The same flags, but scene XMLs with another timestep: the stored physics key differs."""
+    out, _ = grasp_run
+    scenes = tmp_path / "scenes"
+    shutil.copytree(scenes_dir(), scenes)
+    common = scenes / "common.xml"
+    assert 'timestep="0.004"' in common.read_text()
+    common.write_text(common.read_text().replace('timestep="0.004"', 'timestep="0.003"'))
+    monkeypatch.setenv("MJX_PREAFFORD_SCENES", str(scenes))
+    with pytest.raises(PreAffordError, match="physics.scenes_xml_sha256"):
+        collect(dataclasses.replace(TINY, out=out))
+
+
 @pytest.mark.parametrize("flags, message", [
     (["--categories", "spoon"], "unknown object category 'spoon'"),
     (["--scenes", "ramp"], "unknown scene 'ramp'"),
@@ -180,6 +195,7 @@ import dataclasses, json, sys
 from mjx_preafford.collect import collect
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.errors import PreAffordError
+from mjx_preafford.scene import scenes_dir
 cfg = CollectConfig(**json.loads(sys.argv[1]))
 cfg = dataclasses.replace(cfg, coordinator=sys.argv[2], num_processes=2, process_id=int(sys.argv[3]))
 try:
