@@ -8,7 +8,8 @@ batches, and per (category, scene) cell the episodes tried and the success rate.
 limit stops the run first, the time to the target is estimated (marked so) from the measured
 steady rate and each cell's measured label rates: the episodes a cell still needs are its
 missing successes / its success rate (or missing failures / failure rate), summed over cells.
-MuJoCo C on all cores replays `--c-episodes` of the same kind of episodes for comparison.
+MuJoCo C on all cores replays `--c-episodes` of the same kind of episodes for comparison, and
+the time C would take for the run's episodes is derived from that rate (physics alone).
 
   python bench/bench_collect.py --smoke
   python bench/bench_collect.py --json out/collect.json
@@ -97,6 +98,8 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     c_outcomes(world.sim, world.models, ep, "grasp" if task == "grasp" else "push", timings=timing)
     row["c_episodes_per_s"] = args.c_episodes / timing["rollout_s"]
     row["speedup"] = steady / row["c_episodes_per_s"] if steady else None
+    # The same number of episodes in MuJoCo C (physics only: no sampling, no writing, no compile).
+    row["c_time_same_episodes_s"] = (counts.get("episodes") or 0) / row["c_episodes_per_s"]
     return row, cells
 
 
@@ -165,7 +168,7 @@ def main(argv=None):
     print()
     print_table(rows, ["task", "batch", "scenes", "max_contacts", "batches", "first_batch_s", "records", "episodes",
                        "invalid", "wall_s", "steady_episodes_per_s", "time_to_target_s", "estimated",
-                       "c_episodes_per_s", "speedup"])
+                       "c_episodes_per_s", "speedup", "c_time_same_episodes_s"])
     write_json(args.json, info, rows + cells)
 
 
