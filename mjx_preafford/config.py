@@ -46,9 +46,10 @@ class CollectConfig:
     """Same seed, same dataset."""
     representation: Literal["boxes", "hulls"] = "boxes"
     """Collision geometry: "boxes" (every object of a scene in one program) or "hulls" (one program per object)."""
-    signature: int = 8
-    """Boxes per object in "boxes" mode (1, 4 or 8): every object is padded to this many, so one
-    program serves them all; objects with more parts are an error."""
+    signature: int = 0
+    """Boxes per object in "boxes" mode (1, 4 or 8; 0 = the smallest that fits every chosen
+    object): every object is padded to this many, so one program serves them all; objects with
+    more parts are an error. Cost grows with it (8 boxes simulate ~2.6x slower than 1 on a GPU)."""
     max_contacts: int = MAX_CONTACTS
     """MJX contacts sent to the solver per episode (the deepest ones; 0 = all candidate slots):
     see scene.MAX_CONTACTS. Keep it above the most contacts ever active (48 measured)."""
@@ -93,8 +94,8 @@ class CollectConfig:
             raise PreAffordError(f"--successes ({self.successes}) and --failures ({self.failures}) must be >= 0, not both 0")
         if self.instances < 1:
             raise PreAffordError(f"--instances must be >= 1, got {self.instances}")
-        if self.representation == "boxes" and self.signature not in SIGNATURES:
-            raise PreAffordError(f"--signature must be one of {SIGNATURES}, got {self.signature}")
+        if self.representation == "boxes" and self.signature not in (0, *SIGNATURES):
+            raise PreAffordError(f"--signature must be 0 (automatic) or one of {SIGNATURES}, got {self.signature}")
         if self.num_processes < 1 or not 0 <= self.process_id < self.num_processes:
             raise PreAffordError(f"--process-id {self.process_id} must lie in 0 .. --num-processes - 1 "
                                  f"(--num-processes {self.num_processes})")

@@ -80,8 +80,8 @@ class EvalConfig:
     instances: int = 5
     """Procedural instances per category."""
     representation: Literal["boxes", "hulls"] = "boxes"
-    signature: int = 8
-    """Collision boxes per object program (as collect --signature)."""
+    signature: int = 0
+    """Collision boxes per object program (as collect --signature; 0 = the smallest that fits)."""
     resolution: int = 448
     points: int = 8192
     top_points: int = 10

@@ -39,7 +39,7 @@ class View(NamedTuple):
 
 
 def scene_view(scene: str = "edge", category: str = "phone", *, instance: int = 0, instances: int = 1,
-               seed: int = 0, resolution: int = 448, points: int = 8192, signature: int = 8) -> View:
+               seed: int = 0, resolution: int = 448, points: int = 8192, signature: int = 0) -> View:
     """Places object `instance` of `category` as the evaluation does (flat, at a gap from the
     scene's feature) and renders one cloud from a random camera; `seed` picks both."""
     ccfg = CollectConfig(task="pregrasp", categories=(category,), instances=instances, scenes=(scene,),

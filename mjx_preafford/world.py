@@ -25,7 +25,7 @@ from mjx_preafford.errors import PreAffordError
 from mjx_preafford.objects import ObjectAsset, load_shapenet, make_object
 from mjx_preafford.placement import point_bank, sample_pose
 from mjx_preafford.pointcloud import CloudConfig, make_object_bank, make_scene_bank, render_clouds, sample_surface
-from mjx_preafford.scene import ModelIndex, SceneFeatures, build_model, env_geom_count
+from mjx_preafford.scene import SIGNATURES, ModelIndex, SceneFeatures, build_model, env_geom_count, signature_for
 from mjx_preafford.sim import Episodes, Simulator, SimulatorView
 
 SURFACE_SAMPLES = 512  # per object, for action sampling
@@ -181,10 +181,15 @@ def _build_simulator(cfg: CollectConfig, objects: list[ObjectAsset], scenes: tup
     if cfg.representation == "hulls" and (len(objects) > 1 or len(scenes) > 1):
         raise PreAffordError("--representation hulls compiles one program per object and scene; collect one object "
                              "in one scene at a time (--categories X --instances 1 --scenes S) or use boxes")
-    for o in objects:
-        if cfg.representation == "boxes" and o.num_parts > cfg.signature:
-            raise PreAffordError(f"object {o.name} has {o.num_parts} parts, more than --signature {cfg.signature}")
-    kw = {"k": cfg.signature} if cfg.representation == "boxes" else {}
+    kw = {}
+    if cfg.representation == "boxes":
+        most = max(objects, key=lambda o: o.num_parts)
+        if cfg.signature == 0 and most.num_parts > SIGNATURES[-1]:
+            raise PreAffordError(f"object {most.name} has {most.num_parts} parts, more than the largest signature "
+                                 f"{SIGNATURES[-1]}; use --representation hulls")
+        kw["k"] = cfg.signature or signature_for(most.num_parts)
+        if most.num_parts > kw["k"]:
+            raise PreAffordError(f"object {most.name} has {most.num_parts} parts, more than --signature {kw['k']}")
     kw["max_contacts"] = cfg.max_contacts
     if len(scenes) > 1:
         kw["env_slots"] = max(env_geom_count(s) for s in scenes)

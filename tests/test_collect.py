@@ -144,11 +144,23 @@ def test_a_dataset_of_other_physics_is_not_resumed(grasp_run, tmp_path, monkeypa
         collect(dataclasses.replace(TINY, out=out))
 
 
+def test_signature_zero_pads_objects_to_the_smallest_signature_that_fits_them_all():
+    from mjx_preafford.world import build_worlds, load_objects
+    for cats, boxes in ((("phone",), 1), (("phone", "laptop"), 4)):  # laptops have 2 parts
+        cfg = CollectConfig(task="pregrasp", categories=cats, instances=1, scenes=("edge",))
+        assert cfg.signature == 0
+        world = build_worlds(cfg, load_objects(cfg, cats), cats)["edge"]
+        assert len(world.sim.index.object_geoms) == boxes
+    cfg = CollectConfig(task="pregrasp", categories=("laptop",), instances=1, scenes=("edge",), signature=1)
+    with pytest.raises(PreAffordError, match="laptop_000 has 2 parts, more than --signature 1"):
+        build_worlds(cfg, load_objects(cfg, ("laptop",)), ("laptop",))
+
+
 @pytest.mark.parametrize("flags, message", [
     (["--categories", "spoon"], "unknown object category 'spoon'"),
     (["--scenes", "ramp"], "unknown scene 'ramp'"),
     (["--shapenet-root", "/nonexistent/shapenet"], "does not exist"),
-    (["--signature", "3"], "--signature must be one of"),
+    (["--signature", "3"], "--signature must be 0 \\(automatic\\) or one of"),
     (["--max-contacts", "-1"], "--max-contacts must be >= 0"),
     (["--num-processes", "2"], "--num-processes 2 needs --coordinator host:port"),
     (["--coordinator", "node0"], "--coordinator 'node0': expected host:port or auto"),
