@@ -22,44 +22,30 @@ import os
 import sys
 import time
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_collect import still_needed  # noqa: E402
+from cells import add_cell_args, cell_episodes, cell_worlds  # noqa: E402
 from common import header, print_table, write_json  # noqa: E402
 
 from mjx_preafford.collect import Quotas  # noqa: E402
-from mjx_preafford.config import CollectConfig  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
-from mjx_preafford.world import build_worlds, load_objects  # noqa: E402
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--task", choices=["grasp", "pregrasp"], default="grasp")
-    ap.add_argument("--episodes", type=int, default=128, help="per cell")
-    ap.add_argument("--scenes", nargs="+", default=list(CollectConfig.scenes))
-    ap.add_argument("--categories", nargs="+", default=None, help="default: the task's training categories")
-    ap.add_argument("--instances", type=int, default=10)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--json", default=None)
+    add_cell_args(ap, episodes=128, instances=10)
     args = ap.parse_args(argv)
     info = header(f"collection cell rates ({args.task})")
-    cfg = CollectConfig(task=args.task, scenes=tuple(args.scenes), instances=args.instances,
-                        categories=tuple(args.categories or ()))
-    cats = cfg.category_list()
-    worlds = build_worlds(cfg, load_objects(cfg, cats), cats)
+    cfg, cats, worlds = cell_worlds(args)
     quotas = Quotas(cfg, cats)
     kind = "grasp" if args.task == "grasp" else "push"
     rows, t0 = [], time.perf_counter()
     for s, world in worlds.items():
         for c in cats:
-            rng = np.random.default_rng([args.seed, len(rows)])
-            ids = rng.choice(world.objects_of[c], args.episodes).astype(np.int32)
-            ep, _ = world.sample(jax.random.fold_in(jax.random.key(args.seed), len(rows)), jnp.asarray(ids))
-            out = c_outcomes(world.sim, world.models, jax.tree_util.tree_map(np.asarray, ep), kind)
+            ep = cell_episodes(world, c, args.episodes, args.seed, len(rows))
+            out = c_outcomes(world.sim, world.models, ep, kind)
             valid = ~np.asarray(out.invalid)
             row = dict(cell=f"{c}/{s}", episodes=args.episodes, valid=float(valid.mean()))
             n = int(valid.sum())

@@ -23,18 +23,15 @@ import os
 import sys
 import time
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from cells import add_cell_args, cell_episodes, cell_worlds  # noqa: E402
 from common import header, print_table, write_json  # noqa: E402
 
-from mjx_preafford.config import CollectConfig  # noqa: E402
 from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 from mjx_preafford.sim.rollout import Simulator  # noqa: E402
-from mjx_preafford.world import build_worlds, load_objects  # noqa: E402
 
 # name -> (timestep s, solref time constant s, PushConfig, GraspConfig)
 REFERENCES = {
@@ -58,20 +55,11 @@ def with_physics(models, timestep: float, solref: float):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--task", choices=["grasp", "pregrasp"], default="grasp")
-    ap.add_argument("--episodes", type=int, default=48, help="per cell")
+    add_cell_args(ap, episodes=48, instances=3)
     ap.add_argument("--reference", choices=sorted(REFERENCES), default="long2ms")
-    ap.add_argument("--categories", nargs="+", default=None, help="default: the task's training categories")
-    ap.add_argument("--scenes", nargs="+", default=list(CollectConfig.scenes))
-    ap.add_argument("--instances", type=int, default=3)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     info = header(f"physics settings: current vs {args.reference} ({args.task})")
-    cfg = CollectConfig(task=args.task, scenes=tuple(args.scenes), instances=args.instances,
-                        categories=tuple(args.categories or ()))
-    cats = cfg.category_list()
-    worlds = build_worlds(cfg, load_objects(cfg, cats), cats)
+    cfg, cats, worlds = cell_worlds(args)
     kind = "grasp" if args.task == "grasp" else "push"
     ref_dt, ref_solref, ref_push, ref_grasp = REFERENCES[args.reference]
     rows, clock = [], {"current": 0.0, "reference": 0.0}
@@ -84,10 +72,7 @@ def main(argv=None):
                 "reference": (Simulator(ref_models[0], bank, world.sim.index, push=ref_push, grasp=ref_grasp,
                                         outcome=OutcomeConfig(), unsafe_geoms=no_unsafe), ref_models)}
         for c in cats:
-            rng = np.random.default_rng([args.seed, len(rows)])
-            ids = rng.choice(world.objects_of[c], args.episodes).astype(np.int32)
-            ep, _ = world.sample(jax.random.fold_in(jax.random.key(args.seed), len(rows)), jnp.asarray(ids))
-            ep = jax.tree_util.tree_map(np.asarray, ep)
+            ep = cell_episodes(world, c, args.episodes, args.seed, len(rows))
             out = {}
             for name, (sim, models) in sims.items():
                 timings = {}
