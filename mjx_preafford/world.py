@@ -184,12 +184,11 @@ def _build_simulator(cfg: CollectConfig, objects: list[ObjectAsset], scenes: tup
     kw = {}
     if cfg.representation == "boxes":
         most = max(objects, key=lambda o: o.num_parts)
-        if cfg.signature == 0 and most.num_parts > SIGNATURES[-1]:
-            raise PreAffordError(f"object {most.name} has {most.num_parts} parts, more than the largest signature "
-                                 f"{SIGNATURES[-1]}; use --representation hulls")
-        kw["k"] = cfg.signature or signature_for(most.num_parts)
+        # 0: the smallest signature that fits, or the largest one (then the check below names the object).
+        kw["k"] = cfg.signature or signature_for(min(most.num_parts, SIGNATURES[-1]))
         if most.num_parts > kw["k"]:
-            raise PreAffordError(f"object {most.name} has {most.num_parts} parts, more than --signature {kw['k']}")
+            hint = "; use --representation hulls" if kw["k"] == SIGNATURES[-1] else ""
+            raise PreAffordError(f"object {most.name} has {most.num_parts} parts, more than --signature {kw['k']}{hint}")
     kw["max_contacts"] = cfg.max_contacts
     if len(scenes) > 1:
         kw["env_slots"] = max(env_geom_count(s) for s in scenes)

@@ -207,7 +207,6 @@ import dataclasses, json, sys
 from mjx_preafford.collect import collect
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.errors import PreAffordError
-from mjx_preafford.scene import scenes_dir
 cfg = CollectConfig(**json.loads(sys.argv[1]))
 cfg = dataclasses.replace(cfg, coordinator=sys.argv[2], num_processes=2, process_id=int(sys.argv[3]))
 try:
