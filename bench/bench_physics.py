@@ -3,7 +3,8 @@ current settings and under a reference setting, in MuJoCo C on all cores (no GPU
 
 The current settings are the scene XML's timestep (4 ms) and the phase times of
 `sim/config.py`. The reference (`--reference long2ms`, the settings before 2026-12-15) is a
-2 ms step, solref time constants of 5 ms (the 4 ms step's stability floor is 8 ms) and the
+2 ms step, solref time constants of 5 ms for objects and pads (the 4 ms step's stability floor is 8 ms; the
+scenery keeps MuJoCo's default 20 ms in both) and the
 longer phases (push 0.4 + 1.0 + 0.2 + 0.4 s, grasp 0.4 + 0.4 + 0.5 + 0.5 s). Episodes come from
 the collector's own samplers (`World.sample`), `--episodes` per (category, scene) cell; both
 settings replay the same actions. Printed per cell: valid fractions, grasp success rates and
@@ -29,6 +30,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from cells import add_cell_args, cell_episodes, cell_worlds  # noqa: E402
 from common import header, print_table, write_json  # noqa: E402
 
+from mjx_preafford.scene import OBJECT_SOLREF  # noqa: E402
 from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 from mjx_preafford.sim.rollout import Simulator  # noqa: E402
@@ -37,18 +39,23 @@ from mjx_preafford.sim.rollout import Simulator  # noqa: E402
 REFERENCES = {
     "long2ms": (0.002, 0.005, PushConfig(approach_time=0.4, push_time=1.0, retreat_time=0.2, settle_time=0.4),
                 GraspConfig(approach_time=0.4, close_time=0.4, lift_time=0.5, hold_time=0.5)),
+    # The current phases at a 5 ms step (solref at its 10 ms floor): is 4 ms the largest step?
+    "short5ms": (0.005, 0.010, PushConfig(), GraspConfig()),
     "long4ms": (0.004, 0.008, PushConfig(approach_time=0.4, push_time=1.0, retreat_time=0.2, settle_time=0.4),
                 GraspConfig(approach_time=0.4, close_time=0.4, lift_time=0.5, hold_time=0.5)),
 }
 
 
 def with_physics(models, timestep: float, solref: float):
-    """Copies of the MjModels with another timestep and every geom's solref time constant."""
+    """Copies of the MjModels with another timestep and another solref time constant for the
+    geoms that carry the project's stiff one (objects and gripper pads, `OBJECT_SOLREF`); the
+    scenery keeps MuJoCo's default, as it did before."""
     out = []
     for m in models:
         m2 = copy.copy(m)
         m2.opt.timestep = timestep
-        m2.geom_solref[:, 0] = solref
+        stiff = np.isclose(m2.geom_solref[:, 0], OBJECT_SOLREF[0])
+        m2.geom_solref[stiff, 0] = solref
         out.append(m2)
     return out
 

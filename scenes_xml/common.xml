@@ -12,7 +12,7 @@
 
   Timestep 4 ms: in MuJoCo C, the same collector episodes at 4 ms (with the phases of
   sim/config.py) and at 2 ms (with the longer phases used before) got the same grasp label in
-  98.5 % and left pushed objects 1.8 mm apart (median), about the spread between MJX and C at one
+  98.6 % and left pushed objects 1.5 mm apart (median), about the spread between MJX and C at one
   timestep (bench/bench_physics.py, BENCHMARKS.md); at 5 ms the fingers blew up in most grasps.
 
   Collision bits (contype / conaffinity), so that only pairs that matter get contact slots:

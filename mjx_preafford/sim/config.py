@@ -19,7 +19,7 @@ class PushConfig:
     approach steps), moves its fingertip to p1, translates by (dx, dy) at constant speed over
     `push_time`, retreats `retreat_distance` back along the approach axis, and the object settles.
     The phases are 1.45 s in all (0.3 + 0.7 + 0.15 + 0.3; the longest push, 0.35 m, runs at
-    0.5 m/s): with 2.0 s of them and a 2 ms step, pushed objects ended 1.8 mm (median) from
+    0.5 m/s): with 2.0 s of them and a 2 ms step, pushed objects ended 1.5 mm (median) from
     where these end (`bench/bench_physics.py`), and an episode costs 2.7x fewer steps.
     """
 
@@ -46,7 +46,7 @@ class GraspConfig:
     approach axis (local -z), moves the TCP to `depth` past p2, closes, lifts `lift_height`
     and holds. The original code lifted 0.45 m and held 2 s; 0.20 m and 0.3 s tell the same
     story (a slipping grasp drops the object within the first few centimetres) in a fraction of
-    the steps (1.3 s of phases; against 1.8 s at a 2 ms step, 98.5 % of the labels agree:
+    the steps (1.3 s of phases; against 1.8 s at a 2 ms step, 98.6 % of the labels agree:
     `bench/bench_physics.py`). Success: the object rose at least `min_lift_fraction` of the lift, turned less
     than `max_rotation_deg` and drifted less than `max_drift` in the gripper frame between the
     end of closing and the end of the hold (the original: >= 0.40 of 0.45 m, < 45 deg, < 0.08 m).
