@@ -49,7 +49,7 @@ class CollectConfig:
     signature: int = 0
     """Boxes per object in "boxes" mode (1, 4 or 8; 0 = the smallest that fits every chosen
     object): every object is padded to this many, so one program serves them all; objects with
-    more parts are an error. Cost grows with it (8 boxes simulate ~2.6x slower than 1 on a GPU)."""
+    more parts are an error. Cost grows with it (on a 2-core CPU 8-box pushes ran 4x slower than 1-box ones: BENCHMARKS.md)."""
     max_contacts: int = MAX_CONTACTS
     """MJX contacts sent to the solver per episode (the deepest ones; 0 = all candidate slots):
     see scene.MAX_CONTACTS. Keep it above the most contacts ever active (48 measured)."""
