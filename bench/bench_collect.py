@@ -6,8 +6,9 @@ categories and scenes until its quotas (default 10k successes + 30k failures) ar
 (compile + one batch; all scenes share one program), the steady episodes/s of the later
 batches, and per (category, scene) cell the episodes tried and the success rate. When the time
 limit stops the run first, the time to the target is estimated (marked so) from the measured
-steady rate and each cell's measured label rates: the episodes a cell still needs are its
-missing successes / its success rate (or missing failures / failure rate), summed over cells.
+steady rate and the episodes still needed: the collector's host rules (batch choice, targets,
+give-ups, raised levels) replayed from the run's counts with each cell's measured label rates
+as expected outcomes, batch by batch.
 MuJoCo C on all cores replays `--c-episodes` of the same kind of episodes for comparison, and
 the time C would take for the run's episodes is derived from that rate (physics alone).
 
@@ -69,19 +70,21 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     first = stamps[0] - t_start if stamps else None
     steady = (len(stamps) - 1) * cfg.batch / (stamps[-1] - stamps[0]) if len(stamps) > 1 else None
     quotas = C.Quotas(cfg, cfg.category_list())
-    cells, need = [], 0.0
+    final = live.get("counts") or counts
+    plan = quotas.plan(final) if final.get("tried") else None
+    cells = []
     for c, sc in quotas.cells:
-        seen = live["counts"]["seen"][f"{c}/{sc}"] if live else {}
-        t = [live["counts"]["tried"][f"{c}/{sc}"] if live else 0, sum(seen.values()), seen.get("success", 0)]
-        have = counts.get("cells", {}).get(f"{c}/{sc}", {})
-        row = dict(task=task, cell=f"{c}/{sc}", episodes=t[0], valid=t[1], stored=sum(have.values()))
+        name = f"{c}/{sc}"
+        seen = final["seen"][name] if plan else {}
+        row = dict(task=task, cell=name, episodes=final["tried"][name] if plan else 0, valid=sum(seen.values()),
+                   stored=sum(counts.get("cells", {}).get(name, {}).values()))
         if quotas.labelled:
-            row["success_rate"] = t[2] / t[1] if t[1] else 0.0
-        given_up = quotas.given_up_labels(counts, c, sc) if counts.get("tried") else []
-        row["given_up"] = ",".join(given_up) or None
-        row["episodes_still_needed"] = still_needed(quotas.target, have, t[0], t[1], t[2], given_up, quotas.budget)
-        need += row["episodes_still_needed"]
+            row["success_rate"] = seen.get("success", 0) / row["valid"] if row["valid"] else 0.0
+            row["stored_successes"] = counts.get("cells", {}).get(name, {}).get("success", 0)
+        row["target"] = "/".join(str(plan["targets"][name][lab]) for lab in quotas.target) if plan else None
+        row["given_up"] = ",".join(plan["given_up"][name]) if plan and plan["given_up"][name] else None
         cells.append(row)
+    need = episodes_still_needed(quotas, final, cfg.batch) if plan else float("inf")
     done = not stopped and bool(counts) and quotas.done(counts)
     row = dict(task=task, batch=cfg.batch, scenes=len(cfg.scenes), max_contacts=cfg.max_contacts,
                batches=len(stamps), first_batch_s=first, records=n, episodes=counts.get("episodes"),
@@ -103,15 +106,64 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     return row, cells
 
 
-def still_needed(target: dict, have: dict, tried: int, valid: int, successes: int, given_up: list[str],
-                 budget: float) -> float:
-    """Episodes a cell still takes, from its label rates per episode tried: the slowest missing
-    label that is not given up, at most the budget the collector has left for the cell (it gives
-    a label up before spending more; inf: a missing label never seen, within no budget)."""
-    seen = {"success": successes, "failure": valid - successes, "record": valid}
-    per = [(t - have.get(lab, 0)) * tried / seen[lab] if seen[lab] else float("inf")
-           for lab, t in target.items() if have.get(lab, 0) < t and lab not in given_up]
-    return min(max(per, default=0.0), max(0.0, budget - tried))
+def episodes_still_needed(quotas, counts: dict, batch: int, limit: int = 5_000_000) -> float:
+    """Episodes the collector would still run from `counts`, by its own rules (choose_batch's
+    scene and category shares, the plan's targets, give-ups and raised levels) with each cell's
+    label rates per episode tried as measured so far, counted in expected (fractional) records.
+    A cell never tried is assumed to behave like the mean of the tried cells of its category."""
+    import copy
+    counts = copy.deepcopy(counts)
+    labels = list(quotas.target)
+    rates = {}
+    for c, s in quotas.cells:
+        name, tried = f"{c}/{s}", counts["tried"][f"{c}/{s}"]
+        if tried:
+            rates[name] = {lab: counts["seen"][name][lab] / tried for lab in labels}
+    for c, s in quotas.cells:
+        name = f"{c}/{s}"
+        if name not in rates:
+            same = [rates[f"{c}/{t}"] for _, t in quotas.cells if f"{c}/{t}" in rates and _ == c]
+            rates[name] = {lab: float(np.mean([r[lab] for r in same])) if same else 0.0 for lab in labels}
+    scenes = list(dict.fromkeys(s for _, s in quotas.cells))
+    episodes = 0
+    while episodes < limit:
+        plan = quotas.plan(counts)
+        if quotas.done(counts, plan):
+            return float(episodes)
+        need = {s: sum(quotas.remaining(counts, c, t, plan) for c, t in quotas.cells if t == s) for s in scenes}
+        scene = max(scenes, key=lambda s: (need[s], -scenes.index(s)))
+        cats = [c for c, t in quotas.cells if t == scene]
+        w = np.array([quotas.remaining(counts, c, scene, plan) for c in cats], np.float64)
+        w = w / w.sum() if w.sum() > 0 else np.full(len(cats), 1 / len(cats))
+        for c, share in zip(cats, w):
+            name, n = f"{c}/{scene}", batch * share
+            counts["tried"][name] += n
+            for lab in labels:
+                got = n * rates[name][lab]
+                counts["seen"][name][lab] += got
+                have = counts["cells"][name][lab]
+                counts["cells"][name][lab] = max(have, min(plan["targets"][name][lab], have + got))
+        episodes += batch
+    return float("inf")
+
+
+def counts_from_rows(quotas, rows: list[dict]) -> dict:
+    """The collector's counts back from a saved --json's cell rows of one task (episodes tried,
+    valid, success rate, stored; the stored successes where the row has them, else as many of
+    the successes seen as the even share allows)."""
+    counts = quotas.empty()
+    for r in rows:
+        name = r["cell"]
+        counts["tried"][name] = r["episodes"]
+        if quotas.labelled:
+            k = round(r["success_rate"] * r["valid"])
+            s = r.get("stored_successes", min(k, r["stored"], quotas.target["success"]))
+            counts["seen"][name] = {"success": k, "failure": r["valid"] - k}
+            counts["cells"][name] = {"success": s, "failure": r["stored"] - s}
+        else:
+            counts["seen"][name] = {"record": r["valid"]}
+            counts["cells"][name] = {"record": r["stored"]}
+    return counts
 
 
 def estimate_from(path: str) -> None:
@@ -121,16 +173,8 @@ def estimate_from(path: str) -> None:
     for task in [r for r in rows if "batch" in r]:
         cfg = CollectConfig(task=task["task"], scenes=tuple(CollectConfig.scenes))
         quotas = C.Quotas(cfg, cfg.category_list())
-        need = 0.0
-        for r in (r for r in rows if r.get("task") == task["task"] and "cell" in r):
-            given_up = (r.get("given_up") or "").split(",") if r.get("given_up") else []
-            if quotas.labelled:
-                k = round(r["success_rate"] * r["valid"])
-                have = {"success": min(k, quotas.target["success"])}
-                have["failure"] = r["stored"] - have["success"]
-            else:
-                k, have = 0, {"record": r["stored"]}
-            need += still_needed(quotas.target, have, r["episodes"], r["valid"], k, given_up, quotas.budget)
+        counts = counts_from_rows(quotas, [r for r in rows if r.get("task") == task["task"] and "cell" in r])
+        need = episodes_still_needed(quotas, counts, task["batch"])
         t = task["wall_s"] + need / task["steady_episodes_per_s"]
         print(f"{task['task']}: {need:,.0f} more episodes at {task['steady_episodes_per_s']:.1f}/s -> "
               f"time to quotas ~{t:.0f} s (estimated; measured wall so far {task['wall_s']:.0f} s)")
@@ -164,7 +208,7 @@ def main(argv=None):
         rows.append(row)
         cells += cell_rows
         print(row, flush=True)
-    print_table(cells, ["task", "cell", "episodes", "valid", "stored", "success_rate", "given_up", "episodes_still_needed"])
+    print_table(cells, ["task", "cell", "episodes", "valid", "stored", "success_rate", "target", "given_up"])
     print()
     print_table(rows, ["task", "batch", "scenes", "max_contacts", "batches", "first_batch_s", "records", "episodes",
                        "invalid", "wall_s", "steady_episodes_per_s", "time_to_target_s", "estimated",

@@ -71,22 +71,35 @@ def columns(cfg: CollectConfig) -> dict:
 class Quotas:
     """Per-(category, scene) targets. grasp: successes and failures apart; pregrasp: records.
 
-    A cell's label is *given up* when it cannot be filled within the cell's budget of
-    `cfg.cell_budget` x its quota episodes: once even the upper end of the 95 % Wilson interval
-    of that label's rate per episode tried says its missing records would take more than the
-    budget (or the budget is spent). Random grasps of a flat phone almost never succeed, so
-    without this a cell that cannot produce successes would take every later batch; with it the
-    cell goes on only until its failures are full. Short cells are reported (summary, manifest).
+    Each label starts at an even share of its total (`target`: ceil(total / cells)). A cell's
+    label is *given up* when it cannot be filled within the cell's budget of `cfg.cell_budget` x
+    its share's episodes: once even the upper end of the 95 % Wilson interval of that label's
+    rate per episode tried says its missing records would take more than the budget (or the
+    budget is spent). Random grasps of a flat phone almost never succeed, so without this a cell
+    that cannot produce successes would take every later batch; with it the cell goes on only
+    until its other labels are full.
+
+    What given-up cells leave missing is spread over the other cells by water-filling (`plan`):
+    the cells that can (by the same rule) are raised to one common *level*, the smallest at which
+    the cells' records add up to the label's total; a cell that can fill its share but not the
+    level keeps its share. So the dataset still holds `--successes` successes while some cells
+    can produce them. A raised level can be out of another cell's reach, which raises the level
+    again; the plan is the fixed point of the two rules, re-made from the counts before every
+    batch. It is greedy in time: a cell raised early may end above one capped later (in a replay
+    of measured rates, bowls ended at 900-1,300 successes, mugs at 560-1,070), but every cell
+    that can fill its share holds it. Short cells are reported (summary, manifest).
     """
 
     def __init__(self, cfg: CollectConfig, categories: tuple[str, ...]):
         self.cells = [(c, s) for c in categories for s in cfg.scenes]
+        self.names = [f"{c}/{s}" for c, s in self.cells]
         n = len(self.cells)
         self.labelled = cfg.task == "grasp"
         if self.labelled:
-            self.target = {"success": math.ceil(cfg.successes / n), "failure": math.ceil(cfg.failures / n)}
+            self.total = {"success": cfg.successes, "failure": cfg.failures}
         else:
-            self.target = {"record": math.ceil((cfg.successes + cfg.failures) / n)}
+            self.total = {"record": cfg.successes + cfg.failures}
+        self.target = {lab: math.ceil(t / n) for lab, t in self.total.items()}  # the even share per cell
         self.cell_budget = cfg.cell_budget
         self.budget = cfg.cell_budget * sum(self.target.values())  # episodes per cell
 
@@ -94,42 +107,88 @@ class Quotas:
         """Counts of a new dataset: stored records per cell and label ("cells"), episodes tried
         per cell ("tried", invalid included) and valid episodes seen per cell and label ("seen",
         surplus included: the rates the give-up rule reads)."""
-        names = [f"{c}/{s}" for c, s in self.cells]
-        return {"cells": {k: {lab: 0 for lab in self.target} for k in names}, "tried": {k: 0 for k in names},
-                "seen": {k: {lab: 0 for lab in self.target} for k in names}, "invalid": 0, "surplus": 0,
+        return {"cells": {k: {lab: 0 for lab in self.target} for k in self.names}, "tried": {k: 0 for k in self.names},
+                "seen": {k: {lab: 0 for lab in self.target} for k in self.names}, "invalid": 0, "surplus": 0,
                 "episodes": 0}
 
-    def given_up_labels(self, counts: dict, category: str, scene: str) -> list[str]:
-        """The cell's labels given up (see the class docstring); the Wilson upper bound of k / n
-        is positive for every n > 0."""
-        key = f"{category}/{scene}"
-        tried, cell, seen = counts["tried"][key], counts["cells"][key], counts["seen"][key]
-        if tried == 0:
-            return []
-        return [lab for lab, t in self.target.items()
-                if cell[lab] < t and tried + (t - cell[lab]) / wilson(seen[lab], tried)[1] > self.budget]
+    def _gives_up(self, counts: dict, name: str, lab: str, level: int) -> bool:
+        """Whether cell `name` cannot bring `lab` up to `level` within its budget (the Wilson
+        upper bound of k / n is positive for every n > 0; an untried cell gives up nothing)."""
+        tried, have = counts["tried"][name], counts["cells"][name][lab]
+        if tried == 0 or have >= level:
+            return False
+        return tried + (level - have) / wilson(counts["seen"][name][lab], tried)[1] > self.budget
 
-    def remaining(self, counts: dict, category: str, scene: str) -> int:
+    def _level(self, counts: dict, lab: str, gone: set[str], capped: set[str]) -> int:
+        """The smallest level >= the even share at which the records of the given-up cells,
+        max(records, share) of the capped ones and max(records, level) of the others reach the
+        label's total (the share when no cell is left to raise)."""
+        share, have = self.target[lab], {k: counts["cells"][k][lab] for k in self.names}
+        fixed = sum(have[k] for k in gone) + sum(max(have[k], share) for k in capped)
+        rest = [have[k] for k in self.names if k not in gone and k not in capped]
+        if not rest:
+            return share
+        lo, hi = share, max(share, self.total[lab])  # hi always suffices: one cell alone reaches the total
+        while lo < hi:  # the sum is non-decreasing in the level
+            mid = (lo + hi) // 2
+            if fixed + sum(max(h, mid) for h in rest) >= self.total[lab]:
+                hi = mid
+            else:
+                lo = mid + 1
+        return lo
+
+    def plan(self, counts: dict) -> dict:
+        """-> {"level": {label: level}, "targets": {cell: {label: target}}, "given_up": {cell:
+        [labels]}}, a function of the counts alone (see the class docstring). Given-up cells
+        (short of their share) are fixed; as the level rises more cells are capped at their
+        share, which raises the level: both only grow, so the loop ends within one pass per cell."""
+        level, targets = {}, {k: {} for k in self.names}
+        given_up = {k: [] for k in self.names}
+        for lab, share in self.target.items():
+            gone = {k for k in self.names if self._gives_up(counts, k, lab, share)}
+            capped, lev = set(), share
+            for _ in range(len(self.names) + 1):
+                lev = max(lev, self._level(counts, lab, gone, capped))
+                new = {k for k in self.names if k not in gone and self._gives_up(counts, k, lab, lev)}
+                if new == capped:
+                    break
+                capped = new
+            level[lab] = lev
+            for k in self.names:
+                targets[k][lab] = share if k in gone or k in capped else lev
+                if k in gone:
+                    given_up[k].append(lab)
+        return {"level": level, "targets": targets, "given_up": given_up}
+
+    def given_up_labels(self, counts: dict, category: str, scene: str, plan: dict | None = None) -> list[str]:
+        """The cell's labels given up (see the class docstring)."""
+        return (plan or self.plan(counts))["given_up"][f"{category}/{scene}"]
+
+    def remaining(self, counts: dict, category: str, scene: str, plan: dict | None = None) -> int:
         """Records the cell still needs of the labels it can still fill (0: full or given up)."""
-        cell, dropped = counts["cells"][f"{category}/{scene}"], self.given_up_labels(counts, category, scene)
-        return sum(max(0, t - cell[k]) for k, t in self.target.items() if k not in dropped)
+        plan = plan or self.plan(counts)
+        key = f"{category}/{scene}"
+        cell, dropped = counts["cells"][key], plan["given_up"][key]
+        return sum(max(0, plan["targets"][key][lab] - cell[lab]) for lab in self.target if lab not in dropped)
 
-    def done(self, counts: dict) -> bool:
-        return all(self.remaining(counts, c, s) == 0 for c, s in self.cells)
+    def done(self, counts: dict, plan: dict | None = None) -> bool:
+        plan = plan or self.plan(counts)
+        return all(self.remaining(counts, c, s, plan) == 0 for c, s in self.cells)
 
-    def short_cells(self, counts: dict) -> dict[str, list[str]]:
-        """Cells that were given up on a label, short of its quota: {"cat/scene": [labels]}."""
-        out = {f"{c}/{s}": self.given_up_labels(counts, c, s) for c, s in self.cells}
-        return {k: v for k, v in out.items() if v}
+    def short_cells(self, counts: dict, plan: dict | None = None) -> dict[str, list[str]]:
+        """Cells that were given up on a label, short of their share: {"cat/scene": [labels]}."""
+        plan = plan or self.plan(counts)
+        return {k: v for k, v in plan["given_up"].items() if v}
 
 
 def choose_batch(rng: np.random.Generator, worlds: dict[str, World], quotas: Quotas, counts: dict, batch: int):
     """Host choice of the batch's scene (the one with most remaining quota) and object ids (B,)
     (categories drawn in proportion to their remaining quota in that scene)."""
-    need = {s: sum(quotas.remaining(counts, c, s) for c in w.category_names) for s, w in worlds.items()}
+    plan = quotas.plan(counts)
+    need = {s: sum(quotas.remaining(counts, c, s, plan) for c in w.category_names) for s, w in worlds.items()}
     scene = max(worlds, key=lambda s: (need[s], -list(worlds).index(s)))
     w = worlds[scene]
-    weights = np.array([quotas.remaining(counts, c, scene) for c in w.category_names], np.float64)
+    weights = np.array([quotas.remaining(counts, c, scene, plan) for c in w.category_names], np.float64)
     weights = weights / weights.sum() if weights.sum() > 0 else np.full(len(weights), 1 / len(weights))
     cats = rng.choice(len(w.category_names), size=batch, p=weights)
     ids = np.array([rng.choice(w.objects_of[w.category_names[c]]) for c in cats], np.int32)
@@ -137,7 +196,9 @@ def choose_batch(rng: np.random.Generator, worlds: dict[str, World], quotas: Quo
 
 
 def accept(out: dict, quotas: Quotas, counts: dict, world: World, scene: str) -> np.ndarray:
-    """Which episodes become records (in episode order), updating counts in place."""
+    """Which episodes become records (in episode order), updating counts in place. The targets
+    are the plan's at the batch's start (a function of the committed counts)."""
+    targets = quotas.plan(counts)["targets"]
     keep = np.zeros(len(out["invalid"]), bool)
     counts["episodes"] += len(keep)
     for e in range(len(keep)):
@@ -149,7 +210,7 @@ def accept(out: dict, quotas: Quotas, counts: dict, world: World, scene: str) ->
         cell = counts["cells"][name]
         label = ("success" if out["success"][e] else "failure") if quotas.labelled else "record"
         counts["seen"][name][label] += 1
-        if cell[label] < quotas.target[label]:
+        if cell[label] < targets[name][label]:
             cell[label] += 1
             keep[e] = True
         else:
@@ -271,32 +332,42 @@ def _progress(cfg: CollectConfig, quotas: Quotas, counts: dict):
     if not cfg.progress:
         return None
     from tqdm import tqdm
-    total = sum(quotas.target.values()) * len(quotas.cells)
+    total = sum(quotas.total.values())
     return tqdm(total=total, initial=_stored(counts), unit="rec", desc=f"{cfg.task} -> {cfg.out}", file=sys.stderr)
 
 
 def summarize(counts: dict, quotas: Quotas) -> dict:
+    """The manifest's summary: stored records per label ("labels", against "totals"), the even
+    share per cell ("targets") and the cells short of it ("given_up")."""
+    labels = {lab: sum(c[lab] for c in counts["cells"].values()) for lab in quotas.target}
     return {"stored": _stored(counts), "invalid": counts["invalid"], "surplus": counts["surplus"],
-            "episodes": counts["episodes"], "targets": quotas.target, "given_up": quotas.short_cells(counts)}
+            "episodes": counts["episodes"], "labels": labels, "totals": quotas.total, "targets": quotas.target,
+            "given_up": quotas.short_cells(counts)}
 
 
 def format_summary(counts: dict, quotas: Quotas, batches: int, max_batches: int) -> str:
+    plan = quotas.plan(counts)
     keys = list(quotas.target)
-    lines = [f"{'cell':28s}" + "".join(f"{k:>10s}" for k in keys) + f"{'target':>10s}{'tried':>10s}"]
+    lines = [f"{'cell':28s}" + "".join(f"{k:>10s}" for k in keys) + f"{'target now':>12s}{'tried':>10s}"]
     for c, s in quotas.cells:
         name = f"{c}/{s}"
         cell = counts["cells"][name]
         lines.append(f"{name:28s}" + "".join(f"{cell[k]:>10d}" for k in keys)
-                     + f"{'/'.join(str(quotas.target[k]) for k in keys):>10s}{counts['tried'][name]:>10d}"
-                     + "".join(f"  {lab} given up" for lab in quotas.given_up_labels(counts, c, s)))
+                     + f"{'/'.join(str(plan['targets'][name][k]) for k in keys):>12s}{counts['tried'][name]:>10d}"
+                     + "".join(f"  {lab} given up" for lab in plan["given_up"][name]))
+    held = {lab: sum(c[lab] for c in counts["cells"].values()) for lab in keys}
+    lines.append(", ".join(f"{lab} {held[lab]:,} of {quotas.total[lab]:,}" for lab in keys)
+                 + f" (even share per cell {'/'.join(str(quotas.target[k]) for k in keys)}; cells raised above "
+                 "it make up what short cells leave missing)")
     lines.append(f"episodes {counts['episodes']}, invalid {counts['invalid']} (dropped), surplus {counts['surplus']} "
                  f"(cell already full), batches {batches}")
-    given_up = quotas.short_cells(counts)
+    given_up = quotas.short_cells(counts, plan)
     if given_up:
-        lines.append(f"{len(given_up)} cell(s) left short of a label's quota: at the label rates seen there, filling it "
-                     f"would take more than --cell-budget {quotas.cell_budget:g} x the "
-                     f"quota ({quotas.budget:,.0f} episodes per cell); raise --cell-budget to insist")
-    if not quotas.done(counts):
+        lines.append(f"{len(given_up)} cell(s) left short of a label's target: at the label rates seen there, filling it "
+                     f"would take more than --cell-budget {quotas.cell_budget:g} x the even share "
+                     f"({quotas.budget:,.0f} episodes per cell); the other cells' targets were raised to make up "
+                     "the totals where they could; raise --cell-budget to insist")
+    if not quotas.done(counts, plan):
         lines.append(f"stopped at --max-batches {max_batches} before every cell was full or given up; rerun with a "
                      "larger --max-batches to go on")
     return "\n".join(lines)

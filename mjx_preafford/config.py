@@ -14,6 +14,10 @@ from typing import Literal
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.scene import MAX_CONTACTS
 
+# Version of collect.Quotas' balancing (which cell a batch serves, which records it keeps);
+# part of the dataset key, so a run never resumes into a dataset balanced by another rule.
+QUOTA_RULE = "water-filling levels over given-up cells (2026-12-15)"
+
 
 @dataclasses.dataclass(frozen=True)
 class CollectConfig:
@@ -60,10 +64,11 @@ class CollectConfig:
     camera_resolution: int = 448
     """Square image size of the virtual depth camera (pixels; fovy 35 deg)."""
     cell_budget: float = 10.0
-    """Episodes a (category, scene) cell may use, as a multiple of its quota (successes +
-    failures per cell). A cell is given up, short, once the label rates seen there say it cannot
-    be filled within that (random grasps of flat objects almost never succeed); the summary and
-    the manifest name it."""
+    """Episodes a (category, scene) cell may use, as a multiple of its even share of the quotas
+    (successes + failures per cell). A cell's label is given up, short, once the label rates
+    seen there say it cannot be filled within that (random grasps of flat objects almost never
+    succeed); the cells still filling that label then share what it left missing, so the totals
+    hold while any cell can produce the label. The summary and the manifest name short cells."""
     max_batches: int = 0
     """Give up after this many batches (0 = 20 x the batches that would suffice with no rejection)."""
     progress: bool = True
@@ -132,6 +137,7 @@ class CollectConfig:
         d["shapenet_root"] = str(self.shapenet_root) if self.shapenet_root else None
         from mjx_preafford.scene import physics_key
         d["physics"] = physics_key()  # a dataset never mixes episodes of two physics settings
+        d["quota_rule"] = QUOTA_RULE  # nor batches chosen under two balancing rules
         return d
 
 

@@ -86,7 +86,7 @@ class SampleConfig:
 def collect_config(key: dict) -> CollectConfig:
     """The CollectConfig back from its `dataset_key()` JSON (lists -> tuples, str -> Path)."""
     names = {f.name for f in dataclasses.fields(CollectConfig)}
-    key = {k: v for k, v in key.items() if k != "physics"}  # provenance, not a field
+    key = {k: v for k, v in key.items() if k not in ("physics", "quota_rule")}  # provenance, not fields
     if unknown := sorted(set(key) - names):
         raise PreAffordError(f"dataset config has keys {unknown} unknown to this CollectConfig "
                              "(collected by another version of mjx_preafford?)")

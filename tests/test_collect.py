@@ -20,6 +20,7 @@ from mjx_preafford.config import CollectConfig
 from mjx_preafford.dataset import open_dataset
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.scene import scenes_dir
+from mjx_preafford.stats import wilson
 
 TINY = CollectConfig(task="grasp", batch=8, successes=2, failures=4, scenes=("edge",), categories=("phone", "book"),
                      instances=2, signature=1, max_batches=3, progress=False)
@@ -95,6 +96,87 @@ def test_a_label_is_given_up_when_even_the_wilson_upper_rate_cannot_fill_it_in_b
     counts["cells"]["phone/edge"] = {"success": 250, "failure": 750}
     assert q.given_up_labels(counts, "phone", "edge") == [] and q.done(counts)
     assert q.given_up_labels(q.empty(), "phone", "edge") == []
+
+
+def _cell(counts, name, tried, seen, have):
+    counts["tried"][name], counts["seen"][name], counts["cells"][name] = tried, dict(seen), dict(have)
+
+
+def test_what_given_up_cells_leave_missing_raises_the_cells_that_can_fill_it():
+    """Water-filling against hand-computed levels. Two cells of a 500-success, 1500-failure
+    grasp dataset (shares 250 / 750, budget 10 x 1000 episodes): a phone with no success in 200
+    tries gives its successes up (200 >= 148, the test above), so the bowl's target rises to 500
+    (0 + max(40, L) >= 500) and the totals still hold; the failures stay at 750 each."""
+    cfg = CollectConfig(task="grasp", categories=("phone", "bowl"), scenes=("edge",), successes=500, failures=1500)
+    q = Quotas(cfg, ("phone", "bowl"))
+    counts = q.empty()
+    _cell(counts, "phone/edge", 200, {"success": 0, "failure": 200}, {"success": 0, "failure": 200})
+    _cell(counts, "bowl/edge", 200, {"success": 40, "failure": 160}, {"success": 40, "failure": 160})
+    plan = q.plan(counts)
+    assert plan["level"] == {"success": 500, "failure": 750}
+    assert plan["targets"] == {"phone/edge": {"success": 250, "failure": 750},
+                               "bowl/edge": {"success": 500, "failure": 750}}
+    assert q.short_cells(counts) == {"phone/edge": ["success"]}
+    assert q.remaining(counts, "phone", "edge") == 750 - 200
+    assert q.remaining(counts, "bowl", "edge") == (500 - 40) + (750 - 160)
+    # A bowl at 2 % (20 of 1000; Wilson upper rate u) can fill its share (1000 + 230 / u <= 10,000)
+    # but not the raised level (1000 + 480 / u > 10,000): it keeps its share, and is not short.
+    assert 230 / 9000 < wilson(20, 1000)[1] < 480 / 9000
+    _cell(counts, "bowl/edge", 1000, {"success": 20, "failure": 980}, {"success": 20, "failure": 750})
+    plan = q.plan(counts)
+    assert plan["targets"]["bowl/edge"] == {"success": 250, "failure": 750}
+    assert q.short_cells(counts) == {"phone/edge": ["success"]}
+    assert q.remaining(counts, "bowl", "edge") == 230 and not q.done(counts)
+
+
+def test_the_level_is_the_smallest_that_makes_up_the_total():
+    """Three cells, 900 successes and 3000 failures (shares 300 / 1000, budget 13,000
+    episodes): the phone gives up with none, the bowl already holds 500 (surplus of an earlier
+    level), the mug 100: max(500, L) + max(100, L) >= 900 first at L = 400, so the mug's target
+    is 400 (1000 + 300 / 0.12 episodes: within budget) and the bowl, above it, needs nothing more."""
+    cats = ("phone", "bowl", "mug")
+    cfg = CollectConfig(task="grasp", categories=cats, scenes=("edge",), successes=900, failures=3000)
+    q = Quotas(cfg, cats)
+    assert q.target == {"success": 300, "failure": 1000} and q.budget == 13_000
+    counts = q.empty()
+    full = 1000
+    _cell(counts, "phone/edge", 1000, {"success": 0, "failure": 1000}, {"success": 0, "failure": full})
+    _cell(counts, "bowl/edge", 1000, {"success": 500, "failure": 500}, {"success": 500, "failure": full})
+    _cell(counts, "mug/edge", 1000, {"success": 100, "failure": 900}, {"success": 100, "failure": full})
+    plan = q.plan(counts)
+    assert plan["level"]["success"] == 400
+    assert [plan["targets"][f"{c}/edge"]["success"] for c in cats] == [300, 400, 400]
+    assert [q.remaining(counts, c, "edge") for c in cats] == [0, 0, 300]
+    counts["cells"]["mug/edge"]["success"] = 400
+    assert q.done(counts) and sum(c["success"] for c in counts["cells"].values()) == 900
+
+
+def test_a_run_makes_up_a_given_up_cell_from_the_others(grasp_run, tmp_path, monkeypatch):
+    """The collector's loop with the labels fixed (the real episodes, success overridden: the
+    phone never succeeds, the book on every second episode): the phone gives its success up and
+    the book holds both of the dataset's successes, so the stored totals equal the flags."""
+    import mjx_preafford.collect as C
+    real = C.run_batch
+
+    def labelled(world, cfg, key, ids):
+        rec = real(world, cfg, key, ids)
+        book = np.array([world.category_names[world.category_of[i]] == "book" for i in ids])
+        rec["success"] = book & (np.arange(len(ids)) % 2 == 0)
+        rec["invalid"] = np.zeros(len(ids), bool)
+        return rec
+
+    monkeypatch.setattr(C, "run_batch", labelled)
+    cfg = dataclasses.replace(TINY, out=tmp_path / "ds", cell_budget=3.0, max_batches=6)
+    counts = collect(cfg)
+    ds = open_dataset(cfg.out)
+    summary = ds.manifest["summary"]
+    assert summary["given_up"] == {"phone/edge": ["success"]}
+    assert counts["cells"]["book/edge"] == {"success": 2, "failure": 2}
+    assert counts["cells"]["phone/edge"] == {"success": 0, "failure": 2}
+    assert summary["labels"] == {"success": 2, "failure": 4} == summary["totals"]
+    assert summary["targets"] == {"success": 1, "failure": 2}  # the even share the book was raised above
+    cat = ds["category"]
+    assert ds["success"].sum() == 2 and (ds["success"] <= (cat == 1)).all()  # book = category 1
 
 
 def test_cells_that_cannot_succeed_are_given_up_and_the_run_ends(grasp_run, tmp_path):
