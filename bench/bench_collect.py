@@ -46,8 +46,8 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     stamps, live = [], {}  # batch end times; the collector's in-memory counts (per-cell tried / seen)
     orig_accept = C.accept
 
-    def accept(rec, quotas, counts, world, scene):  # stop cleanly at the time limit
-        keep = orig_accept(rec, quotas, counts, world, scene)
+    def accept(rec, quotas, counts, mix):  # stop cleanly at the time limit
+        keep = orig_accept(rec, quotas, counts, mix)
         live["counts"] = counts  # includes the batch a timeout leaves uncommitted
         stamps.append(time.perf_counter())
         if stamps[-1] > deadline:
@@ -107,9 +107,9 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
 
 
 def episodes_still_needed(quotas, counts: dict, batch: int, limit: int = 5_000_000) -> float:
-    """Episodes the collector would still run from `counts`, by its own rules (choose_batch's
-    scene and category shares, the plan's targets, give-ups and raised levels) with each cell's
-    label rates per episode tried as measured so far, counted in expected (fractional) records.
+    """Episodes the collector would still run from `counts`, by its own rules (the batch's
+    shares per cell, the plan's targets, give-ups and raised levels) with each cell's label
+    rates per episode tried as measured so far, counted in expected (fractional) records.
     A cell never tried is assumed to behave like the mean of the tried cells of its category."""
     import copy
     counts = copy.deepcopy(counts)
@@ -122,21 +122,15 @@ def episodes_still_needed(quotas, counts: dict, batch: int, limit: int = 5_000_0
     for c, s in quotas.cells:
         name = f"{c}/{s}"
         if name not in rates:
-            same = [rates[f"{c}/{t}"] for _, t in quotas.cells if f"{c}/{t}" in rates and _ == c]
+            same = [rates[f"{d}/{t}"] for d, t in quotas.cells if d == c and f"{d}/{t}" in rates]
             rates[name] = {lab: float(np.mean([r[lab] for r in same])) if same else 0.0 for lab in labels}
-    scenes = list(dict.fromkeys(s for _, s in quotas.cells))
     episodes = 0
     while episodes < limit:
         plan = quotas.plan(counts)
         if quotas.done(counts, plan):
             return float(episodes)
-        need = {s: sum(quotas.remaining(counts, c, t, plan) for c, t in quotas.cells if t == s) for s in scenes}
-        scene = max(scenes, key=lambda s: (need[s], -scenes.index(s)))
-        cats = [c for c, t in quotas.cells if t == scene]
-        w = np.array([quotas.remaining(counts, c, scene, plan) for c in cats], np.float64)
-        w = w / w.sum() if w.sum() > 0 else np.full(len(cats), 1 / len(cats))
-        for c, share in zip(cats, w):
-            name, n = f"{c}/{scene}", batch * share
+        for name, share in zip(quotas.names, C.cell_weights(quotas, counts, plan)):
+            n = batch * share
             counts["tried"][name] += n
             for lab in labels:
                 got = n * rates[name][lab]

@@ -2,8 +2,9 @@
 
 Imperative shell around pure, jit-compiled pieces: placement and action sampling
 (`placement`, `actions`), batched rollouts (`sim.Simulator`), cameras and clouds
-(`camera`, `pointcloud`). The host picks each batch's scene and objects from the remaining
-quotas, runs it, drops invalid episodes, keeps the records its (category, scene) cell still
+(`camera`, `pointcloud`). The host spreads each batch over the (category, scene) cells in
+proportion to the episodes they still need (one batch mixes scenes: all scenes share one
+program, `world.SceneMix`), runs it, drops invalid episodes, keeps the records each cell still
 needs, and commits them to a resumable zarr dataset (`dataset`).
 
   python -m mjx_preafford.collect --out runs/grasp                     # CPU: small batches
@@ -28,7 +29,6 @@ import sys
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from mjx_preafford.config import PRESETS, CollectConfig
@@ -36,7 +36,7 @@ from mjx_preafford import cli, distributed
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.placement import FEATURES
 from mjx_preafford.stats import wilson
-from mjx_preafford.world import World, build_worlds, load_objects
+from mjx_preafford.world import SceneMix, build_worlds, load_objects
 
 GPU_BATCH, CPU_BATCH = 4096, 16
 
@@ -181,28 +181,41 @@ class Quotas:
         return {k: v for k, v in plan["given_up"].items() if v}
 
 
-def choose_batch(rng: np.random.Generator, worlds: dict[str, World], quotas: Quotas, counts: dict, batch: int):
-    """Host choice of the batch's scene (the one with most remaining quota) and object ids (B,)
-    (categories drawn in proportion to their remaining quota in that scene)."""
-    plan = quotas.plan(counts)
-    need = {s: sum(quotas.remaining(counts, c, s, plan) for c in w.category_names) for s, w in worlds.items()}
-    scene = max(worlds, key=lambda s: (need[s], -list(worlds).index(s)))
-    w = worlds[scene]
-    weights = np.array([quotas.remaining(counts, c, scene, plan) for c in w.category_names], np.float64)
-    weights = weights / weights.sum() if weights.sum() > 0 else np.full(len(weights), 1 / len(weights))
-    cats = rng.choice(len(w.category_names), size=batch, p=weights)
-    ids = np.array([rng.choice(w.objects_of[w.category_names[c]]) for c in cats], np.int32)
-    return scene, ids
+def cell_weights(quotas: Quotas, counts: dict, plan: dict | None = None) -> np.ndarray:
+    """Shares (len(quotas.cells),) of the next batch's episodes: each cell's expected episodes
+    still needed, the slowest of its labels still filling, missing records x (tried + 2) /
+    (seen + 1) (the rate per episode tried, Laplace-smoothed: an untried cell counts 2 episodes
+    per record). Cells then tend to fill together, so the last batches waste little on cells
+    that are already full. Uniform when nothing is needed."""
+    plan = plan or quotas.plan(counts)
+    need = np.zeros(len(quotas.cells))
+    for j, name in enumerate(quotas.names):
+        tried, seen, cell = counts["tried"][name], counts["seen"][name], counts["cells"][name]
+        need[j] = max([(plan["targets"][name][lab] - cell[lab]) * (tried + 2) / (seen[lab] + 1)
+                       for lab in quotas.target
+                       if lab not in plan["given_up"][name] and cell[lab] < plan["targets"][name][lab]], default=0.0)
+    return need / need.sum() if need.sum() > 0 else np.full(len(need), 1 / len(need))
 
 
-def accept(out: dict, quotas: Quotas, counts: dict, world: World, scene: str) -> np.ndarray:
+def choose_batch(rng: np.random.Generator, mix: SceneMix, quotas: Quotas, counts: dict, batch: int):
+    """Host choice of the batch's episodes: cells drawn in proportion to `cell_weights`, an
+    object of the cell's category for each. -> (scene ids (B,) into mix.scenes, object ids (B,))."""
+    cells = rng.choice(len(quotas.cells), size=batch, p=cell_weights(quotas, counts))
+    w = mix.first
+    scene_ids = np.array([mix.scenes.index(quotas.cells[j][1]) for j in cells], np.int32)
+    ids = np.array([rng.choice(w.objects_of[quotas.cells[j][0]]) for j in cells], np.int32)
+    return scene_ids, ids
+
+
+def accept(out: dict, quotas: Quotas, counts: dict, mix: SceneMix) -> np.ndarray:
     """Which episodes become records (in episode order), updating counts in place. The targets
     are the plan's at the batch's start (a function of the committed counts)."""
     targets = quotas.plan(counts)["targets"]
     keep = np.zeros(len(out["invalid"]), bool)
     counts["episodes"] += len(keep)
+    w = mix.first
     for e in range(len(keep)):
-        name = f"{world.category_names[world.category_of[out['object'][e]]]}/{scene}"
+        name = f"{w.category_names[w.category_of[out['object'][e]]]}/{mix.scenes[out['scene'][e]]}"
         counts["tried"][name] += 1
         if out["invalid"][e]:
             counts["invalid"] += 1
@@ -218,13 +231,15 @@ def accept(out: dict, quotas: Quotas, counts: dict, world: World, scene: str) ->
     return keep
 
 
-def run_batch(world: World, cfg: CollectConfig, key: jax.Array, ids: np.ndarray) -> dict:
-    """Sample, simulate and (optionally) render one batch. -> numpy columns, leading axis B."""
-    ep, feature = world.sample(key, jnp.asarray(ids))
-    out = world.simulate(ep)
+def run_batch(mix: SceneMix, cfg: CollectConfig, key: jax.Array, scene_ids: np.ndarray, ids: np.ndarray) -> dict:
+    """Sample, simulate and (optionally) render one batch of objects ids (B,) in scenes
+    scene_ids (B,) (indices into mix.scenes). -> numpy columns, leading axis B."""
+    ep, feature = mix.sample(key, scene_ids, ids)
+    out = mix.simulate(ep, scene_ids)
     k_cam = jax.random.fold_in(key, 1)
-    cams = world.cameras(k_cam, out.object_pos_before)
-    rec = {"object": ids, "feature": np.asarray(feature), "placed_pos": np.asarray(ep.object_pos),
+    cams = mix.cameras(k_cam, out.object_pos_before)
+    rec = {"object": ids, "scene": np.asarray(scene_ids, np.int8), "feature": np.asarray(feature),
+           "placed_pos": np.asarray(ep.object_pos),
            "placed_quat": np.asarray(ep.object_quat), "pos_before": np.asarray(out.object_pos_before),
            "quat_before": np.asarray(out.object_quat_before), "pos_after": np.asarray(out.object_pos_after),
            "quat_after": np.asarray(out.object_quat_after), "action": np.asarray(out.action),
@@ -240,10 +255,13 @@ def run_batch(world: World, cfg: CollectConfig, key: jax.Array, ids: np.ndarray)
         k_cloud = jax.random.fold_in(key, 2)
         view = dict(n_points=cfg.cloud_points, resolution=cfg.camera_resolution)
         if cfg.task == "grasp":
-            rec["cloud"] = world.clouds(k_cloud, ids, out.object_pos_before, out.object_quat_before, cams, **view)
+            rec["cloud"] = mix.clouds(k_cloud, scene_ids, ids, out.object_pos_before, out.object_quat_before, cams,
+                                      **view)
         else:
-            rec["cloud_before"] = world.clouds(k_cloud, ids, out.object_pos_before, out.object_quat_before, cams, **view)
-            rec["cloud_after"] = world.clouds(k_cloud, ids, out.object_pos_after, out.object_quat_after, cams, **view)
+            rec["cloud_before"] = mix.clouds(k_cloud, scene_ids, ids, out.object_pos_before, out.object_quat_before,
+                                             cams, **view)
+            rec["cloud_after"] = mix.clouds(k_cloud, scene_ids, ids, out.object_pos_after, out.object_quat_after,
+                                            cams, **view)
     return rec
 
 
@@ -289,28 +307,27 @@ def collect(cfg: CollectConfig) -> dict:
             writer.close()
         return counts
     try:  # the folder lock is released however the run ends (a notebook may retry)
-        worlds = build_worlds(cfg, objects, categories)
+        mix = SceneMix(build_worlds(cfg, objects, categories))
         max_batches = cfg.max_batches or 20 * math.ceil((cfg.successes + cfg.failures) / cfg.batch) + 20
         root = jax.random.key(cfg.seed)
         bar = _progress(cfg, quotas, counts) if writer is not None else None
         start, episodes0 = time.perf_counter(), counts["episodes"]
         b = state["next_batch"]
+        w = mix.first
         while not quotas.done(counts) and b < max_batches:
             rng = np.random.default_rng([cfg.seed, b])
-            scene, ids = choose_batch(rng, worlds, quotas, counts, cfg.batch)
-            rec = run_batch(worlds[scene], cfg, jax.random.fold_in(root, b), ids)
-            keep = accept(rec, quotas, counts, worlds[scene], scene)
+            scene_ids, ids = choose_batch(rng, mix, quotas, counts, cfg.batch)
+            rec = run_batch(mix, cfg, jax.random.fold_in(root, b), scene_ids, ids)
+            keep = accept(rec, quotas, counts, mix)
             rec.update(batch=np.full(cfg.batch, b, np.int32), episode=np.arange(cfg.batch, dtype=np.int32),
-                       scene=np.full(cfg.batch, list(cfg.scenes).index(scene), np.int8),
-                       category=np.array([categories.index(worlds[scene].category_names[worlds[scene].category_of[i]])
-                                          for i in ids], np.int8))
+                       category=np.array([categories.index(w.category_names[w.category_of[i]]) for i in ids], np.int8))
             if writer is not None:
                 writer.append(b, {k: v[keep] for k, v in rec.items() if k in cols}, counts)
             b += 1
             if bar is not None:
                 rate = (counts["episodes"] - episodes0) / (time.perf_counter() - start)
                 bar.update(_stored(counts) - bar.n)
-                bar.set_postfix(rollouts_s=f"{rate:.1f}", invalid=counts["invalid"], scene=scene)
+                bar.set_postfix(rollouts_s=f"{rate:.1f}", invalid=counts["invalid"])
         if bar is not None:
             bar.close()
         summary = summarize(counts, quotas)

@@ -112,27 +112,82 @@ class World:
         """The task's primitive on a batch that every process holds whole (leading axis B):
         each process runs its part on its own devices; -> the whole batch's outcomes, on every
         process (one process: the outcomes of `sim`)."""
+        return self.simulate_shared(self.sim.shift(ep))
+
+    def simulate_shared(self, ep: Episodes):
+        """`simulate` for episodes whose object ids index the shared bank of every scene built
+        together (scene i's objects at i * n_objects ..; SimulatorView.shift): one batch may
+        then mix scenes."""
         part = distributed.local_slice(ep.object_id.shape[0])
         mine = self.shard(jax.tree_util.tree_map(lambda x: x[part], ep))
-        out = self.sim.grasp(mine) if self.task == "grasp" else self.sim.push(mine)
+        shared = self.sim.shared
+        out = shared.grasp(mine) if self.task == "grasp" else shared.push(mine)
         return distributed.gather(out)
 
-    def render(self, key, ids, pos, quat, cams, n_points: int, resolution: int):
+    def render(self, key, ids, pos, quat, cams, n_points: int, resolution: int, scenes: tuple[str, ...] | None = None,
+               scene_ids=None):
         """PointClouds (leading axis B) of the objects ids (B,) at poses pos (B, 3), quat (B, 4),
-        seen by a resolution x resolution camera (fovy 35 deg) at the poses `cams`."""
+        seen by a resolution x resolution camera (fovy 35 deg) at the poses `cams`, in this
+        world's scene, or with `scenes` and scene_ids (B,) (indices into it) in a mix of scenes."""
         intrinsics = Intrinsics(resolution, resolution, 35.0)
+        scenes = (self.scene,) if scenes is None else tuple(scenes)
+        sid = np.zeros(len(ids), np.int32) if scene_ids is None else np.asarray(scene_ids, np.int32)
         if resolution not in self._banks:  # surface samples dense enough for this resolution
-            self._banks[resolution] = (make_object_bank(self.objects, intrinsics=intrinsics),
-                                       make_scene_bank([self.scene]))
-        obj_bank, scene_bank = self._banks[resolution]
+            self._banks[resolution] = make_object_bank(self.objects, intrinsics=intrinsics)
+        if scenes not in self._banks:
+            self._banks[scenes] = make_scene_bank(list(scenes))
         keys = jax.random.split(key, len(ids))
-        args = distributed.on_local_device((jnp.asarray(ids), jnp.zeros(len(ids), jnp.int32), pos, quat, cams, keys))
-        return render_clouds(obj_bank, scene_bank, *args, intrinsics=intrinsics, config=CloudConfig.for_points(n_points),
-                             batch_size=64)
+        args = distributed.on_local_device((jnp.asarray(ids), jnp.asarray(sid), pos, quat, cams, keys))
+        return render_clouds(self._banks[resolution], self._banks[scenes], *args, intrinsics=intrinsics,
+                             config=CloudConfig.for_points(n_points), batch_size=64)
 
-    def clouds(self, key, ids, pos, quat, cams, n_points: int, resolution: int) -> np.ndarray:
+    def clouds(self, key, ids, pos, quat, cams, n_points: int, resolution: int, scenes=None, scene_ids=None):
         """`render`'s points (B, n_points, 4) as float16 (what a dataset stores)."""
-        return np.asarray(self.render(key, ids, pos, quat, cams, n_points, resolution).points, np.float16)
+        return np.asarray(self.render(key, ids, pos, quat, cams, n_points, resolution, scenes, scene_ids).points,
+                          np.float16)
+
+
+class SceneMix:
+    """The worlds of one shared program (`build_worlds`' dict, same objects and task) used as
+    one: a batch's episodes may each be in another scene.
+
+    Each scene's sampler runs on the whole batch (fixed shapes: no program per mix) and every
+    episode keeps its own scene's placement and action; the physics is the shared program's,
+    with object ids moved into the shared bank; clouds render against a bank of all scenes.
+    So the host can spread a batch over every (category, scene) cell that still needs records,
+    instead of one scene per batch.
+    """
+
+    def __init__(self, worlds: dict[str, World]):
+        self.worlds, self.scenes = worlds, tuple(worlds)
+        self.first = worlds[self.scenes[0]]
+        offsets = [w.sim.offset for w in worlds.values()]
+        if any(w.sim.shared is not self.first.sim.shared for w in worlds.values()):
+            raise PreAffordError(f"scenes {self.scenes} do not share one program (build them with build_worlds)")
+        self.offsets = np.asarray(offsets, np.int32)
+
+    def sample(self, key, scene_ids: np.ndarray, ids: np.ndarray):
+        """Placements and actions of objects ids (B,) in scenes scene_ids (B,) (indices into
+        `scenes`). -> (Episodes with the objects' own ids, feature (B,)), host arrays."""
+        scene_ids, ids = np.asarray(scene_ids), np.asarray(ids)
+        rows = np.arange(len(ids))
+        parts = [self.worlds[s].sample(key, jnp.asarray(ids)) if (scene_ids == i).any() else None
+                 for i, s in enumerate(self.scenes)]
+        filler = next(p for p in parts if p is not None)
+        stacked = jax.tree_util.tree_map(lambda *x: np.stack([np.asarray(v) for v in x]),
+                                         *[p if p is not None else filler for p in parts])
+        return jax.tree_util.tree_map(lambda x: x[scene_ids, rows], stacked)
+
+    def simulate(self, ep: Episodes, scene_ids: np.ndarray):
+        """The task's primitive on episodes of several scenes (object ids the objects' own)."""
+        shared_ids = np.asarray(ep.object_id, np.int32) + self.offsets[np.asarray(scene_ids)]
+        return self.first.simulate_shared(ep._replace(object_id=jnp.asarray(shared_ids)))
+
+    def cameras(self, key, targets):
+        return self.first.cameras(key, targets)
+
+    def clouds(self, key, scene_ids, ids, pos, quat, cams, n_points: int, resolution: int) -> np.ndarray:
+        return self.first.clouds(key, ids, pos, quat, cams, n_points, resolution, self.scenes, scene_ids)
 
 
 def build_world(scene: str, objects: list[ObjectAsset], cfg: CollectConfig, categories: tuple[str, ...]) -> World:

@@ -15,7 +15,7 @@ import sys
 import numpy as np
 import pytest
 
-from mjx_preafford.collect import Quotas, collect, parse
+from mjx_preafford.collect import Quotas, cell_weights, collect, parse
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.dataset import open_dataset
 from mjx_preafford.errors import PreAffordError
@@ -158,9 +158,9 @@ def test_a_run_makes_up_a_given_up_cell_from_the_others(grasp_run, tmp_path, mon
     import mjx_preafford.collect as C
     real = C.run_batch
 
-    def labelled(world, cfg, key, ids):
-        rec = real(world, cfg, key, ids)
-        book = np.array([world.category_names[world.category_of[i]] == "book" for i in ids])
+    def labelled(mix, cfg, key, scene_ids, ids):
+        rec = real(mix, cfg, key, scene_ids, ids)
+        book = np.array([mix.first.category_names[mix.first.category_of[i]] == "book" for i in ids])
         rec["success"] = book & (np.arange(len(ids)) % 2 == 0)
         rec["invalid"] = np.zeros(len(ids), bool)
         return rec
@@ -177,6 +177,33 @@ def test_a_run_makes_up_a_given_up_cell_from_the_others(grasp_run, tmp_path, mon
     assert summary["targets"] == {"success": 1, "failure": 2}  # the even share the book was raised above
     cat = ds["category"]
     assert ds["success"].sum() == 2 and (ds["success"] <= (cat == 1)).all()  # book = category 1
+
+
+def test_a_batch_is_shared_by_the_episodes_each_cell_still_needs():
+    """cell_weights against hand-computed numbers: an untried phone cell missing 100 + 100
+    counts 2 episodes a record (200); a bowl with 9 successes and 89 failures in 98 tries is
+    missing 91 successes at (98 + 2) / (9 + 1) = 10 episodes each (910), more than its 11
+    failures need; a full cell needs none."""
+    cfg = CollectConfig(task="grasp", categories=("phone", "bowl", "mug"), scenes=("edge",), successes=300,
+                        failures=300)
+    q = Quotas(cfg, ("phone", "bowl", "mug"))
+    counts = q.empty()
+    _cell(counts, "bowl/edge", 98, {"success": 9, "failure": 89}, {"success": 9, "failure": 89})
+    _cell(counts, "mug/edge", 300, {"success": 120, "failure": 170}, {"success": 100, "failure": 100})
+    np.testing.assert_allclose(cell_weights(q, counts), np.array([200, 910, 0]) / 1110)
+
+
+def test_a_batch_spreads_over_the_cells_of_every_scene(tmp_path):
+    """Two scenes in one program: the first batch already holds records of both, each placed at
+    its own scene's feature (edge: feature 0; wall: feature 1)."""
+    cfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"),
+                        batch=8, successes=4, failures=4, max_batches=3, progress=False, out=tmp_path / "mix")
+    counts = collect(cfg)
+    ds = open_dataset(cfg.out)
+    scene = ds["scene"]
+    assert set(scene[ds["batch"] == 0]) == {0, 1}
+    np.testing.assert_array_equal(ds["feature"], scene)
+    assert counts["cells"] == {"phone/edge": {"record": 4}, "phone/wall": {"record": 4}}
 
 
 def test_cells_that_cannot_succeed_are_given_up_and_the_run_ends(grasp_run, tmp_path):

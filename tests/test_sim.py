@@ -213,6 +213,45 @@ def test_scenes_share_one_program_and_each_keeps_its_own_unsafe_geoms():
     np.testing.assert_allclose(ref.object_displacement, np.asarray(out_wall.object_displacement), atol=0.01)
 
 
+def test_a_batch_mixing_scenes_equals_each_scene_run_alone():
+    """SceneMix (the collector's batches): episodes alternating between the edge and the wall
+    scene get their own scene's placements and actions, physics and clouds, row for row the
+    same as a batch of that scene alone, from the one shared program (no new compile)."""
+    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.world import SceneMix, build_worlds, load_objects
+
+    cfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"))
+    worlds = build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",))
+    mix = SceneMix(worlds)
+    scene_ids, ids = np.arange(8) % 2, np.zeros(8, np.int32)
+    key = jax.random.key(3)
+    ep, feature = mix.sample(key, scene_ids, ids)
+    alone = {s: worlds[s].sample(key, jnp.asarray(ids)) for s in mix.scenes}
+    out = mix.simulate(ep, scene_ids)
+    traces = worlds["edge"].sim.traces["push"]
+    for i, s in enumerate(mix.scenes):
+        rows = scene_ids == i
+        ep_s, f_s = alone[s]
+        np.testing.assert_array_equal(np.asarray(f_s)[rows], feature[rows])
+        for a, b in zip(jax.tree_util.tree_leaves(ep_s), jax.tree_util.tree_leaves(ep)):
+            np.testing.assert_array_equal(np.asarray(a)[rows], np.asarray(b)[rows])
+        ref = worlds[s].simulate(ep_s)
+        for f in ("object_pos_before", "object_pos_after", "object_displacement"):
+            np.testing.assert_allclose(np.asarray(getattr(ref, f))[rows], np.asarray(getattr(out, f))[rows], atol=1e-4)
+        for f in ("invalid", "fell", "unsafe"):
+            np.testing.assert_array_equal(np.asarray(getattr(ref, f))[rows], np.asarray(getattr(out, f))[rows])
+    assert worlds["edge"].sim.traces["push"] == traces  # mixed and single-scene batches: one program
+    assert set(feature[scene_ids == 1]) == {1} and set(feature[scene_ids == 0]) == {0}  # the wall, the edge
+    # Clouds against a bank of both scenes equal each scene's own bank.
+    cams = mix.cameras(jax.random.key(4), out.object_pos_before)
+    view = dict(n_points=64, resolution=32)
+    mixed = mix.clouds(key, scene_ids, ids, out.object_pos_before, out.object_quat_before, cams, **view)
+    for i, s in enumerate(mix.scenes):
+        own = worlds[s].clouds(key, ids, out.object_pos_before, out.object_quat_before, cams, **view)
+        np.testing.assert_allclose(own[scene_ids == i].astype(np.float32), mixed[scene_ids == i].astype(np.float32),
+                                   atol=2e-3)
+
+
 def test_capped_contacts_of_8_box_objects_agree_with_uncapped_mujoco_c():
     """Bowls (7-8 boxes) in the slot scene: MJX keeps the deepest MAX_CONTACTS of its 248
     contact slots, MuJoCo C keeps every contact. Collector pushes give the same outcomes."""
