@@ -21,6 +21,7 @@ import dataclasses
 import hashlib
 import os
 import pathlib
+import re
 
 import mujoco
 import numpy as np
@@ -58,15 +59,26 @@ OBJECT_SOLREF = (0.008, 1.0)
 
 def physics_key() -> dict:
     """What the simulated physics depends on besides a collection's config: the scene XMLs
-    (timestep, solver, gains, geometry: a SHA-256 of their bytes), the object contact constants
-    and the primitives' configs. Stored in every dataset's config and compared on resume."""
+    (timestep, solver, gains, geometry: a SHA-256 of their text without comments, runs of
+    whitespace as one space and none beside a tag's brackets, so editing a comment or the
+    layout keeps the key), the object contact constants and the primitives' configs. Stored in
+    every dataset's config and compared on resume."""
     from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig
     digest = hashlib.sha256()
     for path in sorted(scenes_dir().glob("*.xml")):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+        digest.update(path.name.encode() + b"\0" + _xml_content(path.read_text()).encode())
     return {"scenes_xml_sha256": digest.hexdigest(), "object_friction": list(OBJECT_FRICTION),
             "object_solref": list(OBJECT_SOLREF), "push": dataclasses.asdict(PushConfig()),
             "grasp": dataclasses.asdict(GraspConfig()), "outcome": dataclasses.asdict(OutcomeConfig())}
+
+
+def _xml_content(text: str) -> str:
+    """MJCF text less what MuJoCo ignores: comments (regex: MuJoCo's parser accepts the "--"
+    inside comments that strict XML parsers reject) and layout whitespace."""
+    text = re.sub(r"<!--.*?-->", " ", text, flags=re.S)
+    text = re.sub(r"\s+", " ", text)
+    text = re.sub(r"\s*(/?>)\s*", r"\1", text)
+    return re.sub(r"\s*<\s*", "<", text).strip()
 
 
 def scenes_dir() -> pathlib.Path:

@@ -253,6 +253,24 @@ def test_a_dataset_of_other_physics_is_not_resumed(grasp_run, tmp_path, monkeypa
         collect(dataclasses.replace(TINY, out=out))
 
 
+def test_the_physics_key_ignores_comments_and_layout_of_the_scene_xmls(tmp_path, monkeypatch):
+    """A comment added and the indentation changed: the same physics, the same key; one
+    attribute changed (a friction): another key."""
+    from mjx_preafford.scene import physics_key
+    key = physics_key()
+    scenes = tmp_path / "scenes"
+    shutil.copytree(scenes_dir(), scenes)
+    monkeypatch.setenv("MJX_PREAFFORD_SCENES", str(scenes))
+    edge = scenes / "edge.xml"
+    text = edge.read_text()
+    edge.write_text("<!-- a note -->\n" + text.replace("\n  <", "\n\t\t<").replace("/>", "  />"))
+    assert edge.read_text() != text and physics_key() == key
+    common = scenes / "common.xml"
+    assert 'friction="0.5 0.005' in common.read_text()
+    common.write_text(common.read_text().replace('friction="0.5 0.005', 'friction="0.6 0.005', 1))
+    assert physics_key()["scenes_xml_sha256"] != key["scenes_xml_sha256"]
+
+
 def test_signature_zero_pads_objects_to_the_smallest_signature_that_fits_them_all():
     from mjx_preafford.world import build_worlds, load_objects
     for cats, boxes in ((("phone",), 1), (("phone", "laptop"), 4)):  # laptops have 2 parts
