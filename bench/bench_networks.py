@@ -189,7 +189,7 @@ def bench_torch(cfg, train, batch_np, steps, warmup):
     rows.append(dict(framework="torch", what="infer", median_ms=_median_ms(times),
                      compile_s=None, loss=None, peak_gib=peak, xla_temp_gib=None))
     name = torch.cuda.get_device_name(0) if device == "cuda" else "cpu"
-    del model, step, batch
+    model = step = batch = None  # drop the references (the closures above are done with them)
     if device == "cuda":
         torch.cuda.empty_cache()  # hand the memory back before JAX runs
     return rows, f"{device}:{name} (torch {torch.__version__})"
