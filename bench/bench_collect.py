@@ -84,7 +84,7 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
         row["target"] = "/".join(str(plan["targets"][name][lab]) for lab in quotas.target) if plan else None
         row["given_up"] = ",".join(plan["given_up"][name]) if plan and plan["given_up"][name] else None
         cells.append(row)
-    need = episodes_still_needed(quotas, final, cfg.batch) if plan else float("inf")
+    need = episodes_still_needed(quotas, final, cfg.batch)[0] if plan else float("inf")
     done = not stopped and bool(counts) and quotas.done(counts)
     row = dict(task=task, batch=cfg.batch, scenes=len(cfg.scenes), max_contacts=cfg.max_contacts,
                batches=len(stamps), first_batch_s=first, records=n, episodes=counts.get("episodes"),
@@ -106,11 +106,12 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     return row, cells
 
 
-def episodes_still_needed(quotas, counts: dict, batch: int, limit: int = 5_000_000) -> float:
+def episodes_still_needed(quotas, counts: dict, batch: int, limit: int = 5_000_000) -> tuple[float, dict]:
     """Episodes the collector would still run from `counts`, by its own rules (the batch's
     shares per cell, the plan's targets, give-ups and raised levels) with each cell's label
     rates per episode tried as measured so far, counted in expected (fractional) records.
-    A cell never tried is assumed to behave like the mean of the tried cells of its category."""
+    A cell never tried is assumed to behave like the mean of the tried cells of its category.
+    -> (episodes, the projected final counts)."""
     import copy
     counts = copy.deepcopy(counts)
     labels = list(quotas.target)
@@ -128,7 +129,7 @@ def episodes_still_needed(quotas, counts: dict, batch: int, limit: int = 5_000_0
     while episodes < limit:
         plan = quotas.plan(counts)
         if quotas.done(counts, plan):
-            return float(episodes)
+            return float(episodes), counts
         for name, share in zip(quotas.names, C.cell_weights(quotas, counts, plan)):
             n = batch * share
             counts["tried"][name] += n
@@ -138,7 +139,7 @@ def episodes_still_needed(quotas, counts: dict, batch: int, limit: int = 5_000_0
                 have = counts["cells"][name][lab]
                 counts["cells"][name][lab] = max(have, min(plan["targets"][name][lab], have + got))
         episodes += batch
-    return float("inf")
+    return float("inf"), counts
 
 
 def counts_from_rows(quotas, rows: list[dict]) -> dict:
@@ -168,10 +169,13 @@ def estimate_from(path: str) -> None:
         cfg = CollectConfig(task=task["task"], scenes=tuple(CollectConfig.scenes))
         quotas = C.Quotas(cfg, cfg.category_list())
         counts = counts_from_rows(quotas, [r for r in rows if r.get("task") == task["task"] and "cell" in r])
-        need = episodes_still_needed(quotas, counts, task["batch"])
+        need, end = episodes_still_needed(quotas, counts, task["batch"])
         t = task["wall_s"] + need / task["steady_episodes_per_s"]
         print(f"{task['task']}: {need:,.0f} more episodes at {task['steady_episodes_per_s']:.1f}/s -> "
-              f"time to quotas ~{t:.0f} s (estimated; measured wall so far {task['wall_s']:.0f} s)")
+              f"time to quotas ~{t:.0f} s (estimated; measured wall so far {task['wall_s']:.0f} s); "
+              f"{sum(end['tried'].values()):,.0f} episodes in all")
+        print_table([{"cell": k, **{lab: round(v) for lab, v in end["cells"][k].items()},
+                      "episodes": round(end["tried"][k])} for k in quotas.names], ["cell", *quotas.target, "episodes"])
 
 
 def main(argv=None):

@@ -86,8 +86,8 @@ class Quotas:
     can produce them. A raised level can be out of another cell's reach, which raises the level
     again; the plan is the fixed point of the two rules, re-made from the counts before every
     batch. It is greedy in time: a cell raised early may end above one capped later (in a replay
-    of measured rates, bowls ended at 900-1,300 successes, mugs at 560-1,070), but every cell
-    that can fill its share holds it. Short cells are reported (summary, manifest).
+    of measured rates, mug cells ended at 610-1,060 successes), but every cell that can fill its
+    share holds it. Short cells are reported (summary, manifest).
     """
 
     def __init__(self, cfg: CollectConfig, categories: tuple[str, ...]):
