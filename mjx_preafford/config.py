@@ -14,9 +14,10 @@ from typing import Literal
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.scene import MAX_CONTACTS
 
-# Version of collect.Quotas' balancing (which cell a batch serves, which records it keeps);
-# part of the dataset key, so a run never resumes into a dataset balanced by another rule.
-QUOTA_RULE = "water-filling levels over given-up cells (2026-12-15)"
+# Version of the collector's balancing (collect.cell_weights: how a batch is spread over the
+# cells; collect.Quotas: which records it keeps); part of the dataset key, so a run never
+# resumes into a dataset balanced by another rule.
+QUOTA_RULE = "mixed-scene batches by episodes needed; water-filling over given-up cells (2026-12-15)"
 
 
 @dataclasses.dataclass(frozen=True)
