@@ -373,9 +373,10 @@ def format_summary(counts: dict, quotas: Quotas, batches: int, max_batches: int)
                      + f"{'/'.join(str(plan['targets'][name][k]) for k in keys):>12s}{counts['tried'][name]:>10d}"
                      + "".join(f"  {lab} given up" for lab in plan["given_up"][name]))
     held = {lab: sum(c[lab] for c in counts["cells"].values()) for lab in keys}
-    lines.append(", ".join(f"{lab} {held[lab]:,} of {quotas.total[lab]:,}" for lab in keys)
-                 + f" (even share per cell {'/'.join(str(quotas.target[k]) for k in keys)}; cells raised above "
-                 "it make up what short cells leave missing)")
+    flags = {"success": "--successes", "failure": "--failures", "record": "--successes + --failures"}
+    lines.append("stored " + ", ".join(f"{lab} {held[lab]:,} (asked: {flags[lab]} {quotas.total[lab]:,})" for lab in keys)
+                 + f"; even share per cell {'/'.join(str(quotas.target[k]) for k in keys)} (rounded up); cells "
+                 "raised above it make up what short cells leave missing")
     lines.append(f"episodes {counts['episodes']}, invalid {counts['invalid']} (dropped), surplus {counts['surplus']} "
                  f"(cell already full), batches {batches}")
     given_up = quotas.short_cells(counts, plan)
