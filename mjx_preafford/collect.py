@@ -374,14 +374,16 @@ def format_summary(counts: dict, quotas: Quotas, batches: int, max_batches: int)
                      + "".join(f"  {lab} given up" for lab in plan["given_up"][name]))
     held = {lab: sum(c[lab] for c in counts["cells"].values()) for lab in keys}
     flags = {"success": "--successes", "failure": "--failures", "record": "--successes + --failures"}
-    lines.append("stored " + ", ".join(f"{lab} {held[lab]:,} (asked: {flags[lab]} {quotas.total[lab]:,})" for lab in keys)
+    asked = [f"{lab} {held[lab]:,} (asked: {flags[lab]} {quotas.total[lab]:,})" for lab in keys]
+    lines.append("stored " + ", ".join(asked)
                  + f"; even share per cell {'/'.join(str(quotas.target[k]) for k in keys)} (rounded up); cells "
                  "raised above it make up what short cells leave missing")
     lines.append(f"episodes {counts['episodes']}, invalid {counts['invalid']} (dropped), surplus {counts['surplus']} "
                  f"(cell already full), batches {batches}")
     given_up = quotas.short_cells(counts, plan)
     if given_up:
-        lines.append(f"{len(given_up)} cell(s) left short of a label's target: at the label rates seen there, filling it "
+        lines.append(f"{len(given_up)} cell(s) left short of a label's target: at the label rates seen there, "
+                     "filling it "
                      f"would take more than --cell-budget {quotas.cell_budget:g} x the even share "
                      f"({quotas.budget:,.0f} episodes per cell); the other cells' targets were raised to make up "
                      "the totals where they could; raise --cell-budget to insist")
