@@ -46,8 +46,8 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     stamps, live = [], {}  # batch end times; the collector's in-memory counts (per-cell tried / seen)
     orig_accept = C.accept
 
-    def accept(rec, quotas, counts, mix):  # stop cleanly at the time limit
-        keep = orig_accept(rec, quotas, counts, mix)
+    def accept(rec, quotas, counts, mix, plan=None):  # stop cleanly at the time limit
+        keep = orig_accept(rec, quotas, counts, mix, plan)
         live["counts"] = counts  # includes the batch a timeout leaves uncommitted
         stamps.append(time.perf_counter())
         if stamps[-1] > deadline:

@@ -197,20 +197,20 @@ def cell_weights(quotas: Quotas, counts: dict, plan: dict | None = None) -> np.n
     return need / need.sum() if need.sum() > 0 else np.full(len(need), 1 / len(need))
 
 
-def choose_batch(rng: np.random.Generator, mix: SceneMix, quotas: Quotas, counts: dict, batch: int):
+def choose_batch(rng: np.random.Generator, mix: SceneMix, quotas: Quotas, counts: dict, batch: int,
+                 plan: dict | None = None):
     """Host choice of the batch's episodes: cells drawn in proportion to `cell_weights`, an
     object of the cell's category for each. -> (scene ids (B,) into mix.scenes, object ids (B,))."""
-    cells = rng.choice(len(quotas.cells), size=batch, p=cell_weights(quotas, counts))
-    w = mix.first
-    scene_ids = np.array([mix.scenes.index(quotas.cells[j][1]) for j in cells], np.int32)
-    ids = np.array([rng.choice(w.objects_of[quotas.cells[j][0]]) for j in cells], np.int32)
-    return scene_ids, ids
+    cells = rng.choice(len(quotas.cells), size=batch, p=cell_weights(quotas, counts, plan))
+    scene_of_cell = np.array([mix.scenes.index(s) for _, s in quotas.cells], np.int32)
+    ids = np.array([rng.choice(mix.first.objects_of[quotas.cells[j][0]]) for j in cells], np.int32)
+    return scene_of_cell[cells], ids
 
 
-def accept(out: dict, quotas: Quotas, counts: dict, mix: SceneMix) -> np.ndarray:
+def accept(out: dict, quotas: Quotas, counts: dict, mix: SceneMix, plan: dict | None = None) -> np.ndarray:
     """Which episodes become records (in episode order), updating counts in place. The targets
     are the plan's at the batch's start (a function of the committed counts)."""
-    targets = quotas.plan(counts)["targets"]
+    targets = (plan or quotas.plan(counts))["targets"]
     keep = np.zeros(len(out["invalid"]), bool)
     counts["episodes"] += len(keep)
     w = mix.first
@@ -314,11 +314,14 @@ def collect(cfg: CollectConfig) -> dict:
         start, episodes0 = time.perf_counter(), counts["episodes"]
         b = state["next_batch"]
         w = mix.first
-        while not quotas.done(counts) and b < max_batches:
+        while b < max_batches:
+            plan = quotas.plan(counts)  # one per batch: its choice and its acceptance read the same targets
+            if quotas.done(counts, plan):
+                break
             rng = np.random.default_rng([cfg.seed, b])
-            scene_ids, ids = choose_batch(rng, mix, quotas, counts, cfg.batch)
+            scene_ids, ids = choose_batch(rng, mix, quotas, counts, cfg.batch, plan)
             rec = run_batch(mix, cfg, jax.random.fold_in(root, b), scene_ids, ids)
-            keep = accept(rec, quotas, counts, mix)
+            keep = accept(rec, quotas, counts, mix, plan)
             rec.update(batch=np.full(cfg.batch, b, np.int32), episode=np.arange(cfg.batch, dtype=np.int32),
                        category=np.array([categories.index(w.category_names[w.category_of[i]]) for i in ids], np.int8))
             if writer is not None:

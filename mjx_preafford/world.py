@@ -170,13 +170,18 @@ class SceneMix:
         """Placements and actions of objects ids (B,) in scenes scene_ids (B,) (indices into
         `scenes`). -> (Episodes with the objects' own ids, feature (B,)), host arrays."""
         scene_ids, ids = np.asarray(scene_ids), np.asarray(ids)
-        rows = np.arange(len(ids))
-        parts = [self.worlds[s].sample(key, jnp.asarray(ids)) if (scene_ids == i).any() else None
-                 for i, s in enumerate(self.scenes)]
-        filler = next(p for p in parts if p is not None)
-        stacked = jax.tree_util.tree_map(lambda *x: np.stack([np.asarray(v) for v in x]),
-                                         *[p if p is not None else filler for p in parts])
-        return jax.tree_util.tree_map(lambda x: x[scene_ids, rows], stacked)
+        out = None
+        for i, s in enumerate(self.scenes):
+            rows = scene_ids == i
+            if not rows.any():
+                continue
+            part = jax.tree_util.tree_map(np.array, self.worlds[s].sample(key, jnp.asarray(ids)))
+            if out is None:
+                out = part  # its rows of other scenes are overwritten below
+                continue
+            for o, p in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(part)):
+                o[rows] = p[rows]
+        return out
 
     def simulate(self, ep: Episodes, scene_ids: np.ndarray):
         """The task's primitive on episodes of several scenes (object ids the objects' own)."""
