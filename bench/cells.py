@@ -18,13 +18,15 @@ def add_cell_args(ap, episodes: int, instances: int) -> None:
     ap.add_argument("--scenes", nargs="+", default=list(CollectConfig.scenes))
     ap.add_argument("--instances", type=int, default=instances)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--grasp-pinch", type=float, default=CollectConfig.grasp_pinch,
+                    help="share of hard objects' grasps drawn as rim pinches (CollectConfig.grasp_pinch)")
     ap.add_argument("--json", default=None)
 
 
 def cell_worlds(args) -> tuple[CollectConfig, tuple[str, ...], dict]:
     """-> (the collector config of the flags, its categories, its worlds per scene)."""
     cfg = CollectConfig(task=args.task, scenes=tuple(args.scenes), instances=args.instances,
-                        categories=tuple(args.categories or ()))
+                        categories=tuple(args.categories or ()), grasp_pinch=args.grasp_pinch)
     cats = cfg.category_list()
     return cfg, cats, build_worlds(cfg, load_objects(cfg, cats), cats)
 

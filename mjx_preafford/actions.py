@@ -9,6 +9,16 @@ grasp (6,): a surface point p2 whose normal is not facing down into the table (n
   and its rising part (a_z > 0.2), where the gripper would start inside the object or the
   table (invalid episodes), and a uniform finger-opening direction about it;
   returned as (p2, yaw, pitch, roll).
+  Rim pinches: a flat (hard-to-grasp) object can only be held by closing the fingers across
+  its thickness where it sticks out over an edge, out of a slot or off a wall, and uniform
+  grasps almost never do that (0-2 successes in 256 per cell, BENCHMARKS.md). So a share
+  `pinch` of such an object's grasps (as the original collection code biased grasps of thin
+  categories toward edge points and a fixed finger axis) is drawn as a pinch: p2 on a rim face
+  (normal across the object's thin axis t), approach along the inward normal and fingers
+  opening along t, each perturbed by ~11 deg; of 32 such pinches the first whose open gripper
+  is clear of the object and the scenery at its start pose, and of the scenery where it
+  closes, is kept. Where none is (a phone lying flat in the middle of the table: the lower
+  finger would be in the table top), the uniform grasp is used instead.
 push (5,): a surface point p1 on a side (|n_z| < 0.7) and a displacement whose length is
   |N(0.12, 0.05)| clipped to [0.02, 0.30] m. 70 % of pushes go into the surface at p1 (the
   inward normal turned by up to +-45 deg); 30 % go toward the episode's feature with a Gaussian
@@ -35,6 +45,14 @@ TOWARD_FEATURE = 0.3
 APPROACH_MAX_TILT = 70.0  # deg between the approach and the inward normal
 APPROACH_MAX_RISE = 0.2  # largest upward component of the approach direction
 PUSH_LENGTH = (0.12, 0.05, 0.02, 0.30)  # mean, sd, min, max (m)
+CLEAR_MARGIN = 0.002  # m kept between a sampled gripper pose and the scenery
+GRASP_CANDIDATES = 32
+PINCH_RIM = 0.3  # a rim point's normal is this close to perpendicular to the thin axis (|n . t| <)
+PINCH_NOISE = 0.2  # sd of the Gaussian added to a pinch's unit approach and opening axes (~11 deg)
+# m kept between a pinch's gripper and the scenery: a pinch works close to it, and the object
+# (the grasp with it) still moves a few millimetres while it settles (median 8 mm in the slot).
+PINCH_CLEARANCE = 0.01
+PINCH_DEPTH = (0.005, 0.035)  # m: a pinch's p2 lies this far (uniform) inside the rim along the approach
 
 
 def _world(points, normals, pos, quat):
@@ -49,6 +67,8 @@ def _choice(key, weights):
 
 
 START_BACK = GraspConfig().standoff - GraspConfig().depth  # m: the grasp primitive's start TCP lies this far behind p2
+# A box far below the floor: the "object" of a clearance test that only asks about the scenery.
+_FAR_BOX = np.array([[0.0, 0.0, -10.0, 1.0, 0.0, 0.0, 0.0, 1e-3, 1e-3, 1e-3]], np.float32)
 _SIGNS = np.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sz in (-1.0, 1.0)], np.float32)
 
 
@@ -64,22 +84,40 @@ def boxes_overlap(ca, ra, ha, cb, rb, hb) -> jnp.ndarray:
     return ~jnp.any(separated)
 
 
-def gripper_is_clear(tcp, rot, gripper_boxes, boxes_world, table_top: float):
-    """Whether the gripper's boxes (G, 6: centre, half extents in its TCP frame) at TCP
-    position tcp (3,) and orientation rot (3, 3) overlap none of the object's boxes (K, 10,
-    world frame) and stay above the table top."""
+def _hits(tcp, rot, gripper_boxes, boxes_world):
+    """Whether any gripper box (G, 6: centre, half extents in its TCP frame) at TCP position
+    tcp (3,) and orientation rot (3, 3) overlaps any of boxes_world (K, 10, world frame)."""
     centres = tcp + gripper_boxes[:, :3] @ rot.T
     obj_rot = quat_to_mat(boxes_world[:, 3:7])
     hit = jax.vmap(lambda c, h: jax.vmap(lambda cb, rb, hb: boxes_overlap(c, rot, h, cb, rb, hb))(
         boxes_world[:, :3], obj_rot, boxes_world[:, 7:10]))(centres, gripper_boxes[:, 3:])
+    return jnp.any(hit)
+
+
+def inflate(boxes, margin: float):
+    """Boxes (K, 10) with every half extent grown by margin (m)."""
+    return jnp.asarray(boxes).at[:, 7:10].add(margin)
+
+
+def gripper_is_clear(tcp, rot, gripper_boxes, boxes_world, table_top: float, scenery=None,
+                     margin: float = CLEAR_MARGIN):
+    """Whether the gripper's boxes (G, 6: centre, half extents in its TCP frame) at TCP
+    position tcp (3,) and orientation rot (3, 3) overlap none of the object's boxes (K, 10,
+    world frame) and are clear of the scenery: of its boxes (E, 10, world frame) grown by
+    margin (m) when `scenery` is given, else above the table-top plane (by CLEAR_MARGIN)."""
+    clear = ~_hits(tcp, rot, gripper_boxes, boxes_world)
+    if scenery is not None:
+        return clear & ~_hits(tcp, rot, gripper_boxes, inflate(scenery, margin))
+    centres = tcp + gripper_boxes[:, :3] @ rot.T
     corners = centres[:, None, :] + (_SIGNS[None] * gripper_boxes[:, None, 3:]) @ rot.T
-    return ~jnp.any(hit) & jnp.all(corners[..., 2] > table_top + 0.002)
+    return clear & jnp.all(corners[..., 2] > table_top + CLEAR_MARGIN)
 
 
-def start_is_clear(p2, rot, boxes_world, table_top: float, back: float = START_BACK):
+def start_is_clear(p2, rot, boxes_world, table_top: float, back: float = START_BACK, scenery=None,
+                   margin: float = CLEAR_MARGIN):
     """Whether the open gripper at its grasp start pose (TCP back * approach behind p2) is clear
-    of the object's boxes (K, 10, world frame) and the table."""
-    return gripper_is_clear(p2 + rot[:, 2] * back, rot, GRIPPER_BOXES_OPEN, boxes_world, table_top)
+    of the object's boxes (K, 10, world frame) and the scenery (boxes (E, 10), else the table top)."""
+    return gripper_is_clear(p2 + rot[:, 2] * back, rot, GRIPPER_BOXES_OPEN, boxes_world, table_top, scenery, margin)
 
 
 def push_start_is_clear(action, boxes_world, table_top: float, cfg: PushConfig = PushConfig()):
@@ -99,34 +137,92 @@ def boxes_in_world(boxes, pos, quat):
 
 
 def sample_grasp(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: jnp.ndarray,
-                 quat: jnp.ndarray, boxes: jnp.ndarray | None = None, table_top: float = 0.75) -> jnp.ndarray:
+                 quat: jnp.ndarray, boxes: jnp.ndarray | None = None, table_top: float = 0.75, *,
+                 scenery: jnp.ndarray | None = None, thin_axis: jnp.ndarray | None = None,
+                 pinch: jnp.ndarray | float = 0.0) -> jnp.ndarray:
     """A grasp (6,) on an object with surface samples points/normals (M, 3), object frame,
     at pose (pos (3,), quat (4,)). boxes: (K, 10) its collision boxes (object frame), to prefer
-    start poses where the open gripper is clear of the object and the table."""
-    k_point, k_dir, k_open = jax.random.split(key, 3)
+    start poses where the open gripper is clear of the object and the scenery: its boxes
+    scenery (E, 10) world frame, else the table-top plane at table_top (m).
+    thin_axis: (3,) unit, object frame, the axis of a flat object's thickness; with it, a grasp
+    is a rim pinch with probability `pinch` (scalar in [0, 1]) where one is clear (module doc)."""
+    k_point, k_dir, k_open, k_mode, k_pinch = jax.random.split(key, 5)
     p, n = _world(points, normals, pos, quat)
-    i = _choice(k_point, (n[:, 2] > -0.3).astype(jnp.float32))
+    world_boxes = None if boxes is None else boxes_in_world(boxes, pos, quat)
+    i = jax.random.choice(k_point, p.shape[0], p=_probabilities(n[:, 2] > -0.3))
     p2, normal = p[i], n[i]
-    # Uniform in the hemisphere a . n < 0, by rejection among 32 candidates: also at most
+    # Uniform in the hemisphere a . n < 0, by rejection among GRASP_CANDIDATES: also at most
     # APPROACH_MAX_TILT from the normal (a grazing gripper starts inside the object) and not
     # rising more than APPROACH_MAX_RISE (a gripper from below starts inside the table); among
     # those, the first whose start pose is clear.
-    cands = jax.random.normal(k_dir, (32, 3))
+    cands = jax.random.normal(k_dir, (GRASP_CANDIDATES, 3))
     cands = cands / jnp.linalg.norm(cands, axis=1, keepdims=True)
     cands = jnp.where((cands @ normal < 0)[:, None], cands, -cands)
-    openings = jax.random.normal(k_open, (32, 3))
-    degenerate = jnp.abs(jnp.sum(openings * cands, 1)) > 0.99 * jnp.linalg.norm(openings, axis=1)
-    openings = jnp.where(degenerate[:, None], jnp.array([0.0, 1.0, 0.0]), openings)
-    rots = look_rotation(cands, openings)
-    ok = (cands @ normal < -jnp.cos(jnp.deg2rad(APPROACH_MAX_TILT))) & (cands[:, 2] < APPROACH_MAX_RISE)
-    if boxes is not None:
-        world_boxes = boxes_in_world(boxes, pos, quat)
-        clear = jax.vmap(lambda r: start_is_clear(p2, r, world_boxes, table_top))(rots)
+    rots = look_rotation(cands, _openings(k_open, cands))
+    ok = _in_cone(cands, normal[None])
+    if world_boxes is not None:
+        clear = jax.vmap(lambda r: start_is_clear(p2, r, world_boxes, table_top, scenery=scenery))(rots)
         ok = jnp.where(jnp.any(ok & clear), ok & clear, ok)
     pick = jnp.argmax(ok)
     down = look_rotation(jnp.array([0.0, 0.0, -1.0]), jnp.array([0.0, 1.0, 0.0]))
     rot = jnp.where(jnp.any(ok) & (jnp.linalg.norm(normal) > 0), rots[pick], down)
-    return jnp.concatenate([p2, mat_to_euler_zyx(rot)])
+    grasp = jnp.concatenate([p2, mat_to_euler_zyx(rot)])
+    if thin_axis is None:
+        return grasp
+    pinch_grasp, found = _pinch(k_pinch, p, n, quat_to_mat(quat) @ thin_axis, world_boxes, table_top, scenery)
+    use = (jax.random.uniform(k_mode) < pinch) & found
+    return jnp.where(use, pinch_grasp, grasp)
+
+
+def _probabilities(mask):
+    """Uniform probabilities over the True entries of mask (M,) (over all if none is)."""
+    w = jnp.where(jnp.any(mask), mask, True).astype(jnp.float32)
+    return w / jnp.sum(w)
+
+
+def _in_cone(approach, normal):
+    """Approach directions (C, 3) inside the sampling cone about the inward normals (C or 1, 3)."""
+    return (jnp.sum(approach * normal, -1) < -jnp.cos(jnp.deg2rad(APPROACH_MAX_TILT))) & \
+        (approach[:, 2] < APPROACH_MAX_RISE)
+
+
+def _openings(key, approach):
+    """Uniform finger-opening directions (C, 3) about approach directions (C, 3)."""
+    openings = jax.random.normal(key, approach.shape)
+    degenerate = jnp.abs(jnp.sum(openings * approach, 1)) > 0.99 * jnp.linalg.norm(openings, axis=1)
+    return jnp.where(degenerate[:, None], jnp.array([0.0, 1.0, 0.0]), openings)
+
+
+def _pinch(key, p, n, thin, world_boxes, table_top, scenery):
+    """The first of GRASP_CANDIDATES rim pinches (module doc) that is clear. p, n (M, 3) world
+    surface samples; thin (3,) world thin axis. -> (grasp (6,), whether one was clear)."""
+    k_point, k_app, k_open, k_depth = jax.random.split(key, 4)
+    rim = (jnp.abs(n @ thin) < PINCH_RIM) & (n[:, 2] > -0.3)
+    idx = jax.random.choice(k_point, p.shape[0], (GRASP_CANDIDATES,), p=_probabilities(rim))
+    pts, nrm = p[idx], n[idx]
+    app = -nrm + PINCH_NOISE * jax.random.normal(k_app, pts.shape)
+    app = app / jnp.maximum(jnp.linalg.norm(app, axis=1, keepdims=True), 1e-9)
+    opening = thin + PINCH_NOISE * jax.random.normal(k_open, pts.shape)
+    degenerate = jnp.abs(jnp.sum(opening * app, 1)) > 0.99 * jnp.linalg.norm(opening, axis=1)
+    rots = look_rotation(app, jnp.where(degenerate[:, None], jnp.array([0.0, 1.0, 0.0]), opening))
+    ok = rim[idx] & _in_cone(app, nrm)
+    # Deeper than the rim, so the pads hold a strip of the object, not its very border (a
+    # pinch at the border turns the object out of the grip): p2 moves in along the approach
+    # projected on the object's plane, so it stays as far from the faces as the rim point was.
+    inward = app - (app @ thin)[:, None] * thin
+    inward = inward / jnp.maximum(jnp.linalg.norm(inward, axis=1, keepdims=True), 1e-9)
+    pts = pts + inward * jax.random.uniform(k_depth, (GRASP_CANDIDATES, 1), minval=PINCH_DEPTH[0],
+                                            maxval=PINCH_DEPTH[1])
+    # The open gripper: clear of the object and the scenery where it starts, and of the
+    # scenery where it closes (a finger that would close inside the table is no pinch).
+    closing = pts + app * GraspConfig().depth
+    obj = _FAR_BOX if world_boxes is None else world_boxes
+    ok &= jax.vmap(lambda q, r: start_is_clear(q, r, obj, table_top, scenery=scenery, margin=PINCH_CLEARANCE))(
+        pts, rots)
+    ok &= jax.vmap(lambda c, r: gripper_is_clear(c, r, GRIPPER_BOXES_OPEN, _FAR_BOX, table_top, scenery,
+                                                 PINCH_CLEARANCE))(closing, rots)
+    pick = jnp.argmax(ok)
+    return jnp.concatenate([pts[pick], mat_to_euler_zyx(rots[pick])]), jnp.any(ok)
 
 
 def _turn(u, angle):

@@ -64,6 +64,11 @@ class CollectConfig:
     """Points per stored cloud."""
     camera_resolution: int = 448
     """Square image size of the virtual depth camera (pixels; fovy 35 deg)."""
+    grasp_pinch: float = 0.75
+    """Share of a hard-to-grasp object's grasps drawn as rim pinches (fingers closing across its
+    thickness at a rim point, where the gripper is clear of the scenery: actions.sample_grasp);
+    the rest, and every easy object's grasps, are uniform in the hemisphere above the surface
+    (the paper's rule). 0: uniform only, where flat objects almost never give a success."""
     cell_budget: float = 10.0
     """Episodes a (category, scene) cell may use, as a multiple of its even share of the quotas
     (successes + failures per cell). A cell's label is given up, short, once the label rates
@@ -109,6 +114,8 @@ class CollectConfig:
             raise PreAffordError(f"--coordinator {self.coordinator!r}: expected host:port or auto")
         if self.coordinator is None and self.num_processes > 1:
             raise PreAffordError(f"--num-processes {self.num_processes} needs --coordinator host:port")
+        if not 0.0 <= self.grasp_pinch <= 1.0:
+            raise PreAffordError(f"--grasp-pinch must lie in [0, 1], got {self.grasp_pinch}")
         if not self.cell_budget > 0:
             raise PreAffordError(f"--cell-budget must be > 0, got {self.cell_budget}")
         if self.max_contacts < 0:

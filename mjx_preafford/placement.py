@@ -10,8 +10,9 @@ hull vertices), so the boxes, not only the visual mesh, start clear of the table
 Two placement families, as in the paper's data collection (Sec. III-F):
   grasp: half the episodes "free" (flat, anywhere away from the features), half "upon or
     against" a feature: overhanging the edge (15-45 % of its length), flat or leaning against
-    the wall (tilted 15-40 deg), up the slope past its ridge (0-40 % overhang), tipped into the
-    slot (20-40 deg). The simulator lets each pose settle before acting.
+    the wall (lengthwise, tilted 40-65 deg: flatter leans slide down), up the slope past its ridge (0-40 % overhang), tipped into the
+    slot at its rest tilt (long axis across the slot +-30 deg, low end at the far wall,
+    underside on the near rim; 0-4 deg steeper). The simulator lets each pose settle before acting.
   pregrasp: flat, at a uniformly distributed gap (0-0.25 m) from the feature.
 In the multi scene each episode draws one of the four features.
 """
@@ -36,6 +37,11 @@ CLEARANCE = 5e-4  # m between the dropped object and the scenery
 # step's corner: with points ~3 cm apart and tilts up to 40 deg, a 2 cm margin covers it.
 STEP_MARGIN = 0.02
 GAP_MAX = 0.25  # m, largest pre-grasp gap from a feature
+# deg: a plate leaning on the wall with friction 0.5 at both ends slides flat below ~37 deg
+# (a ladder's limit, tan a >= (1 - mu^2) / (2 mu)); at the former 15-40 deg the sampled grasps
+# moved with the sliding object.
+WALL_LEAN = (40.0, 65.0)
+SLOT_FOOT = 5e-3  # m between a tipped object's low end and the slot's far wall
 
 
 class Pose(NamedTuple):
@@ -114,10 +120,11 @@ def _rot_y(a):
     return jnp.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def _drop(f: SceneFeatures, rot, points, xy):
-    """Position (3,) that rests the rotated points at horizontal offset xy on the scenery."""
+def _drop(f: SceneFeatures, rot, points, xy, margin: float = STEP_MARGIN):
+    """Position (3,) that rests the rotated points at horizontal offset xy on the scenery
+    (its steps widened by margin)."""
     local = points @ rot.T
-    h = scenery_height(f, local[:, :2] + xy, STEP_MARGIN)
+    h = scenery_height(f, local[:, :2] + xy, margin)
     z = jnp.max(h - local[:, 2]) + CLEARANCE
     return jnp.concatenate([xy, z[None]])
 
@@ -142,16 +149,56 @@ def _free_xy(key, f: SceneFeatures, lo, hi, margin=0.02):
     return jnp.array([_uniform(kx, x0, x1), _uniform(ky, y0, y1)])
 
 
+def _long_axis_angle(points):
+    """Angle (rad, about z) of the principal horizontal axis of points (P, 3)."""
+    c = points[:, :2] - points[:, :2].mean(axis=0)
+    cov = c.T @ c
+    return 0.5 * jnp.arctan2(2.0 * cov[0, 1], cov[0, 0] - cov[1, 1])
+
+
+def _aligned_yaw(key, points, direction: float, spread_deg: float):
+    """A yaw (rad) turning the object's long horizontal axis to `direction` (rad about z), give
+    or take a uniform spread_deg, either way round."""
+    k_spread, k_flip = jax.random.split(key)
+    return (direction - _long_axis_angle(points) + jnp.deg2rad(jax.random.uniform(k_spread, minval=-spread_deg,
+                                                                                 maxval=spread_deg))
+            + jnp.pi * (jax.random.uniform(k_flip) < 0.5))
+
+
+def _slot_tilt(f: SceneFeatures, thickness):
+    """The tilt (rad) at which a plate of this thickness (m) rests in the slot: the low end of
+    its underside on the slot's bottom, its upper face SLOT_FOOT from the far wall, its
+    underside on the near rim (a fixed point: the foot moves in by thickness x sin(tilt)).
+    A plate placed at another tilt pivots or slides into this one while it settles (at the
+    former 20-40 deg, 8.7 cm median motion, which moved the sampled grasp with it)."""
+    far, near, bottom = f.slot
+    tilt = jnp.arctan2(f.table_top - bottom, near - far - SLOT_FOOT)
+    for _ in range(4):
+        tilt = jnp.arctan2(f.table_top - bottom, jnp.maximum(near - far - SLOT_FOOT - thickness * jnp.sin(tilt), 0.02))
+    return jnp.clip(tilt, jnp.deg2rad(20.0), jnp.deg2rad(60.0))
+
+
 def _feature_pose(key, f: SceneFeatures, feature: str, points, yaw_rot, mode: str):
     """(rotation, xy) placing the object at `feature` for the "grasp" or "pregrasp" family."""
     k_tilt, k_frac, k_side, k_lean = jax.random.split(key, 4)
     if mode == "grasp" and feature == "wall":
+        k_lean, k_yaw = jax.random.split(k_lean)
         lean = jax.random.uniform(k_lean) < 0.5
-        rot = _rot_y(jnp.where(lean, jnp.deg2rad(jax.random.uniform(k_tilt, minval=15.0, maxval=40.0)), 0.0)) @ yaw_rot
+        # A leaning object leans lengthwise (long axis toward the wall +-15 deg), so a whole edge,
+        # not a corner, rests on the wall: on a corner half of them twisted and slid down.
+        yaw_rot = jnp.where(lean, _rot_z(_aligned_yaw(k_yaw, points, 0.0, 15.0)), yaw_rot)
+        rot = _rot_y(jnp.where(lean, jnp.deg2rad(jax.random.uniform(k_tilt, minval=WALL_LEAN[0], maxval=WALL_LEAN[1])), 0.0)) @ yaw_rot
     elif mode == "grasp" and feature == "slope":
         rot = _rot_x(f.slope[3]) @ yaw_rot
     elif mode == "grasp" and feature == "slot":
-        rot = _rot_x(jnp.deg2rad(jax.random.uniform(k_tilt, minval=20.0, maxval=40.0))) @ yaw_rot
+        # Long axis across the slot (+-30 deg), as a push into it tips objects: across it
+        # they fall in flat (half the tipped phones did, moving the sampled grasp by 2-6 cm).
+        yaw_rot = _rot_z(_aligned_yaw(k_lean, points, jnp.pi / 2, 30.0))
+        flat = points @ yaw_rot.T
+        # Up to 4 deg steeper than the rest tilt, never flatter: a flatter plate would start
+        # inside the near rim.
+        tilt = _slot_tilt(f, flat[:, 2].max() - flat[:, 2].min())
+        rot = _rot_x(tilt + jnp.deg2rad(jax.random.uniform(k_tilt, minval=0.0, maxval=4.0))) @ yaw_rot
     else:
         rot = yaw_rot
     local = points @ rot.T
@@ -172,7 +219,7 @@ def _feature_pose(key, f: SceneFeatures, feature: str, points, yaw_rot, mode: st
         x = _uniform(k_side, f.slope[4] - lo[0], f.slope[5] - hi[0])
         xy = jnp.array([x, y])
     else:  # slot
-        y = f.slot[0] + 5e-3 - lo[1] if mode == "grasp" else f.slot[1] + gap - lo[1]
+        y = f.slot[0] + SLOT_FOOT - lo[1] if mode == "grasp" else f.slot[1] + gap - lo[1]
         xy = jnp.array([side[0], y])
     return rot, xy
 
@@ -191,7 +238,10 @@ def sample_pose(key: jax.Array, f: SceneFeatures, points: jnp.ndarray, mode: str
     options = []
     for name in f.features:
         rot, xy = _feature_pose(k_pose, f, name, points, yaw_rot, mode)
-        options.append((rot, _drop(f, rot, points, xy)))
+        # The tipped slot pose rests on the slot's bottom and rim by construction (_slot_tilt):
+        # widened steps would lift its low end onto the far rim's height, and it would fall.
+        margin = 0.0 if (mode == "grasp" and name == "slot") else STEP_MARGIN
+        options.append((rot, _drop(f, rot, points, xy, margin)))
     local = points @ yaw_rot.T
     free_pos = _drop(f, yaw_rot, points, _free_xy(k_free, f, local.min(axis=0), local.max(axis=0)))
     pick = jax.random.randint(k_pick, (), 0, len(options))

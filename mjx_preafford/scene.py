@@ -286,6 +286,8 @@ class SceneFeatures:
     edge_x: the table border on +x. wall: (face x, y min, y max, top z) or None.
     slope: (start y, ridge y, ridge z, angle rad, x min, x max) or None.
     slot: (far y, near y, bottom z) or None: the trench spans far < y < near.
+    boxes: the static scenery boxes (table parts, wall, slope), each (10,): centre (3,),
+      quaternion wxyz (4,), half extents (3,), world frame; what samplers keep a gripper clear of.
     """
 
     scene: str
@@ -296,6 +298,7 @@ class SceneFeatures:
     wall: tuple[float, float, float, float] | None
     slope: tuple[float, float, float, float, float, float] | None
     slot: tuple[float, float, float] | None
+    boxes: tuple[tuple[float, ...], ...] = ()
 
     @classmethod
     def from_model(cls, m: mujoco.MjModel, scene: str) -> "SceneFeatures":
@@ -320,8 +323,11 @@ class SceneFeatures:
             g = names["slot_bottom"]
             p, s = m.geom_pos[g], m.geom_size[g]
             slot = (float(p[1] - s[1]), float(p[1] + s[1]), float(p[2] + s[2]))
+        boxes = tuple(tuple(float(v) for v in (*m.geom_pos[g], *m.geom_quat[g], *m.geom_size[g]))
+                      for g in idx.env_geoms
+                      if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX and m.geom_pos[g][2] > PARKED_Z + 1.0)
         return cls(scene=scene, table_top=idx.table_top, table_x=idx.table_x, table_y=idx.table_y,
-                   edge_x=idx.table_x[1], wall=wall, slope=slope, slot=slot)
+                   edge_x=idx.table_x[1], wall=wall, slope=slope, slot=slot, boxes=boxes)
 
     @property
     def features(self) -> tuple[str, ...]:

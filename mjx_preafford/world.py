@@ -63,6 +63,12 @@ class World:
         self.boxes = jnp.asarray(np.stack([o.padded_boxes(k) for o in self.objects]), jnp.float32)
         self.surface_points = jnp.asarray(np.stack([s[0] for s in surf]))
         self.surface_normals = jnp.asarray(np.stack([s[1] for s in surf]))
+        # Rim pinches (actions.sample_grasp) for the flat, hard-to-grasp objects: their thin axis
+        # is the object-frame axis of their smallest extent (they rest on their large face).
+        self.thin_axes = jnp.asarray(np.eye(3, dtype=np.float32)[[int(np.argmin(o.extents)) for o in self.objects]])
+        self.pinch_share = jnp.asarray([self.grasp_pinch if o.difficulty == "hard" else 0.0 for o in self.objects],
+                                       jnp.float32)
+        self.scenery = jnp.asarray(np.array(self.features.boxes, np.float32).reshape(-1, 10))
         self.camera_config = CameraConfig()  # poses only; intrinsics are chosen per render
         self._banks: dict = {}
         self.sample = jax.jit(self._sample)
@@ -70,6 +76,7 @@ class World:
         self.mesh = Mesh(np.array(jax.local_devices()), ("batch",))
 
     sim_representation: str = "boxes"
+    grasp_pinch: float = 0.0  # share of a hard-to-grasp object's grasps drawn as rim pinches
 
     def _sample(self, key, ids):
         """Placements and actions for object ids (B,). -> (Episodes, feature (B,))."""
@@ -92,7 +99,8 @@ class World:
         """One collector grasp (6,) of object i at pose (pos (3,), quat (4,)): actions.sample_grasp
         on its surface samples."""
         return sample_grasp(key, self.surface_points[i], self.surface_normals[i], pos, quat, self.boxes[i],
-                            self.features.table_top)
+                            self.features.table_top, scenery=self.scenery, thin_axis=self.thin_axes[i],
+                            pinch=self.pinch_share[i])
 
     def grasp_actions(self, key, ids, pos, quat):
         """Collector grasps (B, 6) of objects ids (B,) at poses pos (B, 3), quat (B, 4)."""
@@ -215,7 +223,7 @@ def build_worlds(cfg: CollectConfig, objects: list[ObjectAsset], categories: tup
     scenes = tuple(cfg.scenes if scenes is None else scenes)
     sim_key = (scenes, tuple(o.name for o in objects), tuple(o.source for o in objects), cfg.representation,
                cfg.signature, jax.local_device_count(), cfg.max_contacts)
-    key = (*sim_key, cfg.task)
+    key = (*sim_key, cfg.task, cfg.grasp_pinch)
     if key in _CACHE:
         return _CACHE[key]
     if sim_key not in _SIMULATORS:
@@ -229,7 +237,7 @@ def build_worlds(cfg: CollectConfig, objects: list[ObjectAsset], categories: tup
         world = World(scene=s, objects=objects, sim=sim, features=SceneFeatures.from_model(models[s][0], s),
                       category_names=names, category_of=cat_of,
                       objects_of={c: np.flatnonzero(cat_of == j) for j, c in enumerate(names)}, task=cfg.task,
-                      sim_representation=cfg.representation)
+                      sim_representation=cfg.representation, grasp_pinch=cfg.grasp_pinch)
         world.models = models[s]
         worlds[s] = world
     _CACHE[key] = worlds

@@ -207,12 +207,12 @@ def test_a_batch_spreads_over_the_cells_of_every_scene(tmp_path):
 
 
 def test_cells_that_cannot_succeed_are_given_up_and_the_run_ends(grasp_run, tmp_path):
-    """Random grasps of flat phones and books on the edge table (TINY) practically never
-    succeed: with a budget of 1 x the quota both cells give up their success after the first
-    batch, which filled their failures, so the run ends (not at --max-batches), the summary and
-    manifest name them, and a rerun adds nothing."""
+    """Uniform random grasps (no rim pinches: the paper's rule) of flat phones and books on the
+    edge table (TINY) practically never succeed: with a budget of 1 x the quota both cells give
+    up their success after the first batch, which filled their failures, so the run ends (not
+    at --max-batches), the summary and manifest name them, and a rerun adds nothing."""
     out = tmp_path / "ds"
-    cfg = dataclasses.replace(TINY, out=out, cell_budget=1.0, max_batches=5)
+    cfg = dataclasses.replace(TINY, out=out, cell_budget=1.0, max_batches=5, grasp_pinch=0.0)
     counts = collect(cfg)
     ds = open_dataset(out)
     assert counts["episodes"] == 8 and ds.manifest["next_batch"] == 1
@@ -289,6 +289,7 @@ def test_signature_zero_pads_objects_to_the_smallest_signature_that_fits_them_al
     (["--shapenet-root", "/nonexistent/shapenet"], "does not exist"),
     (["--signature", "3"], "--signature must be 0 \\(automatic\\) or one of"),
     (["--max-contacts", "-1"], "--max-contacts must be >= 0"),
+    (["--grasp-pinch", "1.5"], "--grasp-pinch must lie in \\[0, 1\\], got 1.5"),
     (["--num-processes", "2"], "--num-processes 2 needs --coordinator host:port"),
     (["--coordinator", "node0"], "--coordinator 'node0': expected host:port or auto"),
     (["--coordinator", "node0:1234", "--num-processes", "2", "--process-id", "2"], "--process-id 2 must lie in"),

@@ -1,0 +1,164 @@
+"""Collector grasps and grasp placements: the scenery clearance check against hand-computed box
+overlaps, rim pinches of flat objects (geometry, and in MuJoCo C: an overhanging phone is
+pinched and lifted, a flat one never), and feature placements that rest where they are put.
+No MJX program is compiled here: physics runs in MuJoCo C (`sim.reference`)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_preafford.actions import GRASP_CANDIDATES, gripper_is_clear, sample_grasp
+from mjx_preafford.objects import make_object
+from mjx_preafford.pointcloud import sample_surface
+from mjx_preafford.scene import SceneFeatures, build_model
+from mjx_preafford.sim.kinematics import euler_zyx_to_mat, look_rotation
+from mjx_preafford.sim.primitives import GRIPPER_BOXES_OPEN
+
+TOP, EDGE = 0.75, 0.45  # edge scene: table top z, table border x (scenes_xml/edge.xml)
+
+
+@pytest.fixture(scope="module")
+def phone():
+    obj = make_object("phone", 0)
+    pts, nrm = sample_surface(obj.visual_vertices, obj.visual_faces, 512, seed=0)
+    scenery = jnp.asarray(np.array(SceneFeatures.from_model(build_model("edge", obj), "edge").boxes, np.float32))
+    return obj, jnp.asarray(pts), jnp.asarray(nrm), jnp.asarray(obj.padded_boxes(1), jnp.float32), scenery
+
+
+def _lower_pad_interval(tcp):
+    """Hand-computed: the lower open pad of a gripper approaching along -x with fingers opening
+    along z, as (x, y, z) intervals. Pad (gripper.xml): centre 41 mm along the opening axis and
+    27.5 mm back along the approach from the TCP; half extents 10 mm (local x = world y here),
+    6 mm (opening), 37.5 mm (approach)."""
+    c = np.array([tcp[0] + 0.0275, tcp[1], tcp[2] - 0.041])
+    h = np.array([0.0375, 0.010, 0.006])
+    return c - h, c + h
+
+
+@pytest.mark.parametrize("x", [0.52, 0.47, 0.455, 0.40])
+def test_scenery_clearance_matches_hand_computed_box_overlap(phone, x):
+    """A gripper whose lower pad hangs below the table top is clear beyond the table's border and
+    not above the table; the plane test it replaces rejected every such pose."""
+    *_, scenery = phone
+    tcp = np.array([x, 0.0, TOP + 0.004])
+    rot = look_rotation(jnp.array([-1.0, 0.0, 0.0]), jnp.array([0.0, 0.0, 1.0]))
+    lo, hi = _lower_pad_interval(tcp)
+    assert hi[2] < TOP  # the lower pad is below the table top in every case
+    # The table box (edge.xml) grown by the 2 mm margin, against the pad (axis-aligned here).
+    t_lo, t_hi = np.array([-0.452, -0.452, -0.002]), np.array([0.452, 0.452, TOP + 0.002])
+    expected_clear = bool(np.any(lo > t_hi) or np.any(hi < t_lo))
+    far = jnp.array([[0.0, 0.0, -10.0, 1.0, 0.0, 0.0, 0.0, 1e-3, 1e-3, 1e-3]])
+    got = bool(gripper_is_clear(jnp.asarray(tcp, jnp.float32), rot, GRIPPER_BOXES_OPEN, far, TOP, scenery))
+    assert got == expected_clear, (x, lo, hi)
+    assert expected_clear == (x > EDGE - 0.0275 + 0.0375 + 0.002)  # the pad's inner end clears the border
+    assert not bool(gripper_is_clear(jnp.asarray(tcp, jnp.float32), rot, GRIPPER_BOXES_OPEN, far, TOP))
+
+
+def _grasps(phone, pos, pinch, n=64, seed=0):
+    obj, pts, nrm, boxes, scenery = phone
+    fn = jax.jit(jax.vmap(lambda k: sample_grasp(k, pts, nrm, jnp.asarray(pos, jnp.float32),
+                                                 jnp.array([1.0, 0.0, 0.0, 0.0]), boxes, TOP,
+                                                 scenery=scenery, thin_axis=jnp.array([0.0, 0.0, 1.0]),
+                                                 pinch=pinch)))
+    return np.asarray(fn(jax.random.split(jax.random.key(seed), n)))
+
+
+def test_a_phone_overhanging_the_edge_gets_rim_pinches(phone):
+    """pinch = 1 on a phone 40 % over the border: every grasp closes across its thickness
+    (fingers open within ~40 deg of vertical, approach near horizontal), holds a strip of the
+    overhang (p2 past the border, inside the phone within half its thickness of a face) and
+    keeps the pads clear of the table."""
+    obj = phone[0]
+    L, W, T = obj.extents
+    pos = [EDGE - L / 2 + 0.4 * L, 0.0, TOP + 5e-4]
+    g = _grasps(phone, pos, 1.0)
+    rot = np.asarray(jax.vmap(euler_zyx_to_mat)(jnp.asarray(g[:, 3:])))
+    approach, opening = -rot[:, :, 2], rot[:, :, 1]
+    assert (np.abs(opening[:, 2]) > np.cos(np.deg2rad(40))).all(), opening
+    assert (np.abs(approach[:, 2]) < 0.6).all()
+    p2 = g[:, :3] - np.array(pos)  # phone frame (identity rotation)
+    assert (g[:, 0] > EDGE).mean() > 0.9
+    assert (p2[:, 2] > -1e-4).all() and (p2[:, 2] < T + 1e-4).all()
+    assert (np.abs(p2[:, 0]) <= L / 2 + 1e-4).all() and (np.abs(p2[:, 1]) <= W / 2 + 1e-4).all()
+
+
+def test_no_pinch_where_the_fingers_would_be_in_the_table(phone):
+    """A phone flat in the middle of the table: no pinch is clear (the lower finger would be in
+    the table top), so pinch = 1 gives exactly the uniform grasps of the same keys."""
+    pos = [0.0, 0.0, TOP + 5e-4]
+    np.testing.assert_array_equal(_grasps(phone, pos, 1.0), _grasps(phone, pos, 0.0))
+
+
+def test_pinch_share_is_the_probability_of_a_pinch(phone):
+    """Where a pinch is always clear, pinch = 0.5 makes about half the grasps pinches, and the
+    rest are the uniform grasps of the same keys."""
+    obj = phone[0]
+    L = obj.extents[0]
+    pos = [EDGE - L / 2 + 0.4 * L, 0.0, TOP + 5e-4]
+    n = 256
+    half, none, full = (_grasps(phone, pos, s, n=n, seed=3) for s in (0.5, 0.0, 1.0))
+    is_pinch = np.all(half == full, axis=1)
+    assert (is_pinch | np.all(half == none, axis=1)).all()
+    assert abs(is_pinch.mean() - 0.5) < 4 * np.sqrt(0.25 / n)
+    assert GRASP_CANDIDATES == 32
+
+
+@pytest.fixture(scope="module")
+def flat_worlds():
+    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.world import build_worlds, load_objects
+
+    cats = ("phone", "book")
+    out = {}
+    for pinch in (0.0, 1.0):
+        cfg = CollectConfig(task="grasp", categories=cats, instances=2, scenes=("edge", "wall", "slot"),
+                            grasp_pinch=pinch)
+        out[pinch] = build_worlds(cfg, load_objects(cfg, cats), cats)
+    return out
+
+
+def _collector_episodes(world, n, seed):
+    ids = jnp.asarray(np.arange(n) % len(world.objects), jnp.int32)
+    ep, feature = world.sample(jax.random.key(seed), ids)
+    return jax.tree_util.tree_map(np.asarray, ep), np.asarray(feature)
+
+
+def test_collector_pinches_lift_overhanging_phones_in_mujoco_c(flat_worlds):
+    """Edge scene, collector grasps of phones and books in MuJoCo C: with rim pinches a fair share
+    of the overhanging ones is lifted; with uniform grasps (the paper's rule) almost none; objects
+    lying flat away from the features are never lifted either way."""
+    from mjx_preafford.sim.reference import c_outcomes
+
+    rate = {}
+    for pinch, worlds in flat_worlds.items():
+        world = worlds["edge"]
+        ep, feature = _collector_episodes(world, 48, seed=5)
+        out = c_outcomes(world.sim, world.models, ep, "grasp")
+        success, invalid = np.asarray(out.success), np.asarray(out.invalid)
+        over, free = feature == 0, feature == -1
+        assert over.sum() >= 15 and free.sum() >= 15
+        assert not success[free].any()
+        assert invalid.mean() < 0.1
+        rate[pinch] = success[over].mean()
+    assert rate[1.0] >= 0.25 and rate[0.0] <= 0.1, rate
+
+
+@pytest.mark.parametrize("scene", ["wall", "slot"])
+def test_feature_placements_rest_where_they_are_put(flat_worlds, scene):
+    """Grasp placements leaning on the wall (40-65 deg) and tipped into the slot (its rest tilt,
+    long axis across it) hardly move while they settle in MuJoCo C, so the grasp sampled on them
+    is still where it was aimed; at 15-40 deg (wall) and 20-40 deg in any yaw (slot) the median
+    motion was 1.2 cm and 8.7 cm and up to 43 % of the slot's grasps started in the table."""
+    from mjx_preafford.sim.reference import c_outcomes
+
+    world = flat_worlds[1.0][scene]
+    ep, feature = _collector_episodes(world, 48, seed=6)
+    out = c_outcomes(world.sim, world.models, ep, "grasp")
+    at = feature >= 0
+    assert at.sum() >= 15
+    moved = np.linalg.norm(np.asarray(out.action)[:, :3] - ep.action[:, :3], axis=1)[at]
+    assert np.median(moved) < 0.01, np.sort(moved)
+    assert np.asarray(out.invalid)[at].mean() <= 0.15
