@@ -16,7 +16,8 @@ camera, then runs one METHOD:
 Table II: grasp success rate of each method per scene, for seen (training) and unseen (test)
 hard categories. Table IV (compatibility): the pre-grasp module in front of another grasp
 method, a geometric grasp sampler that knows nothing of the networks (actions.sample_grasp on
-the object's surface, as in data collection), with and without pre-grasping.
+the object's surface, as in data collection: rim pinches of flat objects where one is clear of
+the scenery), with and without pre-grasping.
 
 An episode any of whose rollouts is invalid (non-finite or runaway physics, initial
 penetration) is dropped and counted, never scored. Every stage is a jit-compiled program
