@@ -10,7 +10,8 @@ hull vertices), so the boxes, not only the visual mesh, start clear of the table
 Two placement families, as in the paper's data collection (Sec. III-F):
   grasp: half the episodes "free" (flat, anywhere away from the features), half "upon or
     against" a feature: overhanging the edge (15-45 % of its length), flat or leaning against
-    the wall (lengthwise, tilted 40-65 deg: flatter leans slide down), up the slope past its ridge (0-40 % overhang), tipped into the
+    the wall (lengthwise, tilted 50-70 deg: flatter leans slide down; top below the wall's),
+    up the slope past its ridge (0-40 % overhang), tipped into the
     slot at its rest tilt (long axis across the slot +-30 deg, low end at the far wall,
     underside on the near rim; 0-4 deg steeper). The simulator lets each pose settle before acting.
   pregrasp: flat, at a uniformly distributed gap (0-0.25 m) from the feature.
@@ -38,9 +39,11 @@ CLEARANCE = 5e-4  # m between the dropped object and the scenery
 STEP_MARGIN = 0.02
 GAP_MAX = 0.25  # m, largest pre-grasp gap from a feature
 # deg: a plate leaning on the wall with friction 0.5 at both ends slides flat below ~37 deg
-# (a ladder's limit, tan a >= (1 - mu^2) / (2 mu)); at the former 15-40 deg the sampled grasps
-# moved with the sliding object.
-WALL_LEAN = (40.0, 65.0)
+# (a ladder's limit, tan a >= (1 - mu^2) / (2 mu)); MuJoCo's soft contacts let leans of 40-47
+# deg still slide 2-9 cm while settling (49-65 deg: 0.2-2 cm). At the former 15-40 deg the
+# sampled grasps moved with the sliding object.
+WALL_LEAN = (50.0, 70.0)
+WALL_TOP_GAP = 0.01  # m a leaning object's top stays below the wall's top
 SLOT_FOOT = 5e-3  # m between a tipped object's low end and the slot's far wall
 
 
@@ -186,8 +189,15 @@ def _feature_pose(key, f: SceneFeatures, feature: str, points, yaw_rot, mode: st
         lean = jax.random.uniform(k_lean) < 0.5
         # A leaning object leans lengthwise (long axis toward the wall +-15 deg), so a whole edge,
         # not a corner, rests on the wall: on a corner half of them twisted and slid down.
-        yaw_rot = jnp.where(lean, _rot_z(_aligned_yaw(k_yaw, points, 0.0, 15.0)), yaw_rot)
-        rot = _rot_y(jnp.where(lean, jnp.deg2rad(jax.random.uniform(k_tilt, minval=WALL_LEAN[0], maxval=WALL_LEAN[1])), 0.0)) @ yaw_rot
+        aligned = _rot_z(_aligned_yaw(k_yaw, points, 0.0, 15.0))
+        # Its top must stay below the wall's top, or nothing holds it: objects too long to lean
+        # at WALL_LEAN[0] or steeper (keyboards) lie flat against the wall instead.
+        length = jnp.ptp((points @ aligned.T)[:, 0])
+        highest = jnp.arcsin(jnp.clip((f.wall[3] - f.table_top - WALL_TOP_GAP) / length, 0.0, 1.0))
+        low, high = jnp.deg2rad(WALL_LEAN[0]), jnp.minimum(jnp.deg2rad(WALL_LEAN[1]), highest)
+        lean = lean & (high >= low)
+        yaw_rot = jnp.where(lean, aligned, yaw_rot)
+        rot = _rot_y(jnp.where(lean, low + jax.random.uniform(k_tilt) * (high - low), 0.0)) @ yaw_rot
     elif mode == "grasp" and feature == "slope":
         rot = _rot_x(f.slope[3]) @ yaw_rot
     elif mode == "grasp" and feature == "slot":

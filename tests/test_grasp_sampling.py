@@ -148,7 +148,7 @@ def test_collector_pinches_lift_overhanging_phones_in_mujoco_c(flat_worlds):
 
 @pytest.mark.parametrize("scene", ["wall", "slot"])
 def test_feature_placements_rest_where_they_are_put(flat_worlds, scene):
-    """Grasp placements leaning on the wall (40-65 deg) and tipped into the slot (its rest tilt,
+    """Grasp placements leaning on the wall (50-70 deg) and tipped into the slot (its rest tilt,
     long axis across it) hardly move while they settle in MuJoCo C, so the grasp sampled on them
     is still where it was aimed; at 15-40 deg (wall) and 20-40 deg in any yaw (slot) the median
     motion was 1.2 cm and 8.7 cm and up to 43 % of the slot's grasps started in the table."""
@@ -162,3 +162,26 @@ def test_feature_placements_rest_where_they_are_put(flat_worlds, scene):
     moved = np.linalg.norm(np.asarray(out.action)[:, :3] - ep.action[:, :3], axis=1)[at]
     assert np.median(moved) < 0.01, np.sort(moved)
     assert np.asarray(out.invalid)[at].mean() <= 0.15
+
+
+@pytest.mark.parametrize("category, leans", [("phone", True), ("keyboard", False)])
+def test_wall_leans_stay_below_the_walls_top(category, leans):
+    """Grasp placements at the wall: flat, or leaning lengthwise at 50-70 deg with the top below
+    the wall's top (hand check on the placed collision points); a keyboard (~0.45 m) cannot lean
+    that steeply under a 0.20 m wall, so it always lies flat."""
+    from mjx_preafford.placement import WALL_LEAN, collision_points, sample_pose
+    from mjx_preafford.sim.kinematics import quat_to_mat
+
+    obj = make_object(category, 0)
+    f = SceneFeatures.from_model(build_model("wall", obj), "wall")
+    pts = jnp.asarray(collision_points(obj, "boxes"))
+    poses = jax.jit(jax.vmap(lambda k: sample_pose(k, f, pts, "grasp")))(jax.random.split(jax.random.key(4), 400))
+    at = np.asarray(poses.feature) == 1
+    rot = np.asarray(jax.vmap(quat_to_mat)(poses.quat))[at]
+    tilt = np.degrees(np.arccos(np.clip(rot[:, 2, 2], -1.0, 1.0)))
+    leaning = tilt > 1.0
+    assert at.sum() > 100
+    assert leaning.any() == leans
+    assert ((tilt[leaning] >= WALL_LEAN[0] - 0.1) & (tilt[leaning] <= WALL_LEAN[1] + 0.1)).all()
+    top = (np.asarray(pts) @ rot.transpose(0, 2, 1))[..., 2].max(axis=1) + np.asarray(poses.pos)[at, 2]
+    assert (top[leaning] < f.wall[3]).all()
