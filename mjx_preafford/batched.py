@@ -101,7 +101,11 @@ def stack_models(mj_models: list[mujoco.MjModel], names: list[str], impl: str = 
                              "(another box count, scene or representation): it needs its own ObjectBank")
     mj_models = _general_frames(mj_models)
     device = jax.local_devices()[0]  # MJX would pick jax.devices()[0]: process 0's in a multi-host run
-    mx = _unify_static([mjx.put_model(m, device=device, impl=impl) for m in mj_models])
+    # Each model is converted on the host's CPU backend and only the stacked leaves go to the
+    # device: putting 400 models (100 objects x 4 scenes) on the device one by one costs
+    # ~50,000 small transfers and dispatches (18 s of the grasp world's 25 s build on a 2-core CPU).
+    host = jax.devices("cpu")[0]
+    mx = _unify_static([mjx.put_model(m, device=host, impl=impl) for m in mj_models])
     leaves0, treedef0 = _leaves(mx[0])
     all_leaves = [leaves0]
     for name, m in zip(names[1:], mx[1:]):
@@ -114,10 +118,10 @@ def stack_models(mj_models: list[mujoco.MjModel], names: list[str], impl: str = 
     for i, leaf0 in enumerate(leaves0):
         values = [np.asarray(lv[i]) for lv in all_leaves]
         if all(np.array_equal(v, values[0]) for v in values[1:]):
-            stacked.append(leaf0)
+            stacked.append(jax.device_put(leaf0, device))
             axes.append(None)
         else:
-            stacked.append(jnp.asarray(np.stack(values)))
+            stacked.append(jax.device_put(np.stack(values), device))
             axes.append(0)
     model = jax.tree_util.tree_unflatten(treedef0, stacked)
     axes_tree = jax.tree_util.tree_unflatten(treedef0, axes)
