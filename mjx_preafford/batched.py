@@ -104,8 +104,8 @@ def stack_models(mj_models: list[mujoco.MjModel], names: list[str], impl: str = 
     # Each model is converted on the host's CPU backend and only the stacked leaves go to the
     # device: putting 400 models (100 objects x 4 scenes) on the device one by one costs
     # ~50,000 small transfers and dispatches (18 s of the grasp world's 25 s build on a 2-core CPU).
-    host = jax.devices("cpu")[0]
-    mx = _unify_static([mjx.put_model(m, device=host, impl=impl) for m in mj_models])
+    cpu = jax.local_devices(backend="cpu")[0]  # this process's own: jax.devices() spans all processes
+    mx = _unify_static([mjx.put_model(m, device=cpu, impl=impl) for m in mj_models])
     leaves0, treedef0 = _leaves(mx[0])
     all_leaves = [leaves0]
     for name, m in zip(names[1:], mx[1:]):
