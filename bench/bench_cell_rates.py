@@ -76,7 +76,7 @@ def main(argv=None):
     per_cell = ", ".join(f"{k} {v}" for k, v in quotas.target.items())
     print(f"\nshare per cell: {per_cell}. Replaying the collector's rules at these rates (batch {args.batch}): "
           f"{tried:,.0f} episodes to the default quotas" + ("" if need < float("inf") else " (not reached)")
-          + f"; stored: " + ", ".join(f"{lab} {sum(c[lab] for c in end['cells'].values()):,.0f}"
+          + "; stored: " + ", ".join(f"{lab} {sum(c[lab] for c in end['cells'].values()):,.0f}"
                                        for lab in quotas.target) + f". C time {c_s:.0f} s")
     write_json(args.json, info, rows + [dict(cell="total", replay_episodes=tried)])
 
