@@ -55,19 +55,16 @@ def main(argv=None):
             if quotas.labelled:
                 row.update(successes=k, success_rate=k / n if n else 0.0)
             row["episodes_to_share"] = _to_share(quotas, n / args.episodes, k / n if n else 0.0)
-            row.update(stored=0)
             rows.append(row)
             print(f"{row['cell']:22s} valid {row['valid']:.2f}"
                   + (f" success {row['success_rate']:.3f}" if quotas.labelled else "")
                   + f"  ({time.perf_counter() - t0:.0f} s)", flush=True)
     c_s = time.perf_counter() - t0
-    for r in rows:  # the replay reads counts of valid episodes
-        r["valid"] = round(r["valid"] * r["episodes"])
-    need, end = episodes_still_needed(quotas, counts_from_rows(quotas, rows), args.batch)
+    # The replay starts from nothing stored, with these rows' counts of valid episodes.
+    start = counts_from_rows(quotas, [dict(r, valid=round(r["valid"] * r["episodes"]), stored=0) for r in rows])
+    need, end = episodes_still_needed(quotas, start, args.batch)
     tried = sum(end["tried"].values())
     for r in rows:
-        r["valid"] = r["valid"] / r["episodes"]
-        r.pop("stored")
         r["replay_episodes"] = round(end["tried"][r["cell"]])
         r.update({f"replay_{lab}": round(v) for lab, v in end["cells"][r["cell"]].items()})
     cols = ["cell", "episodes", "valid"] + (["successes", "success_rate"] if quotas.labelled else []) + [

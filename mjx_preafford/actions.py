@@ -60,15 +60,14 @@ def _world(points, normals, pos, quat):
     return points @ rot.T + pos, normals @ rot.T
 
 
-def _choice(key, weights):
-    """Index drawn with probability proportional to non-negative weights (uniform if all zero)."""
+def _choice(key, weights, shape=()):
+    """Indices (shape) drawn with probability proportional to non-negative weights (M,) (uniform
+    if all are zero), with replacement."""
     w = jnp.where(jnp.sum(weights) > 0, weights, jnp.ones_like(weights))
-    return jax.random.choice(key, w.shape[0], p=w / jnp.sum(w))
+    return jax.random.choice(key, w.shape[0], shape, p=w / jnp.sum(w))
 
 
 START_BACK = GraspConfig().standoff - GraspConfig().depth  # m: the grasp primitive's start TCP lies this far behind p2
-# A box far below the floor: the "object" of a clearance test that only asks about the scenery.
-_FAR_BOX = np.array([[0.0, 0.0, -10.0, 1.0, 0.0, 0.0, 0.0, 1e-3, 1e-3, 1e-3]], np.float32)
 _SIGNS = np.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sz in (-1.0, 1.0)], np.float32)
 
 
@@ -103,9 +102,10 @@ def gripper_is_clear(tcp, rot, gripper_boxes, boxes_world, table_top: float, sce
                      margin: float = CLEAR_MARGIN):
     """Whether the gripper's boxes (G, 6: centre, half extents in its TCP frame) at TCP
     position tcp (3,) and orientation rot (3, 3) overlap none of the object's boxes (K, 10,
-    world frame) and are clear of the scenery: of its boxes (E, 10, world frame) grown by
-    margin (m) when `scenery` is given, else above the table-top plane (by CLEAR_MARGIN)."""
-    clear = ~_hits(tcp, rot, gripper_boxes, boxes_world)
+    world frame; None: not checked) and are clear of the scenery: of its boxes (E, 10, world
+    frame) grown by margin (m) when `scenery` is given, else above the table-top plane (by
+    CLEAR_MARGIN)."""
+    clear = jnp.array(True) if boxes_world is None else ~_hits(tcp, rot, gripper_boxes, boxes_world)
     if scenery is not None:
         return clear & ~_hits(tcp, rot, gripper_boxes, inflate(scenery, margin))
     centres = tcp + gripper_boxes[:, :3] @ rot.T
@@ -149,7 +149,7 @@ def sample_grasp(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos:
     k_point, k_dir, k_open, k_mode, k_pinch = jax.random.split(key, 5)
     p, n = _world(points, normals, pos, quat)
     world_boxes = None if boxes is None else boxes_in_world(boxes, pos, quat)
-    i = jax.random.choice(k_point, p.shape[0], p=_probabilities(n[:, 2] > -0.3))
+    i = _choice(k_point, (n[:, 2] > -0.3).astype(jnp.float32))
     p2, normal = p[i], n[i]
     # Uniform in the hemisphere a . n < 0, by rejection among GRASP_CANDIDATES: also at most
     # APPROACH_MAX_TILT from the normal (a grazing gripper starts inside the object) and not
@@ -174,12 +174,6 @@ def sample_grasp(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos:
     return jnp.where(use, pinch_grasp, grasp)
 
 
-def _probabilities(mask):
-    """Uniform probabilities over the True entries of mask (M,) (over all if none is)."""
-    w = jnp.where(jnp.any(mask), mask, True).astype(jnp.float32)
-    return w / jnp.sum(w)
-
-
 def _in_cone(approach, normal):
     """Approach directions (C, 3) inside the sampling cone about the inward normals (C or 1, 3)."""
     return (jnp.sum(approach * normal, -1) < -jnp.cos(jnp.deg2rad(APPROACH_MAX_TILT))) & \
@@ -188,7 +182,12 @@ def _in_cone(approach, normal):
 
 def _openings(key, approach):
     """Uniform finger-opening directions (C, 3) about approach directions (C, 3)."""
-    openings = jax.random.normal(key, approach.shape)
+    return _not_along(jax.random.normal(key, approach.shape), approach)
+
+
+def _not_along(openings, approach):
+    """Opening directions (C, 3), each replaced by +y where it (nearly) lies along its approach
+    direction (C, 3), which would leave the gripper's orientation undefined."""
     degenerate = jnp.abs(jnp.sum(openings * approach, 1)) > 0.99 * jnp.linalg.norm(openings, axis=1)
     return jnp.where(degenerate[:, None], jnp.array([0.0, 1.0, 0.0]), openings)
 
@@ -198,13 +197,11 @@ def _pinch(key, p, n, thin, world_boxes, table_top, scenery):
     surface samples; thin (3,) world thin axis. -> (grasp (6,), whether one was clear)."""
     k_point, k_app, k_open, k_depth = jax.random.split(key, 4)
     rim = (jnp.abs(n @ thin) < PINCH_RIM) & (n[:, 2] > -0.3)
-    idx = jax.random.choice(k_point, p.shape[0], (GRASP_CANDIDATES,), p=_probabilities(rim))
+    idx = _choice(k_point, rim.astype(jnp.float32), (GRASP_CANDIDATES,))
     pts, nrm = p[idx], n[idx]
     app = -nrm + PINCH_NOISE * jax.random.normal(k_app, pts.shape)
     app = app / jnp.maximum(jnp.linalg.norm(app, axis=1, keepdims=True), 1e-9)
-    opening = thin + PINCH_NOISE * jax.random.normal(k_open, pts.shape)
-    degenerate = jnp.abs(jnp.sum(opening * app, 1)) > 0.99 * jnp.linalg.norm(opening, axis=1)
-    rots = look_rotation(app, jnp.where(degenerate[:, None], jnp.array([0.0, 1.0, 0.0]), opening))
+    rots = look_rotation(app, _not_along(thin + PINCH_NOISE * jax.random.normal(k_open, pts.shape), app))
     ok = rim[idx] & _in_cone(app, nrm)
     # Deeper than the rim, so the pads hold a strip of the object, not its very border (a
     # pinch at the border turns the object out of the grip): p2 moves in along the approach
@@ -216,10 +213,9 @@ def _pinch(key, p, n, thin, world_boxes, table_top, scenery):
     # The open gripper: clear of the object and the scenery where it starts, and of the
     # scenery where it closes (a finger that would close inside the table is no pinch).
     closing = pts + app * GraspConfig().depth
-    obj = _FAR_BOX if world_boxes is None else world_boxes
-    ok &= jax.vmap(lambda q, r: start_is_clear(q, r, obj, table_top, scenery=scenery, margin=PINCH_CLEARANCE))(
-        pts, rots)
-    ok &= jax.vmap(lambda c, r: gripper_is_clear(c, r, GRIPPER_BOXES_OPEN, _FAR_BOX, table_top, scenery,
+    ok &= jax.vmap(lambda q, r: start_is_clear(q, r, world_boxes, table_top, scenery=scenery,
+                                               margin=PINCH_CLEARANCE))(pts, rots)
+    ok &= jax.vmap(lambda c, r: gripper_is_clear(c, r, GRIPPER_BOXES_OPEN, None, table_top, scenery,
                                                  PINCH_CLEARANCE))(closing, rots)
     pick = jnp.argmax(ok)
     return jnp.concatenate([pts[pick], mat_to_euler_zyx(rots[pick])]), jnp.any(ok)

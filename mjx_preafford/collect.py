@@ -386,8 +386,7 @@ def format_summary(counts: dict, quotas: Quotas, batches: int, max_batches: int)
     given_up = quotas.short_cells(counts, plan)
     if given_up:
         lines.append(f"{len(given_up)} cell(s) left short of a label's target: at the label rates seen there, "
-                     "filling it "
-                     f"would take more than --cell-budget {quotas.cell_budget:g} x the even share "
+                     f"filling it would take more than --cell-budget {quotas.cell_budget:g} x the even share "
                      f"({quotas.budget:,.0f} episodes per cell); the other cells' targets were raised to make up "
                      "the totals where they could; raise --cell-budget to insist")
     if not quotas.done(counts, plan):

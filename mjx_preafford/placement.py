@@ -11,9 +11,9 @@ Two placement families, as in the paper's data collection (Sec. III-F):
   grasp: half the episodes "free" (flat, anywhere away from the features), half "upon or
     against" a feature: overhanging the edge (15-45 % of its length), flat or leaning against
     the wall (lengthwise, tilted 50-70 deg: flatter leans slide down; top below the wall's),
-    up the slope past its ridge (0-40 % overhang), tipped into the
-    slot at its rest tilt (long axis across the slot +-30 deg, low end at the far wall,
-    underside on the near rim; 0-4 deg steeper). The simulator lets each pose settle before acting.
+    up the slope past its ridge (0-40 % overhang), tipped into the slot at its rest tilt (long
+    axis across the slot +-30 deg, low end at the far wall, underside on the near rim; 0-4 deg
+    steeper). The simulator lets each pose settle before acting.
   pregrasp: flat, at a uniformly distributed gap (0-0.25 m) from the feature.
 In the multi scene each episode draws one of the four features.
 """
@@ -182,7 +182,8 @@ def _slot_tilt(f: SceneFeatures, thickness):
 
 
 def _feature_pose(key, f: SceneFeatures, feature: str, points, yaw_rot, mode: str):
-    """(rotation, xy) placing the object at `feature` for the "grasp" or "pregrasp" family."""
+    """(rotation, xy, drop margin) placing the object at `feature` for the "grasp" or "pregrasp"
+    family; the margin widens the scenery's steps when the pose is dropped (`_drop`)."""
     k_tilt, k_frac, k_side, k_lean = jax.random.split(key, 4)
     if mode == "grasp" and feature == "wall":
         k_lean, k_yaw = jax.random.split(k_lean)
@@ -204,10 +205,9 @@ def _feature_pose(key, f: SceneFeatures, feature: str, points, yaw_rot, mode: st
         # Long axis across the slot (+-30 deg), as a push into it tips objects: across it
         # they fall in flat (half the tipped phones did, moving the sampled grasp by 2-6 cm).
         yaw_rot = _rot_z(_aligned_yaw(k_lean, points, jnp.pi / 2, 30.0))
-        flat = points @ yaw_rot.T
         # Up to 4 deg steeper than the rest tilt, never flatter: a flatter plate would start
         # inside the near rim.
-        tilt = _slot_tilt(f, flat[:, 2].max() - flat[:, 2].min())
+        tilt = _slot_tilt(f, jnp.ptp((points @ yaw_rot.T)[:, 2]))
         rot = _rot_x(tilt + jnp.deg2rad(jax.random.uniform(k_tilt, minval=0.0, maxval=4.0))) @ yaw_rot
     else:
         rot = yaw_rot
@@ -231,7 +231,11 @@ def _feature_pose(key, f: SceneFeatures, feature: str, points, yaw_rot, mode: st
     else:  # slot
         y = f.slot[0] + SLOT_FOOT - lo[1] if mode == "grasp" else f.slot[1] + gap - lo[1]
         xy = jnp.array([side[0], y])
-    return rot, xy
+        if mode == "grasp":
+            # The tipped pose rests on the slot's bottom and rim by construction (_slot_tilt):
+            # widened steps would lift its low end onto the far rim's height, and it would fall.
+            return rot, xy, 0.0
+    return rot, xy, STEP_MARGIN
 
 
 def sample_pose(key: jax.Array, f: SceneFeatures, points: jnp.ndarray, mode: str) -> Pose:
@@ -247,10 +251,7 @@ def sample_pose(key: jax.Array, f: SceneFeatures, points: jnp.ndarray, mode: str
     present = [FEATURES.index(n) for n in f.features]
     options = []
     for name in f.features:
-        rot, xy = _feature_pose(k_pose, f, name, points, yaw_rot, mode)
-        # The tipped slot pose rests on the slot's bottom and rim by construction (_slot_tilt):
-        # widened steps would lift its low end onto the far rim's height, and it would fall.
-        margin = 0.0 if (mode == "grasp" and name == "slot") else STEP_MARGIN
+        rot, xy, margin = _feature_pose(k_pose, f, name, points, yaw_rot, mode)
         options.append((rot, _drop(f, rot, points, xy, margin)))
     local = points @ yaw_rot.T
     free_pos = _drop(f, yaw_rot, points, _free_xy(k_free, f, local.min(axis=0), local.max(axis=0)))
