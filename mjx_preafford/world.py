@@ -78,22 +78,30 @@ class World:
     sim_representation: str = "boxes"
     grasp_pinch: float = 0.0  # share of a hard-to-grasp object's grasps drawn as rim pinches
 
+    @property
+    def mode(self) -> str:
+        """The placement family of the task (placement.sample_pose)."""
+        return "grasp" if self.task == "grasp" else "pregrasp"
+
     def _sample(self, key, ids):
         """Placements and actions for object ids (B,). -> (Episodes, feature (B,))."""
-        mode = "grasp" if self.task == "grasp" else "pregrasp"
-
         def one(k, i):
             k_pose, k_act = jax.random.split(k)
-            pose = sample_pose(k_pose, self.features, self.collision[i], mode)
-            if self.task == "grasp":
-                action = self._grasp_action(k_act, i, pose.pos, pose.quat)
-            else:
-                action = sample_push(k_act, self.surface_points[i], self.surface_normals[i], pose.pos, pose.quat,
-                                     pose.feature, self.boxes[i], self.features.table_top)
-            return pose, action
+            pose = sample_pose(k_pose, self.features, self.collision[i], self.mode)
+            return pose, self._action(k_act, i, pose, self.scenery, self.features.table_top)
 
         pose, action = jax.vmap(one)(jax.random.split(key, ids.shape[0]), ids)
         return Episodes(ids.astype(jnp.int32), pose.pos, pose.quat, action), pose.feature
+
+    def _action(self, key, i, pose, scenery, table_top):
+        """The task's action of object i at `pose`, kept clear of scenery boxes (E, 10) and the
+        table top at table_top (m): a grasp (6,) or a push (5,)."""
+        if self.task == "grasp":
+            return sample_grasp(key, self.surface_points[i], self.surface_normals[i], pose.pos, pose.quat,
+                                self.boxes[i], table_top, scenery=scenery, thin_axis=self.thin_axes[i],
+                                pinch=self.pinch_share[i])
+        return sample_push(key, self.surface_points[i], self.surface_normals[i], pose.pos, pose.quat, pose.feature,
+                           self.boxes[i], table_top)
 
     def _grasp_action(self, key, i, pos, quat):
         """One collector grasp (6,) of object i at pose (pos (3,), quat (4,)): actions.sample_grasp
@@ -159,11 +167,14 @@ class SceneMix:
     """The worlds of one shared program (`build_worlds`' dict, same objects and task) used as
     one: a batch's episodes may each be in another scene.
 
-    Each scene's sampler runs on the whole batch (fixed shapes: no program per mix) and every
-    episode keeps its own scene's placement and action; the physics is the shared program's,
-    with object ids moved into the shared bank; clouds render against a bank of all scenes.
-    So the host can spread a batch over every (category, scene) cell that still needs records,
-    instead of one scene per batch.
+    One jitted sampler serves every scene: each episode draws its placement in every scene
+    (cheap) and keeps its own scene's, then its action against its own scene's scenery boxes
+    (padded to one count), so the costly action sampling is traced and compiled once, not once
+    per scene, and runs once per episode. An episode gets the placement and action that its
+    scene's own `World.sample` gives it with the same key. The physics is the shared
+    program's, with object ids moved into the shared bank; clouds render against a bank of all
+    scenes. So the host can spread a batch over every (category, scene) cell that still needs
+    records, instead of one scene per batch.
     """
 
     def __init__(self, worlds: dict[str, World]):
@@ -173,23 +184,42 @@ class SceneMix:
         if any(w.sim.shared is not self.first.sim.shared for w in worlds.values()):
             raise PreAffordError(f"scenes {self.scenes} do not share one program (build them with build_worlds)")
         self.offsets = np.asarray(offsets, np.int32)
+        # The jitted sampler lives with the (cached) first world, so a later mix of the same
+        # worlds (another collection in this process) reuses its compiled program.
+        programs = self.first.__dict__.setdefault("_mix_samplers", {})
+        if self.scenes not in programs:
+            programs[self.scenes] = jax.jit(self._sample_mixed)
+        self._sampler = programs[self.scenes]
+
+    def _sample_mixed(self, key, scene_ids, ids):
+        """Placements and actions of objects ids (B,) in scenes scene_ids (B,). -> (Episodes,
+        feature (B,)); episode e uses key split(key, B)[e], as every World.sample does."""
+        worlds = list(self.worlds.values())
+        most = max(w.scenery.shape[0] for w in worlds)
+        # Padding boxes far below the floor: no gripper pose ever overlaps them.
+        pad = np.array([0.0, 0.0, -50.0, 1.0, 0.0, 0.0, 0.0, 1e-3, 1e-3, 1e-3], np.float32)
+        scenery = jnp.stack([jnp.concatenate([w.scenery, jnp.tile(pad, (most - w.scenery.shape[0], 1))])
+                             for w in worlds])
+        tops = {w.features.table_top for w in worlds}
+        # One table height for all scenes stays a constant, as in World.sample (same rounding).
+        table_top = tops.pop() if len(tops) == 1 else jnp.asarray([w.features.table_top for w in worlds])
+        first = self.first
+
+        def one(k, s, i):
+            k_pose, k_act = jax.random.split(k)
+            poses = [sample_pose(k_pose, w.features, w.collision[i], w.mode) for w in worlds]
+            pose = jax.tree_util.tree_map(lambda *v: jnp.stack(v)[s], *poses)
+            top = table_top if isinstance(table_top, float) else table_top[s]
+            return pose, first._action(k_act, i, pose, scenery[s], top)
+
+        pose, action = jax.vmap(one)(jax.random.split(key, ids.shape[0]), scene_ids, ids)
+        return Episodes(ids.astype(jnp.int32), pose.pos, pose.quat, action), pose.feature
 
     def sample(self, key, scene_ids: np.ndarray, ids: np.ndarray):
         """Placements and actions of objects ids (B,) in scenes scene_ids (B,) (indices into
         `scenes`). -> (Episodes with the objects' own ids, feature (B,)), host arrays."""
-        scene_ids, ids = np.asarray(scene_ids), np.asarray(ids)
-        out = None
-        for i, s in enumerate(self.scenes):
-            rows = scene_ids == i
-            if not rows.any():
-                continue
-            part = jax.tree_util.tree_map(np.array, self.worlds[s].sample(key, jnp.asarray(ids)))
-            if out is None:
-                out = part  # its rows of other scenes are overwritten below
-                continue
-            for o, p in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(part)):
-                o[rows] = p[rows]
-        return out
+        out = self._sampler(key, jnp.asarray(scene_ids, jnp.int32), jnp.asarray(ids, jnp.int32))
+        return jax.tree_util.tree_map(np.asarray, out)
 
     def simulate(self, ep: Episodes, scene_ids: np.ndarray):
         """The task's primitive on episodes of several scenes (object ids the objects' own)."""

@@ -185,3 +185,29 @@ def test_wall_leans_stay_below_the_walls_top(category, leans):
     assert ((tilt[leaning] >= WALL_LEAN[0] - 0.1) & (tilt[leaning] <= WALL_LEAN[1] + 0.1)).all()
     top = (np.asarray(pts) @ rot.transpose(0, 2, 1))[..., 2].max(axis=1) + np.asarray(poses.pos)[at, 2]
     assert (top[leaning] < f.wall[3]).all()
+
+
+def test_one_sampler_program_serves_every_scene(flat_worlds):
+    """The collector's SceneMix draws a batch mixing the edge, the wall and the slot (1, 2 and 3
+    scenery boxes, padded to one count) in one jitted program; every episode's placement and
+    action are bit for bit those its own scene's World.sample gives it with the same key. A
+    second mix of the same worlds, and another mix of scenes, reuse that one program."""
+    from mjx_preafford.world import SceneMix
+
+    mix = SceneMix(flat_worlds[1.0])
+    n = 48  # the batch the tests above sampled each world at: their programs are reused
+    ids = np.arange(n) % len(mix.first.objects)
+    scene_ids = (np.arange(n) // 2) % len(mix.scenes)
+    key = jax.random.key(5)
+    ep, feature = mix.sample(key, scene_ids, ids)
+    for i, s in enumerate(mix.scenes):
+        own, own_feature = mix.worlds[s].sample(key, jnp.asarray(ids, jnp.int32))
+        rows = scene_ids == i
+        np.testing.assert_array_equal(np.asarray(own_feature)[rows], feature[rows])
+        for a, b in zip(jax.tree_util.tree_leaves(own), jax.tree_util.tree_leaves(ep)):
+            np.testing.assert_array_equal(np.asarray(a)[rows], b[rows])
+        assert set(feature[rows]) <= {-1, ("edge", "wall", "slope", "slot").index(s)}
+    again = SceneMix(flat_worlds[1.0])
+    assert again._sampler is mix._sampler
+    again.sample(jax.random.key(6), np.zeros(n, np.int32), ids)  # another mix of scenes, same shapes
+    assert mix._sampler._cache_size() == 1
