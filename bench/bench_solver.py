@@ -32,7 +32,7 @@ from mjx_preafford.collect import Quotas  # noqa: E402
 from mjx_preafford.config import CollectConfig  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
-DEFAULT_SETTINGS = ["10,8,96", "5,8,96", "10,4,96", "5,4,96", "10,8,64", "5,4,64"]
+DEFAULT_SETTINGS = ["10,8,96", "5,4,96", "10,8,64", "5,4,64", "5,8,96", "10,4,96"]
 
 
 def _setting(text: str) -> tuple[int, int, int]:
