@@ -57,9 +57,12 @@ def main(argv=None):
     ap.add_argument("--task", choices=["grasp", "pregrasp"], default="grasp")
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--instances", type=int, default=CollectConfig.instances)
+    ap.add_argument("--precompile", type=int, default=0, metavar="THREADS",
+                    help="compile the sampler and the simulator ahead of the first batch in this many host "
+                         "threads (SceneMix.precompile); 0: each compiles at its first call")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
-    info = header(f"collector stages, {args.task}, batch {args.batch}")
+    info = header(f"collector stages, {args.task}, batch {args.batch}, precompile threads {args.precompile}")
     cfg = CollectConfig(task=args.task, batch=args.batch, instances=args.instances, progress=False).validate()
     cats = cfg.category_list()
     jax.monitoring.register_event_duration_secs_listener(_listen)
@@ -68,6 +71,10 @@ def main(argv=None):
     objects = _stage(rows, "load objects", load_objects, cfg, cats)
     mix = _stage(rows, "build worlds (models, put_model, stacking)",
                  lambda: SceneMix(build_worlds(cfg, objects, cats)))
+    if args.precompile:
+        seconds = _stage(rows, f"precompile sampler + simulator, {args.precompile} thread(s)", mix.precompile,
+                         cfg.batch, args.precompile)
+        print("precompile seconds per program:", seconds)
     quotas = C.Quotas(cfg, cats)
     counts = quotas.empty()
     rng = np.random.default_rng([0, 0])

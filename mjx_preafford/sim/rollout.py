@@ -173,6 +173,12 @@ class Simulator:
         """Grasp rollouts of a batch (leading axis B), one compiled program per batch shape."""
         return self.grasp_program(on_local_device(ep))
 
+    def compile(self, kind: str, ep: Episodes):
+        """Compiles (ahead of time) the program that `push` or `grasp` (kind) runs on batches like
+        ep, placed as those calls place it; their calls then reuse it. -> the jax Compiled."""
+        program = self.push_program if kind == "push" else self.grasp_program
+        return program.lower(on_local_device(ep)).compile()
+
     # ---- pure pieces ---------------------------------------------------------------------
     def ctrl(self, plan: prim.Plan, t: jnp.ndarray) -> jnp.ndarray:
         """Actuator targets (nu,) at time t (s)."""
