@@ -308,6 +308,7 @@ def collect(cfg: CollectConfig) -> dict:
         return counts
     try:  # the folder lock is released however the run ends (a notebook may retry)
         mix = SceneMix(build_worlds(cfg, objects, categories))
+        mix.precompile(cfg.batch)  # both programs at once, before the first batch needs them
         max_batches = cfg.max_batches or 20 * math.ceil((cfg.successes + cfg.failures) / cfg.batch) + 20
         root = jax.random.key(cfg.seed)
         bar = _progress(cfg, quotas, counts) if writer is not None else None

@@ -416,3 +416,24 @@ def test_importing_the_package_does_not_start_jax():
             "        assert not xla_bridge._backends, m.name\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_a_run_compiles_its_sampler_and_simulator_once(tmp_path):
+    """collect compiles the sampler and the simulator ahead of its first batch
+    (SceneMix.precompile) on inputs placed as the batches place theirs: no batch compiles
+    either again (a mismatch in placement or dtype would compile each a second time)."""
+    import jax
+
+    names: list[str] = []
+
+    def listen(event, duration, fun_name=None, **_):
+        if event == "/jax/core/compile/backend_compile_duration":
+            names.append(str(fun_name))
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:  # batch 6: a shape no other test uses, so both programs are compiled here
+        collect(dataclasses.replace(TINY, batch=6, max_batches=2, out=tmp_path / "ds"))
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    assert sum("_sample_mixed" in n for n in names) == 1, names
+    assert sum("_grasp_batch" in n for n in names) == 1, names
