@@ -2,11 +2,11 @@
 
 Builds the collector's mix of the four scenes (default categories of `--task`), draws one batch
 spread evenly over its (category, scene) cells, and for each setting (solver iterations,
-line-search iterations, MJX contact cap; the first is the collector's own) rebuilds the shared
-simulator with it and times the first call (trace + compile + run) and the run (median of
-`--repeats`). Labels (success or fell, invalid) are compared episode by episode with the
-first setting's, and MuJoCo C (all settings' reference: the first setting, every contact)
-replays `--c-episodes` of the batch for the agreement of each setting with it.
+line-search iterations, MJX contact cap; the default list starts with the collector's own)
+rebuilds the shared simulator with it and times the first call (trace + compile + run) and the
+run (median of `--repeats`). Labels (success or fell, invalid) and where the object ends (mm
+apart) are compared episode by episode with the first setting's, and MuJoCo C (under the first
+setting, every contact) replays `--c-episodes` of the batch for each setting's agreement with it.
 
   python bench/bench_solver.py --batch 16 --c-episodes 16 --settings 10,8,96 5,4,96   # CPU check
   python bench/bench_solver.py --batch 4096 --json out/solver.json
@@ -32,7 +32,7 @@ from mjx_preafford.collect import Quotas  # noqa: E402
 from mjx_preafford.config import CollectConfig  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
-DEFAULT_SETTINGS = ["10,8,96", "5,4,96", "10,8,64", "5,4,64", "5,8,96", "10,4,96"]
+DEFAULT_SETTINGS = ["5,4,96", "10,8,96", "5,4,64", "5,8,96", "10,4,96"]  # the collector's first
 
 
 def _setting(text: str) -> tuple[int, int, int]:
@@ -105,8 +105,9 @@ def main(argv=None):
             runs.append(time.perf_counter() - t)
         run_s = statistics.median(runs)
         lab, invalid = np.asarray(getattr(out, label)), np.asarray(out.invalid)
+        after = np.asarray(out.object_pos_after)
         if ref is None:
-            ref = (lab, invalid)
+            ref = (lab, invalid, after)
             n_c = min(args.c_episodes, args.batch)
             c_lab = []
             for i, s in enumerate(mix.scenes):  # each scene's episodes in its own MuJoCo C models
@@ -128,10 +129,13 @@ def main(argv=None):
                          build_s=build_s, first_call_s=first_s, run_s=run_s, episodes_s=args.batch / run_s,
                          invalid=float(invalid.mean()), **{f"{label}_rate": float(lab[~invalid].mean())},
                          agree_first=float((lab[both] == ref[0][both]).mean()) if both.any() else None,
+                         apart_mm_median=float(1e3 * np.median(np.linalg.norm(after - ref[2], axis=1)[both])),
+                         apart_mm_p90=float(1e3 * np.quantile(np.linalg.norm(after - ref[2], axis=1)[both], 0.9)),
                          agree_c=float(agree_c.mean()) if agree_c.size else None))
         print(rows[-1], flush=True)
     print_table(rows, ["iterations", "ls_iterations", "max_contacts", "batch", "build_s", "first_call_s", "run_s",
-                       "episodes_s", "invalid", f"{label}_rate", "agree_first", "agree_c"])
+                       "episodes_s", "invalid", f"{label}_rate", "agree_first", "apart_mm_median", "apart_mm_p90",
+                       "agree_c"])
     write_json(args.json, info, rows)
 
 

@@ -8,7 +8,9 @@
   iterations and line-search steps, since a batch runs until its slowest episode converges, and
   the Euler integrator with eulerdamp off (joint damping is then explicit; the gripper's gains
   in gripper.xml are chosen so that damping * dt / inertia stays below 0.8, inside the
-  explicit stability limit of 2 at dt = 4 ms).
+  explicit stability limit of 2 at dt = 4 ms). 5 iterations and 4 line-search steps (10 and 8
+  before): on 256 collector grasps MJX gave the same labels and invalid flags as at 10 / 8 in
+  every episode, and ran 1.7x faster on the CPU (bench/bench_solver.py, BENCHMARKS.md).
 
   Timestep 4 ms: in MuJoCo C, the same collector episodes at 4 ms (with the phases of
   sim/config.py) and at 2 ms (with the longer phases used before) got the same grasp label in
@@ -25,7 +27,7 @@
 -->
 <mujoco>
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.004" iterations="10" ls_iterations="8" integrator="Euler" cone="pyramidal"
+  <option timestep="0.004" iterations="5" ls_iterations="4" integrator="Euler" cone="pyramidal"
           solver="Newton" gravity="0 0 -9.81">
     <flag eulerdamp="disable"/>
   </option>
