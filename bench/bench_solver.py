@@ -129,12 +129,13 @@ def main(argv=None):
                          build_s=build_s, first_call_s=first_s, run_s=run_s, episodes_s=args.batch / run_s,
                          invalid=float(invalid.mean()), **{f"{label}_rate": float(lab[~invalid].mean())},
                          agree_first=float((lab[both] == ref[0][both]).mean()) if both.any() else None,
+                         invalid_agree_first=float((invalid == ref[1]).mean()),
                          apart_mm_median=float(1e3 * np.median(np.linalg.norm(after - ref[2], axis=1)[both])),
                          apart_mm_p90=float(1e3 * np.quantile(np.linalg.norm(after - ref[2], axis=1)[both], 0.9)),
                          agree_c=float(agree_c.mean()) if agree_c.size else None))
         print(rows[-1], flush=True)
     print_table(rows, ["iterations", "ls_iterations", "max_contacts", "batch", "build_s", "first_call_s", "run_s",
-                       "episodes_s", "invalid", f"{label}_rate", "agree_first", "apart_mm_median", "apart_mm_p90",
+                       "episodes_s", "invalid", f"{label}_rate", "agree_first", "invalid_agree_first", "apart_mm_median", "apart_mm_p90",
                        "agree_c"])
     write_json(args.json, info, rows)
 

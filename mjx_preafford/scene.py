@@ -35,10 +35,12 @@ REPRESENTATIONS = ("boxes", "hulls")
 SIGNATURES = (1, 4, 8)
 # MJX contacts sent to the constraint solver (`max_contact_points`; MuJoCo C ignores it). MJX
 # gives every candidate geom pair fixed slots (4 per box pair): an 8-box object in the slot
-# scene has 248, i.e. ~1000 pyramidal constraint rows, nearly all inactive. The deepest 96 are
+# scene has 248, i.e. ~1000 pyramidal constraint rows, nearly all inactive. The deepest 64 are
 # kept; the most ever active, counted in MuJoCo C over 192 collector episodes of 7-8-box objects
-# in all four scenes (at most 4 per geom pair, as MJX makes them), was 48. Halves CPU step time.
-MAX_CONTACTS = 96
+# in all four scenes (at most 4 per geom pair, as MJX makes them), was 48, and 256 collector
+# grasps of every cell ended in the same states at 64 as at 96 (bench/bench_solver.py). An
+# episode whose kept slots all penetrate is invalid (a contact may have been dropped).
+MAX_CONTACTS = 64
 
 GRIPPER_JOINTS = ("gripper_x", "gripper_y", "gripper_z", "gripper_yaw", "gripper_pitch", "gripper_roll")
 FINGER_JOINTS = ("finger_left", "finger_right")
