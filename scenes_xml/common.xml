@@ -9,8 +9,9 @@
   the Euler integrator with eulerdamp off (joint damping is then explicit; the gripper's gains
   in gripper.xml are chosen so that damping * dt / inertia stays below 0.8, inside the
   explicit stability limit of 2 at dt = 4 ms). 5 iterations and 4 line-search steps (10 and 8
-  before): on 256 collector grasps MJX gave the same labels and invalid flags as at 10 / 8 in
-  every episode, and ran 1.7x faster on the CPU (bench/bench_solver.py, BENCHMARKS.md).
+  before): on 256 collector grasps MJX gave the same invalid flag as at 10 / 8 in every
+  episode and the same label in every valid one, and ran 1.5x faster on the CPU
+  (bench/bench_solver.py, BENCHMARKS.md).
 
   Timestep 4 ms: in MuJoCo C, the same collector episodes at 4 ms (with the phases of
   sim/config.py) and at 2 ms (with the longer phases used before) got the same grasp label in
