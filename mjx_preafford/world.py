@@ -97,18 +97,19 @@ class World:
         """The task's action of object i at `pose`, kept clear of scenery boxes (E, 10) and the
         table top at table_top (m): a grasp (6,) or a push (5,)."""
         if self.task == "grasp":
-            return sample_grasp(key, self.surface_points[i], self.surface_normals[i], pose.pos, pose.quat,
-                                self.boxes[i], table_top, scenery=scenery, thin_axis=self.thin_axes[i],
-                                pinch=self.pinch_share[i])
+            return self._grasp(key, i, pose.pos, pose.quat, scenery, table_top)
         return sample_push(key, self.surface_points[i], self.surface_normals[i], pose.pos, pose.quat, pose.feature,
                            self.boxes[i], table_top)
 
-    def _grasp_action(self, key, i, pos, quat):
-        """One collector grasp (6,) of object i at pose (pos (3,), quat (4,)): actions.sample_grasp
-        on its surface samples."""
+    def _grasp(self, key, i, pos, quat, scenery, table_top):
+        """One collector grasp (6,) of object i at pose (pos (3,), quat (4,)), clear of scenery
+        boxes (E, 10): actions.sample_grasp on its surface samples (whatever the world's task)."""
         return sample_grasp(key, self.surface_points[i], self.surface_normals[i], pos, quat, self.boxes[i],
-                            self.features.table_top, scenery=self.scenery, thin_axis=self.thin_axes[i],
-                            pinch=self.pinch_share[i])
+                            table_top, scenery=scenery, thin_axis=self.thin_axes[i], pinch=self.pinch_share[i])
+
+    def _grasp_action(self, key, i, pos, quat):
+        """One collector grasp (6,) of object i at pose (pos (3,), quat (4,)) in this world's scene."""
+        return self._grasp(key, i, pos, quat, self.scenery, self.features.table_top)
 
     def grasp_actions(self, key, ids, pos, quat):
         """Collector grasps (B, 6) of objects ids (B,) at poses pos (B, 3), quat (B, 4)."""
@@ -222,10 +223,10 @@ class SceneMix:
         return jax.tree_util.tree_map(np.asarray, out)
 
     def precompile(self, batch: int, threads: int = 2) -> dict[str, float]:
-        """Compiles the sampler and the simulator for batches of `batch` episodes at once, each
-        in its own host thread (XLA compiles outside Python's lock), on inputs placed as
-        `sample` and `simulate` place theirs, so that the first batch finds both ready.
-        -> seconds each took, and "wall" for both."""
+        """Compiles the sampler and the simulator for batches of `batch` episodes, each in its
+        own host thread (they overlap where one XLA compile leaves host cores idle; on a 2-core
+        CPU they gain nothing), on inputs placed as `sample` and `simulate` place theirs, so
+        that the first batch finds both ready. -> seconds each took, and "wall" for both."""
         import concurrent.futures
         import time
 
