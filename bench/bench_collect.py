@@ -3,8 +3,9 @@
 Runs the real collector from cold (nothing compiled) into a temporary folder with the default
 categories and scenes until its quotas (default 10k successes + 30k failures) are met or
 `--time-limit` passes. Reports the wall time (compile included), the first batch's time
-(compile + one batch; all scenes share one program), the steady episodes/s of the later
-batches, and per (category, scene) cell the episodes tried and the success rate. When the time
+(compile of every program + one batch; all scenes share a program pair per box-signature group,
+or one for all objects with `--one-program`), the steady episodes/s of the later batches (of
+every group, as the run interleaves them), and per (category, scene) cell the episodes tried and the success rate. When the time
 limit stops the run first, the time to the target is estimated (marked so) from the measured
 steady rate and the episodes still needed: the collector's host rules (batch choice, targets,
 give-ups, raised levels) replayed from the run's counts with each cell's measured label rates
@@ -40,14 +41,15 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     out = tempfile.mkdtemp(prefix=f"bench_{task}_")
     cfg = CollectConfig(task=task, out=pathlib.Path(out), batch=args.batch, successes=args.successes,
                         failures=args.failures, scenes=tuple(args.scenes), instances=args.instances, progress=False,
-                        max_batches=args.max_batches, max_contacts=args.max_contacts)
+                        max_batches=args.max_batches, max_contacts=args.max_contacts,
+                        split_signatures=not args.one_program)
     t_start = time.perf_counter()
     deadline = t_start + args.time_limit
     stamps, live = [], {}  # batch end times; the collector's in-memory counts (per-cell tried / seen)
     orig_accept = C.accept
 
-    def accept(rec, quotas, counts, mix, plan=None):  # stop cleanly at the time limit
-        keep = orig_accept(rec, quotas, counts, mix, plan)
+    def accept(rec, quotas, counts, groups, plan=None):  # stop cleanly at the time limit
+        keep = orig_accept(rec, quotas, counts, groups, plan)
         live["counts"] = counts  # includes the batch a timeout leaves uncommitted
         stamps.append(time.perf_counter())
         if stamps[-1] > deadline:
@@ -86,7 +88,8 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
         cells.append(row)
     need = episodes_still_needed(quotas, final, cfg.batch)[0] if plan else float("inf")
     done = not stopped and bool(counts) and quotas.done(counts)
-    row = dict(task=task, batch=cfg.batch, scenes=len(cfg.scenes), max_contacts=cfg.max_contacts,
+    row = dict(task=task, programs="one" if args.one_program else "per signature", batch=cfg.batch,
+               scenes=len(cfg.scenes), max_contacts=cfg.max_contacts,
                batches=len(stamps), first_batch_s=first, records=n, episodes=counts.get("episodes"),
                invalid=counts.get("invalid"), wall_s=wall, steady_episodes_per_s=steady,
                time_to_target_s=wall if done else (wall + need / steady if steady else None), estimated=not done)
@@ -190,6 +193,8 @@ def main(argv=None):
     ap.add_argument("--max-contacts", type=int, default=CollectConfig.max_contacts)
     ap.add_argument("--time-limit", type=float, default=120.0, help="per task, seconds, compile included")
     ap.add_argument("--c-episodes", type=int, default=256)
+    ap.add_argument("--one-program", action="store_true",
+                    help="one program for all objects, padded to the largest signature (--no-split-signatures)")
     ap.add_argument("--smoke", action="store_true")
     ap.add_argument("--json", default=None)
     ap.add_argument("--estimate-from", default=None, help="a saved --json: re-derive the time to the quotas, run nothing")

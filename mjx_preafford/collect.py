@@ -4,7 +4,8 @@ Imperative shell around pure, jit-compiled pieces: placement and action sampling
 (`placement`, `actions`), batched rollouts (`sim.Simulator`), cameras and clouds
 (`camera`, `pointcloud`). The host spreads each batch over the (category, scene) cells in
 proportion to the episodes they still need (one batch mixes scenes: all scenes share one
-program, `world.SceneMix`), runs it, drops invalid episodes, keeps the records each cell still
+program, `world.SceneMix`; objects are grouped by box signature, one program pair per group and
+one group per batch, `groups`), runs it, drops invalid episodes, keeps the records each cell still
 needs, and commits them to a resumable zarr dataset (`dataset`).
 
   python -m mjx_preafford.collect --out runs/grasp                     # CPU: small batches
@@ -36,7 +37,8 @@ from mjx_preafford import cli, distributed
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.placement import FEATURES
 from mjx_preafford.stats import wilson
-from mjx_preafford.world import SceneMix, build_worlds, load_objects
+from mjx_preafford.groups import Group, Groups, signature_groups
+from mjx_preafford.world import load_objects
 
 GPU_BATCH, CPU_BATCH = 4096, 16
 
@@ -197,25 +199,27 @@ def cell_weights(quotas: Quotas, counts: dict, plan: dict | None = None) -> np.n
     return need / need.sum() if need.sum() > 0 else np.full(len(need), 1 / len(need))
 
 
-def choose_batch(rng: np.random.Generator, mix: SceneMix, quotas: Quotas, counts: dict, batch: int,
-                 plan: dict | None = None):
-    """Host choice of the batch's episodes: cells drawn in proportion to `cell_weights`, an
-    object of the cell's category for each. -> (scene ids (B,) into mix.scenes, object ids (B,))."""
-    cells = rng.choice(len(quotas.cells), size=batch, p=cell_weights(quotas, counts, plan))
-    scene_of_cell = np.array([mix.scenes.index(s) for _, s in quotas.cells], np.int32)
-    ids = np.array([rng.choice(mix.first.objects_of[quotas.cells[j][0]]) for j in cells], np.int32)
-    return scene_of_cell[cells], ids
+def choose_batch(rng: np.random.Generator, groups: Groups, quotas: Quotas, counts: dict, batch: int,
+                 plan: dict | None = None) -> tuple[int, np.ndarray, np.ndarray]:
+    """Host choice of the batch's episodes: the group that still needs the most (Groups.choose),
+    then cells drawn in proportion to their `cell_weights` within it, an object of the cell's
+    category in the group for each. -> (group g, scene ids (B,) into groups.scenes, collection
+    object ids (B,))."""
+    g, p = groups.choose(cell_weights(quotas, counts, plan), quotas.cells)
+    cells = rng.choice(len(quotas.cells), size=batch, p=p)
+    scene_of_cell = np.array([groups.scenes.index(s) for _, s in quotas.cells], np.int32)
+    ids = np.array([rng.choice(groups.objects_of(g, quotas.cells[j][0])) for j in cells], np.int32)
+    return g, scene_of_cell[cells], ids
 
 
-def accept(out: dict, quotas: Quotas, counts: dict, mix: SceneMix, plan: dict | None = None) -> np.ndarray:
+def accept(out: dict, quotas: Quotas, counts: dict, groups: Groups, plan: dict | None = None) -> np.ndarray:
     """Which episodes become records (in episode order), updating counts in place. The targets
     are the plan's at the batch's start (a function of the committed counts)."""
     targets = (plan or quotas.plan(counts))["targets"]
     keep = np.zeros(len(out["invalid"]), bool)
     counts["episodes"] += len(keep)
-    w = mix.first
     for e in range(len(keep)):
-        name = f"{w.category_names[w.category_of[out['object'][e]]]}/{mix.scenes[out['scene'][e]]}"
+        name = f"{groups.category_of[out['object'][e]]}/{groups.scenes[out['scene'][e]]}"
         counts["tried"][name] += 1
         if out["invalid"][e]:
             counts["invalid"] += 1
@@ -231,15 +235,17 @@ def accept(out: dict, quotas: Quotas, counts: dict, mix: SceneMix, plan: dict | 
     return keep
 
 
-def run_batch(mix: SceneMix, cfg: CollectConfig, key: jax.Array, scene_ids: np.ndarray, ids: np.ndarray) -> dict:
-    """Sample, simulate and (optionally) render one batch of objects ids (B,) in scenes
-    scene_ids (B,) (indices into mix.scenes). -> numpy columns, leading axis B."""
-    ep, feature = mix.sample(key, scene_ids, ids)
+def run_batch(group: Group, cfg: CollectConfig, key: jax.Array, scene_ids: np.ndarray, ids: np.ndarray) -> dict:
+    """Sample, simulate and (optionally) render one batch of collection object ids (B,), all of
+    `group`, in scenes scene_ids (B,) (indices into its mix's scenes). -> numpy columns, leading
+    axis B ("object": the collection ids)."""
+    mix, local = group.mix, group.local[ids]
+    ep, feature = mix.sample(key, scene_ids, local)
     out = mix.simulate(ep, scene_ids)
     k_cam = jax.random.fold_in(key, 1)
     cams = mix.cameras(k_cam, out.object_pos_before)
-    rec = {"object": ids, "scene": np.asarray(scene_ids, np.int8), "feature": np.asarray(feature),
-           "placed_pos": np.asarray(ep.object_pos),
+    rec = {"object": np.asarray(ids, np.int32), "scene": np.asarray(scene_ids, np.int8),
+           "feature": np.asarray(feature), "placed_pos": np.asarray(ep.object_pos),
            "placed_quat": np.asarray(ep.object_quat), "pos_before": np.asarray(out.object_pos_before),
            "quat_before": np.asarray(out.object_quat_before), "pos_after": np.asarray(out.object_pos_after),
            "quat_after": np.asarray(out.object_quat_after), "action": np.asarray(out.action),
@@ -255,12 +261,12 @@ def run_batch(mix: SceneMix, cfg: CollectConfig, key: jax.Array, scene_ids: np.n
         k_cloud = jax.random.fold_in(key, 2)
         view = dict(n_points=cfg.cloud_points, resolution=cfg.camera_resolution)
         if cfg.task == "grasp":
-            rec["cloud"] = mix.clouds(k_cloud, scene_ids, ids, out.object_pos_before, out.object_quat_before, cams,
+            rec["cloud"] = mix.clouds(k_cloud, scene_ids, local, out.object_pos_before, out.object_quat_before, cams,
                                       **view)
         else:
-            rec["cloud_before"] = mix.clouds(k_cloud, scene_ids, ids, out.object_pos_before, out.object_quat_before,
-                                             cams, **view)
-            rec["cloud_after"] = mix.clouds(k_cloud, scene_ids, ids, out.object_pos_after, out.object_quat_after,
+            rec["cloud_before"] = mix.clouds(k_cloud, scene_ids, local, out.object_pos_before,
+                                             out.object_quat_before, cams, **view)
+            rec["cloud_after"] = mix.clouds(k_cloud, scene_ids, local, out.object_pos_after, out.object_quat_after,
                                             cams, **view)
     return rec
 
@@ -286,6 +292,8 @@ def collect(cfg: CollectConfig) -> dict:
     objects = load_objects(cfg, categories)
     quotas = Quotas(cfg, categories)
     meta = {"objects": [{"name": o.name, "category": o.category, "source": o.source} for o in objects],
+            # The objects simulated together (one program each, groups.py): what a re-run needs.
+            "program_groups": [ids.tolist() for ids in signature_groups(cfg, objects)],
             "scenes": list(cfg.scenes), "categories": list(categories), "features": list(FEATURES),
             "device": str(jax.devices()[0]), "devices": n_dev, "processes": jax.process_count()}
     cols = columns(cfg)
@@ -307,24 +315,23 @@ def collect(cfg: CollectConfig) -> dict:
             writer.close()
         return counts
     try:  # the folder lock is released however the run ends (a notebook may retry)
-        mix = SceneMix(build_worlds(cfg, objects, categories))
-        mix.precompile(cfg.batch)  # both programs at once, before the first batch needs them
+        groups = Groups(cfg, objects, categories)
+        groups.precompile(cfg.batch)  # every program at once, before the first batch needs them
         max_batches = cfg.max_batches or 20 * math.ceil((cfg.successes + cfg.failures) / cfg.batch) + 20
         root = jax.random.key(cfg.seed)
         bar = _progress(cfg, quotas, counts) if writer is not None else None
         start, episodes0 = time.perf_counter(), counts["episodes"]
         b = state["next_batch"]
-        w = mix.first
         while b < max_batches:
             plan = quotas.plan(counts)  # one per batch: its choice and its acceptance read the same targets
             if quotas.done(counts, plan):
                 break
             rng = np.random.default_rng([cfg.seed, b])
-            scene_ids, ids = choose_batch(rng, mix, quotas, counts, cfg.batch, plan)
-            rec = run_batch(mix, cfg, jax.random.fold_in(root, b), scene_ids, ids)
-            keep = accept(rec, quotas, counts, mix, plan)
+            g, scene_ids, ids = choose_batch(rng, groups, quotas, counts, cfg.batch, plan)
+            rec = run_batch(groups.groups[g], cfg, jax.random.fold_in(root, b), scene_ids, ids)
+            keep = accept(rec, quotas, counts, groups, plan)
             rec.update(batch=np.full(cfg.batch, b, np.int32), episode=np.arange(cfg.batch, dtype=np.int32),
-                       category=np.array([categories.index(w.category_names[w.category_of[i]]) for i in ids], np.int8))
+                       category=np.array([categories.index(groups.category_of[i]) for i in ids], np.int8))
             if writer is not None:
                 writer.append(b, {k: v[keep] for k, v in rec.items() if k in cols}, counts)
             b += 1

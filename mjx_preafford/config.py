@@ -17,7 +17,8 @@ from mjx_preafford.scene import MAX_CONTACTS
 # Version of the collector's balancing (collect.cell_weights: how a batch is spread over the
 # cells; collect.Quotas: which records it keeps); part of the dataset key, so a run never
 # resumes into a dataset balanced by another rule.
-QUOTA_RULE = "mixed-scene batches by episodes needed; water-filling over given-up cells (2026-12-15)"
+QUOTA_RULE = ("mixed-scene batches by episodes needed, each of one box-signature group; water-filling over "
+              "given-up cells (2026-12-15)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,9 +53,15 @@ class CollectConfig:
     representation: Literal["boxes", "hulls"] = "boxes"
     """Collision geometry: "boxes" (every object of a scene in one program) or "hulls" (one program per object)."""
     signature: int = 0
-    """Boxes per object in "boxes" mode (1, 4 or 8; 0 = the smallest that fits every chosen
-    object): every object is padded to this many, so one program serves them all; objects with
-    more parts are an error. Cost grows with it (on a 2-core CPU 8-box pushes ran 4x slower than 1-box ones: BENCHMARKS.md)."""
+    """Boxes per object in "boxes" mode (1, 4 or 8): every object is padded to this many, so one
+    program serves them all; objects with more parts are an error. 0 = automatic: the smallest
+    that fits, per group of objects with --split-signatures, else for every chosen object. Cost
+    grows with it (on a 2-core CPU 8-box grasps ran 2.5x slower than 1-box ones: BENCHMARKS.md)."""
+    split_signatures: bool = True
+    """With --signature 0: one program pair (sampler, simulator) per box signature among the
+    objects (groups.py), each batch simulated by one group, so a phone is not simulated padded
+    to a mug's 8 boxes; it costs one more compile per extra signature. False: one program, every
+    object padded to the largest."""
     max_contacts: int = MAX_CONTACTS
     """MJX contacts sent to the solver per episode (the deepest ones; 0 = all candidate slots):
     see scene.MAX_CONTACTS. Keep it above the most contacts ever active (48 measured)."""

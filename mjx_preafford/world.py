@@ -222,14 +222,10 @@ class SceneMix:
         out = self._sampler(key, jnp.asarray(scene_ids, jnp.int32), jnp.asarray(ids, jnp.int32))
         return jax.tree_util.tree_map(np.asarray, out)
 
-    def precompile(self, batch: int, threads: int = 2) -> dict[str, float]:
-        """Compiles the sampler and the simulator for batches of `batch` episodes, each in its
-        own host thread (they overlap where one XLA compile leaves host cores idle; on a 2-core
-        CPU they gain nothing), on inputs placed as `sample` and `simulate` place theirs, so
-        that the first batch finds both ready. -> seconds each took, and "wall" for both."""
-        import concurrent.futures
-        import time
-
+    def compile_jobs(self, batch: int) -> dict:
+        """Callables that compile the sampler and the simulator for batches of `batch` episodes
+        on inputs placed as `sample` and `simulate` place theirs (jax then reuses the compiled
+        programs at those calls). -> {"sampler": f, "simulator": f}."""
         w, a = self.first, 6 if self.first.task == "grasp" else 5
         ids = jnp.asarray(np.zeros(batch, np.int32))
         key = jax.random.fold_in(jax.random.key(0), 0)
@@ -237,18 +233,8 @@ class SceneMix:
                       np.zeros((batch, a), np.float32))
         part = distributed.local_slice(batch)
         mine = w.shard(jax.tree_util.tree_map(lambda x: x[part], ep))
-        jobs = {"sampler": lambda: self._sampler.lower(key, ids, ids).compile(),
+        return {"sampler": lambda: self._sampler.lower(key, ids, ids).compile(),
                 "simulator": lambda: w.sim.shared.compile("grasp" if w.task == "grasp" else "push", mine)}
-
-        def timed(name):
-            t = time.perf_counter()
-            jobs[name]()
-            return time.perf_counter() - t
-
-        t = time.perf_counter()
-        with concurrent.futures.ThreadPoolExecutor(max(1, threads)) as pool:
-            seconds = dict(zip(jobs, pool.map(timed, jobs)))
-        return {**seconds, "wall": time.perf_counter() - t}
 
     def simulate(self, ep: Episodes, scene_ids: np.ndarray):
         """The task's primitive on episodes of several scenes (object ids the objects' own)."""

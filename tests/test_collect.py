@@ -158,9 +158,10 @@ def test_a_run_makes_up_a_given_up_cell_from_the_others(grasp_run, tmp_path, mon
     import mjx_preafford.collect as C
     real = C.run_batch
 
-    def labelled(mix, cfg, key, scene_ids, ids):
-        rec = real(mix, cfg, key, scene_ids, ids)
-        book = np.array([mix.first.category_names[mix.first.category_of[i]] == "book" for i in ids])
+    def labelled(group, cfg, key, scene_ids, ids):
+        rec = real(group, cfg, key, scene_ids, ids)
+        w = group.mix.first  # ids are the collection's, the group's objects are its own
+        book = np.array([w.category_names[w.category_of[group.local[i]]] == "book" for i in ids])
         rec["success"] = book & (np.arange(len(ids)) % 2 == 0)
         rec["invalid"] = np.zeros(len(ids), bool)
         return rec
@@ -418,11 +419,16 @@ def test_importing_the_package_does_not_start_jax():
     assert proc.returncode == 0, proc.stderr[-2000:]
 
 
-def test_a_run_compiles_its_sampler_and_simulator_once(tmp_path):
-    """collect compiles the sampler and the simulator ahead of its first batch
-    (SceneMix.precompile) on inputs placed as the batches place theirs: no batch compiles
-    either again (a mismatch in placement or dtype would compile each a second time)."""
+def test_each_signature_group_compiles_once_and_simulates_whole_batches_of_its_objects(tmp_path):
+    """With --signature 0 phones (1 box) and caps (7 parts: 8 boxes) get a program pair each
+    (groups.py). collect compiles every group's sampler and simulator ahead of its first batch
+    (Groups.precompile) on inputs placed as the batches place theirs, so no batch compiles one
+    again (a mismatch in placement or dtype would compile it a second time); every batch is
+    one group's; the records' object ids are the manifest's, of the right category."""
     import jax
+
+    from mjx_preafford.groups import Groups
+    from mjx_preafford.world import load_objects
 
     names: list[str] = []
 
@@ -430,10 +436,33 @@ def test_a_run_compiles_its_sampler_and_simulator_once(tmp_path):
         if event == "/jax/core/compile/backend_compile_duration":
             names.append(str(fun_name))
 
+    cfg = dataclasses.replace(TINY, categories=("phone", "cap"), signature=0, instances=2, batch=6, max_batches=4,
+                              out=tmp_path / "ds")
+    groups = Groups(cfg, load_objects(cfg, cfg.categories), cfg.categories)
+    assert [g.boxes for g in groups.groups] == [1, 8]
+    assert [groups.category_of[g.ids].tolist() for g in groups.groups] == [["phone", "phone"], ["cap", "cap"]]
     jax.monitoring.register_event_duration_secs_listener(listen)
-    try:  # batch 6: a shape no other test uses, so both programs are compiled here
-        collect(dataclasses.replace(TINY, batch=6, max_batches=2, out=tmp_path / "ds"))
+    try:  # batch 6: a shape no other test uses, so every program is compiled here
+        collect(cfg)
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
-    assert sum("_sample_mixed" in n for n in names) == 1, names
-    assert sum("_grasp_batch" in n for n in names) == 1, names
+    assert sum("_sample_mixed" in n for n in names) == 2, names
+    assert sum("_grasp_batch" in n for n in names) == 2, names
+    ds = open_dataset(cfg.out)
+    objects = ds.manifest["meta"]["objects"]
+    assert ds.manifest["meta"]["program_groups"] == [g.ids.tolist() for g in groups.groups]
+    cat = np.array(cfg.categories)[ds["category"]]
+    assert [objects[i]["category"] for i in ds["object"]] == cat.tolist()
+    per_batch = {b: set(cat[ds["batch"] == b]) for b in np.unique(ds["batch"])}
+    assert all(len(c) == 1 for c in per_batch.values()), per_batch
+    assert set().union(*per_batch.values()) == {"phone", "cap"}  # both groups got batches
+
+
+def test_one_program_pads_every_object_to_the_largest_signature():
+    from mjx_preafford.groups import Groups
+    from mjx_preafford.world import load_objects
+
+    for cfg in (dataclasses.replace(TINY, categories=("phone", "cap"), signature=0, split_signatures=False),
+                dataclasses.replace(TINY, categories=("phone", "cap"), signature=8)):
+        groups = Groups(cfg, load_objects(cfg, cfg.categories), cfg.categories)
+        assert [g.boxes for g in groups.groups] == [8]

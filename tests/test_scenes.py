@@ -148,6 +148,36 @@ def test_unknown_scene_is_a_clear_error():
         build_model("edge", make_object("phone", 0), "spheres")
 
 
+def test_an_object_padded_to_more_boxes_moves_exactly_as_unpadded_in_mujoco_c():
+    """The collector simulates each object at the smallest box signature that fits it
+    (groups.py), where one program for all would pad it to the largest: the padding boxes sit
+    inside the object and its mass and inertia are explicit, so a phone (1 box) and a laptop
+    (2 boxes, signature 4) pushed into the wall move the same at their own box count as padded
+    to 8."""
+    for obj, k in ((make_object("phone", 0), 1), (make_object("laptop", 1), 4)):
+        own = build_model("wall", obj, object_pos=(-0.1, 0.0))
+        padded = build_model("wall", obj, object_pos=(-0.1, 0.0), k=8)
+        idx_own, idx_pad = ModelIndex.from_model(own, "wall"), ModelIndex.from_model(padded, "wall")
+        assert len(idx_own.object_geoms) == k and len(idx_pad.object_geoms) == 8
+        assert padded.ngeom == own.ngeom + 8 - k
+        paths = []
+        for m, idx in ((own, idx_own), (padded, idx_pad)):
+            d = mujoco.MjData(m)
+            mujoco.mj_resetDataKeyframe(m, d, 0)
+            # Fingertips down beside the object, then 12 cm toward the wall (x = -0.30).
+            d.ctrl[idx.gripper_act[:3]] = (-0.1 + obj.extents[0] / 2 + 0.02, 0.0, 0.764)
+            path = []
+            for i in range(900):
+                if i == 400:
+                    d.ctrl[idx.gripper_act[0]] -= 0.15
+                mujoco.mj_step(m, d)
+                path.append(d.qpos.copy())
+            paths.append(np.array(path))
+        o = idx_own.object_qpos
+        assert paths[0][-1, o] - paths[0][0, o] < -0.03, obj.name  # it was pushed
+        np.testing.assert_allclose(paths[1], paths[0], atol=1e-9, err_msg=obj.name)
+
+
 def test_parked_padding_boxes_change_nothing_in_mujoco_c():
     """Scenes padded to a common box count (to share one MJX program) simulate exactly like the
     plain scene: the parked boxes sit below the floor and never touch anything."""
