@@ -160,7 +160,9 @@ PRESETS = {
     "default": CollectConfig(),
     # A few minutes on a 2-core CPU: two scenes, tiny counts, a small batch.
     # Hard-to-grasp cells rarely give successes at random, so the smoke run stops at its batch
-    # limit with a shortfall table rather than filling every cell.
+    # limit with a shortfall table rather than filling every cell. One program for all objects:
+    # for 6 batches of 16 the three signature groups' compiles cost more than they save (119 s
+    # against 45 s from cold on a 2-core CPU, 2026-12-15).
     "smoke": CollectConfig(batch=16, successes=8, failures=24, scenes=("edge", "wall"), instances=2,
-                           max_batches=6, out=pathlib.Path("runs/smoke")),
+                           max_batches=6, split_signatures=False, out=pathlib.Path("runs/smoke")),
 }
