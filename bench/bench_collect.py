@@ -213,7 +213,7 @@ def main(argv=None):
         print(row, flush=True)
     print_table(cells, ["task", "cell", "episodes", "valid", "stored", "success_rate", "target", "given_up"])
     print()
-    print_table(rows, ["task", "batch", "scenes", "max_contacts", "batches", "first_batch_s", "records", "episodes",
+    print_table(rows, ["task", "programs", "batch", "scenes", "max_contacts", "batches", "first_batch_s", "records", "episodes",
                        "invalid", "wall_s", "steady_episodes_per_s", "time_to_target_s", "estimated",
                        "c_episodes_per_s", "speedup", "c_time_same_episodes_s"])
     write_json(args.json, info, rows + cells)
