@@ -441,6 +441,11 @@ def test_each_signature_group_compiles_once_and_simulates_whole_batches_of_its_o
     groups = Groups(cfg, load_objects(cfg, cfg.categories), cfg.categories)
     assert [g.boxes for g in groups.groups] == [1, 8]
     assert [groups.category_of[g.ids].tolist() for g in groups.groups] == [["phone", "phone"], ["cap", "cap"]]
+    # Groups.choose by hand: the group whose cells still need the most; a tie goes to fewer boxes.
+    cells = [("phone", "edge"), ("cap", "edge")]
+    g, p = groups.choose(np.array([0.3, 0.7]), cells)
+    assert g == 1 and p.tolist() == [0.0, 1.0]
+    assert groups.choose(np.array([0.5, 0.5]), cells)[0] == 0
     jax.monitoring.register_event_duration_secs_listener(listen)
     try:  # batch 6: a shape no other test uses, so every program is compiled here
         collect(cfg)
