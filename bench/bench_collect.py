@@ -5,11 +5,11 @@ categories and scenes until its quotas (default 10k successes + 30k failures) ar
 `--time-limit` passes. Reports the wall time (compile included), the first batch's time
 (compile of every program + one batch; all scenes share a program pair per box-signature group,
 or one for all objects with `--one-program`), the steady episodes/s of the later batches (of
-every group, as the run interleaves them), and per (category, scene) cell the episodes tried and the success rate. When the time
-limit stops the run first, the time to the target is estimated (marked so) from the measured
-steady rate and the episodes still needed: the collector's host rules (batch choice, targets,
-give-ups, raised levels) replayed from the run's counts with each cell's measured label rates
-as expected outcomes, batch by batch.
+every group, as the run interleaves them), and per (category, scene) cell the episodes tried
+and the success rate. When the time limit stops the run first, the time to the target is
+estimated (marked so) from the measured steady rate and the episodes still needed: the
+collector's host rules (batch choice, targets, give-ups, raised levels) replayed from the run's
+counts with each cell's measured label rates as expected outcomes, batch by batch.
 MuJoCo C on all cores replays `--c-episodes` of the same kind of episodes for comparison, and
 the time C would take for the run's episodes is derived from that rate (physics alone).
 
@@ -213,8 +213,8 @@ def main(argv=None):
         print(row, flush=True)
     print_table(cells, ["task", "cell", "episodes", "valid", "stored", "success_rate", "target", "given_up"])
     print()
-    print_table(rows, ["task", "programs", "batch", "scenes", "max_contacts", "batches", "first_batch_s", "records", "episodes",
-                       "invalid", "wall_s", "steady_episodes_per_s", "time_to_target_s", "estimated",
+    print_table(rows, ["task", "programs", "batch", "scenes", "max_contacts", "batches", "first_batch_s", "records",
+                       "episodes", "invalid", "wall_s", "steady_episodes_per_s", "time_to_target_s", "estimated",
                        "c_episodes_per_s", "speedup", "c_time_same_episodes_s"])
     write_json(args.json, info, rows + cells)
 

@@ -4,10 +4,11 @@ Builds the collector's own worlds (default categories and scenes of `--task`) fr
 times, each on its own: loading the objects, building the worlds (models, `mjx.put_model`,
 stacking), then each group's jitted programs (one group per box signature, `groups.py`, or one
 for all objects with `--one-program`: the sampler of all scenes, the shared simulator, the
-cameras), each called twice on a batch of the group's objects: the first call's wall time with the tracing, lowering and XLA compile seconds
-JAX reports inside it (`jax.monitoring`), the second call's run alone. A second batch is then timed
-by the collector's steps (host batch choice, sampling, simulation, acceptance), so the share
-of host work in a steady batch shows. Compile figures are without the persistent cache.
+cameras), each called twice on a batch of the group's objects: the first call's wall time with
+the tracing, lowering and XLA compile seconds JAX reports inside it (`jax.monitoring`), the
+second call's run alone. A second batch is then timed by the collector's steps (host batch
+choice, sampling, simulation, acceptance), so the share of host work in a steady batch shows.
+Compile figures are without the persistent cache.
 
   python bench/bench_first_batch.py --batch 16
   python bench/bench_first_batch.py --task grasp --batch 4096 --json out/first_batch.json

@@ -135,7 +135,8 @@ def main(argv=None):
                          agree_c=float(agree_c.mean()) if agree_c.size else None))
         print(rows[-1], flush=True)
     print_table(rows, ["iterations", "ls_iterations", "max_contacts", "batch", "build_s", "first_call_s", "run_s",
-                       "episodes_s", "invalid", f"{label}_rate", "agree_first", "invalid_agree_first", "apart_mm_median", "apart_mm_p90",
+                       "episodes_s", "invalid", f"{label}_rate", "agree_first", "invalid_agree_first",
+                       "apart_mm_median", "apart_mm_p90",
                        "agree_c"])
     write_json(args.json, info, rows)
 
