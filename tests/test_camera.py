@@ -63,6 +63,22 @@ def clouds(world, oid, sid, pos, quat, cams, keys, config=CFG, **kw):
                          jnp.asarray(quat, jnp.float32), cams, keys, intrinsics=INTR, config=config, **kw)
 
 
+def assert_same_cloud(x, y, atol=1e-5, max_moved=0.01):
+    """Two renderings of one episode's cloud (N, 4) agree: the same object flags slot by slot and,
+    slot by slot, the same points up to atol, except at most a fraction max_moved of slots.
+
+    Why not every slot: a batch of another shape may sum a centroid in another order, moving points
+    by an ulp; farthest point sampling then breaks a near-tie between two points the other way and
+    lists them in swapped slots (or, rarely, picks a neighbour). Such a slot's point must still be
+    one of the other cloud's points. Another episode's cloud (cross-talk) fails on most slots."""
+    x, y = np.asarray(x), np.asarray(y)
+    np.testing.assert_array_equal(x[:, 3], y[:, 3])
+    moved = np.flatnonzero(np.abs(x[:, :3] - y[:, :3]).max(1) > atol)
+    assert moved.size <= max_moved * len(x), f"{moved.size} of {len(x)} slots differ"
+    d = np.abs(x[moved, None, :3] - y[None, :, :3]).max(-1).min(1)  # to the nearest point of y
+    assert np.all(d <= 1e-2), d  # a swap (0) or a neighbour within about one FPS spacing
+
+
 def one_cam(cams, i):
     return Camera(cams.rotation[i], cams.position[i])
 
@@ -336,11 +352,12 @@ def test_same_key_same_cloud_and_mixed_batch_equals_single_calls(world):
     other = clouds(world, oid, sid, pos, quat, cams, jax.random.split(jax.random.PRNGKey(6), 4))
     assert not np.array_equal(np.asarray(a.points), np.asarray(other.points))
     chunked = clouds(world, oid, sid, pos, quat, cams, keys, batch_size=2)
-    np.testing.assert_allclose(np.asarray(chunked.points), np.asarray(a.points), atol=1e-5)
+    for i in range(4):
+        assert_same_cloud(chunked.points[i], a.points[i])
     for i in range(4):
         single = clouds(world, oid[i:i + 1], sid[i:i + 1], pos[i:i + 1], quat[i:i + 1],
                         jax.tree_util.tree_map(lambda x: x[i:i + 1], cams), keys[i:i + 1])
-        np.testing.assert_allclose(np.asarray(single.points[0]), np.asarray(a.points[i]), atol=1e-5)
+        assert_same_cloud(single.points[0], a.points[i])
         assert int(single.n_object[0]) == int(a.n_object[i])
         np.testing.assert_array_equal(np.asarray(single.counts[0]), np.asarray(a.counts[i]))
 
