@@ -13,6 +13,26 @@ os.environ.setdefault("MJX_PREAFFORD_COMPILE_CACHE", "off")
 
 import pytest  # noqa: E402
 
+
+# A persistent XLA cache private to this test run and shared by its xdist workers: test files
+# that build the same program on different workers (or after the map budget below dropped the
+# in-memory caches) load it instead of compiling it again. The first process to import this
+# file (the xdist controller, or the only process) makes the folder; workers inherit it through
+# the environment and the controller removes it when the run ends.
+_OWN_CACHE = "MJX_PREAFFORD_TEST_XLA_DIR" not in os.environ
+if _OWN_CACHE:
+    import tempfile
+    os.environ["MJX_PREAFFORD_TEST_XLA_DIR"] = tempfile.mkdtemp(prefix="mjx-preafford-tests-xla-")
+import jax  # noqa: E402
+
+jax.config.update("jax_compilation_cache_dir", os.environ["MJX_PREAFFORD_TEST_XLA_DIR"])
+
+
+def pytest_unconfigure(config):
+    import shutil
+    if _OWN_CACHE and not hasattr(config, "workerinput"):
+        shutil.rmtree(os.environ["MJX_PREAFFORD_TEST_XLA_DIR"], ignore_errors=True)
+
 # Every compiled XLA CPU program holds memory mappings; a whole suite in one process reaches
 # Linux's default limit (vm.max_map_count = 65530) and LLVM then crashes (SIGSEGV) in the next
 # compile. Measured: ~13k mappings after three test modules. Past this budget, the project's
