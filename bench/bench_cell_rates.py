@@ -8,7 +8,7 @@ cells decide how long a collection runs, whatever the simulator's speed. This ru
 per cell from the collector's own samplers (`World.sample`) in MuJoCo C
 (`sim.reference.c_outcomes`, the simulator's own label functions; MJX agrees with it in 94-100 %
 of episodes, BENCHMARKS.md), prints those rates, and replays the collector's rules (give-ups,
-short cells made up by the others: `bench_collect.episodes_still_needed`) with them to the
+short cells made up by the others, batches per signature group: `bench_collect.episodes_still_needed`) with them to the
 episodes the whole default dataset needs; divide by a measured MJX episodes/s for a time.
 
   python bench/bench_cell_rates.py --episodes 64                    # minutes on 2 cores
@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_collect import counts_from_rows, episodes_still_needed  # noqa: E402
+from bench_collect import counts_from_rows, episodes_still_needed, shares_for  # noqa: E402
 from cells import add_cell_args, cell_episodes, cell_worlds  # noqa: E402
 from common import header, print_table, write_json  # noqa: E402
 
@@ -62,7 +62,7 @@ def main(argv=None):
     c_s = time.perf_counter() - t0
     # The replay starts from nothing stored, with these rows' counts of valid episodes.
     start = counts_from_rows(quotas, [dict(r, valid=round(r["valid"] * r["episodes"]), stored=0) for r in rows])
-    need, end = episodes_still_needed(quotas, start, args.batch)
+    need, end, _ = episodes_still_needed(quotas, start, args.batch, shares_for(cfg))
     tried = sum(end["tried"].values())
     for r in rows:
         r["replay_episodes"] = round(end["tried"][r["cell"]])

@@ -7,9 +7,10 @@ categories and scenes until its quotas (default 10k successes + 30k failures) ar
 or one for all objects with `--one-program`), the steady episodes/s of the later batches (of
 every group, as the run interleaves them), and per (category, scene) cell the episodes tried
 and the success rate. When the time limit stops the run first, the time to the target is
-estimated (marked so) from the measured steady rate and the episodes still needed: the
-collector's host rules (batch choice, targets, give-ups, raised levels) replayed from the run's
-counts with each cell's measured label rates as expected outcomes, batch by batch.
+estimated (marked so) from each group's measured seconds per batch and the batches still needed:
+the collector's host rules (group and cell shares of each batch, targets, give-ups, raised
+levels) replayed from the run's counts with each cell's measured label rates as expected
+outcomes, batch by batch.
 MuJoCo C on all cores replays `--c-episodes` of the same kind of episodes for comparison, and
 the time C would take for the run's episodes is derived from that rate (physics alone).
 
@@ -20,6 +21,7 @@ the time C would take for the run's episodes is derived from that rate (physics 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import pathlib
 import sys
@@ -34,6 +36,7 @@ from common import header, print_table, write_json  # noqa: E402
 
 from mjx_preafford import collect as C  # noqa: E402
 from mjx_preafford.config import CollectConfig  # noqa: E402
+from mjx_preafford.groups import choose_group, group_shares, signature_groups  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
 
@@ -45,8 +48,13 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
                         split_signatures=not args.one_program)
     t_start = time.perf_counter()
     deadline = t_start + args.time_limit
-    stamps, live = [], {}  # batch end times; the collector's in-memory counts (per-cell tried / seen)
-    orig_accept = C.accept
+    stamps, live, picked = [], {}, []  # batch end times; the collector's in-memory counts; each batch's group
+    orig_accept, orig_choose = C.accept, C.choose_batch
+
+    def choose_batch(*a, **k):
+        out = orig_choose(*a, **k)
+        picked.append(out[0])
+        return out
 
     def accept(rec, quotas, counts, groups, plan=None):  # stop cleanly at the time limit
         keep = orig_accept(rec, quotas, counts, groups, plan)
@@ -56,14 +64,14 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
             raise TimeoutError
         return keep
 
-    C.accept = accept
+    C.accept, C.choose_batch = accept, choose_batch
     try:
         summary = C.collect(cfg)
         stopped = False
     except TimeoutError:
         stopped, summary = True, None
     finally:
-        C.accept = orig_accept
+        C.accept, C.choose_batch = orig_accept, orig_choose
     wall = time.perf_counter() - t_start
     from mjx_preafford.dataset import open_dataset
     ds = open_dataset(out)
@@ -86,13 +94,27 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
         row["target"] = "/".join(str(plan["targets"][name][lab]) for lab in quotas.target) if plan else None
         row["given_up"] = ",".join(plan["given_up"][name]) if plan and plan["given_up"][name] else None
         cells.append(row)
-    need = episodes_still_needed(quotas, final, cfg.batch)[0] if plan else float("inf")
+    shares = shares_for(cfg)
+    need, batches_left = float("inf"), None
+    if plan:
+        need, _, batches_left = episodes_still_needed(quotas, final, cfg.batch, shares)
+    # Seconds per later batch of each group (a batch's time runs from the previous batch's end).
+    per_batch = {g: float(np.mean([b - a for a, b, h in zip(stamps, stamps[1:], picked[1:]) if h == g]))
+                 for g in set(picked[1:])}
+    if plan and steady:
+        mean = cfg.batch / steady
+        time_left = sum(n * per_batch.get(g, mean) for g, n in enumerate(batches_left))
+    else:
+        time_left = None
     done = not stopped and bool(counts) and quotas.done(counts)
     row = dict(task=task, programs="one" if args.one_program else "per signature", batch=cfg.batch,
                scenes=len(cfg.scenes), max_contacts=cfg.max_contacts,
                batches=len(stamps), first_batch_s=first, records=n, episodes=counts.get("episodes"),
                invalid=counts.get("invalid"), wall_s=wall, steady_episodes_per_s=steady,
-               time_to_target_s=wall if done else (wall + need / steady if steady else None), estimated=not done)
+               time_to_target_s=wall if done else (wall + time_left if time_left is not None else None),
+               estimated=not done, batches_per_group=[picked.count(g) for g in range(len(shares))],
+               seconds_per_batch_per_group=[per_batch.get(g) for g in range(len(shares))],
+               episodes_still_needed=None if done else need)
     # MuJoCo C on all cores, same kind of episodes (the edge scene's sampler).
     from mjx_preafford.world import build_worlds, load_objects
     cats = cfg.category_list()
@@ -109,12 +131,24 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     return row, cells
 
 
-def episodes_still_needed(quotas, counts: dict, batch: int, limit: int = 5_000_000) -> tuple[float, dict]:
-    """Episodes the collector would still run from `counts`, by its own rules (the batch's
-    shares per cell, the plan's targets, give-ups and raised levels) with each cell's label
-    rates per episode tried as measured so far, counted in expected (fractional) records.
-    A cell never tried is assumed to behave like the mean of the tried cells of its category.
-    -> (episodes, the projected final counts)."""
+def shares_for(cfg: CollectConfig) -> np.ndarray:
+    """The collection's `group_shares` (G, n_cells), from its objects' box signatures (no
+    programs built)."""
+    from mjx_preafford.world import load_objects
+    cats = cfg.category_list()
+    objects = load_objects(cfg, cats)
+    return group_shares(signature_groups(cfg, objects), np.array([o.category for o in objects]),
+                        C.Quotas(cfg, cats).cells)
+
+
+def episodes_still_needed(quotas, counts: dict, batch: int, shares: np.ndarray | None = None,
+                          limit: int = 5_000_000) -> tuple[float, dict, list[int]]:
+    """Episodes the collector would still run from `counts`, by its own rules (each batch's
+    signature group and shares per cell, the plan's targets, give-ups and raised levels) with
+    each cell's label rates per episode tried as measured so far, counted in expected
+    (fractional) records. shares: the collection's `group_shares` (None: one group). A cell
+    never tried is assumed to behave like the mean of the tried cells of its category.
+    -> (episodes, the projected final counts, batches still to run per group)."""
     import copy
     counts = copy.deepcopy(counts)
     labels = list(quotas.target)
@@ -128,12 +162,15 @@ def episodes_still_needed(quotas, counts: dict, batch: int, limit: int = 5_000_0
         if name not in rates:
             same = [rates[f"{d}/{t}"] for d, t in quotas.cells if d == c and f"{d}/{t}" in rates]
             rates[name] = {lab: float(np.mean([r[lab] for r in same])) if same else 0.0 for lab in labels}
-    episodes = 0
+    shares = np.ones((1, len(quotas.cells))) if shares is None else shares
+    episodes, batches = 0, [0] * len(shares)
     while episodes < limit:
         plan = quotas.plan(counts)
         if quotas.done(counts, plan):
-            return float(episodes), counts
-        for name, share in zip(quotas.names, C.cell_weights(quotas, counts, plan)):
+            return float(episodes), counts, batches
+        g, cell_shares = choose_group(shares, C.cell_weights(quotas, counts, plan))
+        batches[g] += 1
+        for name, share in zip(quotas.names, cell_shares):
             n = batch * share
             counts["tried"][name] += n
             for lab in labels:
@@ -142,7 +179,7 @@ def episodes_still_needed(quotas, counts: dict, batch: int, limit: int = 5_000_0
                 have = counts["cells"][name][lab]
                 counts["cells"][name][lab] = max(have, min(plan["targets"][name][lab], have + got))
         episodes += batch
-    return float("inf"), counts
+    return float("inf"), counts, batches
 
 
 def counts_from_rows(quotas, rows: list[dict]) -> dict:
@@ -165,16 +202,21 @@ def counts_from_rows(quotas, rows: list[dict]) -> dict:
 
 
 def estimate_from(path: str) -> None:
-    """Re-derives each task's time to its quotas from a saved --json (cells and steady rate)."""
+    """Re-derives each task's time to its quotas from a saved --json (cells, each group's seconds
+    per batch where the row has them, else the steady rate)."""
     import json
     rows = json.load(open(path))["rows"]
     for task in [r for r in rows if "batch" in r]:
         cfg = CollectConfig(task=task["task"], scenes=tuple(CollectConfig.scenes))
         quotas = C.Quotas(cfg, cfg.category_list())
         counts = counts_from_rows(quotas, [r for r in rows if r.get("task") == task["task"] and "cell" in r])
-        need, end = episodes_still_needed(quotas, counts, task["batch"])
-        t = task["wall_s"] + need / task["steady_episodes_per_s"]
-        print(f"{task['task']}: {need:,.0f} more episodes at {task['steady_episodes_per_s']:.1f}/s -> "
+        one = task.get("programs", "one") == "one"  # rows without it come from before the groups
+        shares = shares_for(dataclasses.replace(cfg, split_signatures=not one))
+        need, end, left = episodes_still_needed(quotas, counts, task["batch"], shares)
+        mean = task["batch"] / task["steady_episodes_per_s"]
+        per_batch = task.get("seconds_per_batch_per_group") or [None] * len(left)
+        t = task["wall_s"] + sum(n * (s or mean) for n, s in zip(left, per_batch))
+        print(f"{task['task']}: {need:,.0f} more episodes in {left} batches per group -> "
               f"time to quotas ~{t:.0f} s (estimated; measured wall so far {task['wall_s']:.0f} s); "
               f"{sum(end['tried'].values()):,.0f} episodes in all")
         print_table([{"cell": k, **{lab: round(v) for lab, v in end["cells"][k].items()},

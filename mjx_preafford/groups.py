@@ -77,20 +77,12 @@ class Groups:
         return self._of[g][category]
 
     def shares(self, cells: list[tuple[str, str]]) -> np.ndarray:
-        """(G, n_cells): the share of each cell's category's objects that group g holds (each
-        column sums to 1)."""
-        n = np.array([[len(self._of[g][c]) for c, _ in cells] for g in range(len(self))], float)
-        return n / n.sum(axis=0, keepdims=True)
+        """(G, n_cells): the share of each cell's category's objects that group g holds."""
+        return group_shares([grp.ids for grp in self.groups], self.category_of, cells)
 
     def choose(self, weights: np.ndarray, cells: list[tuple[str, str]]) -> tuple[int, np.ndarray]:
-        """The group for the next batch and its cells' shares of that batch, from the cells'
-        shares `weights` (n_cells,) of the episodes still needed (collect.cell_weights): the
-        group that still needs the most (its cells' shares times its part of their objects;
-        ties go to the smaller box count), so the groups fill together and the last batches of
-        each are not spent on full cells. -> (g, (n_cells,) shares summing to 1)."""
-        parts = self.shares(cells) * weights[None, :]
-        g = int(np.argmax(parts.sum(axis=1)))
-        return g, parts[g] / parts[g].sum()
+        """The group for the next batch and its cells' shares of that batch (`choose_group`)."""
+        return choose_group(self.shares(cells), weights)
 
     def precompile(self, batch: int, threads: int = 0) -> dict[str, float]:
         """Compiles every group's sampler and simulator for batches of `batch` episodes, each in
@@ -107,3 +99,21 @@ class Groups:
         with concurrent.futures.ThreadPoolExecutor(threads or len(jobs)) as pool:
             seconds = dict(zip(jobs, pool.map(timed, jobs)))
         return {**seconds, "wall": time.perf_counter() - t}
+
+
+def group_shares(ids: list[np.ndarray], category_of: np.ndarray, cells: list[tuple[str, str]]) -> np.ndarray:
+    """(G, n_cells): the share of each cell's category's objects that group g holds (each column
+    sums to 1), from each group's collection ids and the collection's (n_objects,) categories."""
+    n = np.array([[np.sum(category_of[i] == c) for c, _ in cells] for i in ids], float)
+    return n / n.sum(axis=0, keepdims=True)
+
+
+def choose_group(shares: np.ndarray, weights: np.ndarray) -> tuple[int, np.ndarray]:
+    """The group for the next batch and its cells' shares of that batch, from `group_shares`
+    (G, n_cells) and the cells' shares `weights` (n_cells,) of the episodes still needed
+    (collect.cell_weights): the group that still needs the most (its cells' shares times its
+    part of their objects; ties go to the smaller box count), so the groups fill together and
+    the last batches of each are not spent on full cells. -> (g, (n_cells,) shares summing to 1)."""
+    parts = shares * weights[None, :]
+    g = int(np.argmax(parts.sum(axis=1)))
+    return g, parts[g] / parts[g].sum()
