@@ -8,8 +8,9 @@ cells decide how long a collection runs, whatever the simulator's speed. This ru
 per cell from the collector's own samplers (`World.sample`) in MuJoCo C
 (`sim.reference.c_outcomes`, the simulator's own label functions; MJX agrees with it in 94-100 %
 of episodes, BENCHMARKS.md), prints those rates, and replays the collector's rules (give-ups,
-short cells made up by the others, batches per signature group: `bench_collect.episodes_still_needed`) with them to the
-episodes the whole default dataset needs; divide by a measured MJX episodes/s for a time.
+short cells made up by the others, batches per signature group:
+`bench_collect.episodes_still_needed`) with them to the episodes the whole default dataset
+needs; divide by a measured MJX episodes/s for a time.
 
   python bench/bench_cell_rates.py --episodes 64                    # minutes on 2 cores
   python bench/bench_cell_rates.py --task pregrasp --json out/rates.json
@@ -62,7 +63,7 @@ def main(argv=None):
     c_s = time.perf_counter() - t0
     # The replay starts from nothing stored, with these rows' counts of valid episodes.
     start = counts_from_rows(quotas, [dict(r, valid=round(r["valid"] * r["episodes"]), stored=0) for r in rows])
-    need, end, _ = episodes_still_needed(quotas, start, args.batch, shares_for(cfg))
+    need, end, _ = episodes_still_needed(quotas, start, args.batch, shares_for(cfg, quotas.cells))
     tried = sum(end["tried"].values())
     for r in rows:
         r["replay_episodes"] = round(end["tried"][r["cell"]])

@@ -94,7 +94,10 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
         row["target"] = "/".join(str(plan["targets"][name][lab]) for lab in quotas.target) if plan else None
         row["given_up"] = ",".join(plan["given_up"][name]) if plan and plan["given_up"][name] else None
         cells.append(row)
-    shares = shares_for(cfg)
+    from mjx_preafford.world import build_worlds, load_objects
+    cats = cfg.category_list()
+    objects = load_objects(cfg, cats)  # for the groups' shares and the MuJoCo C world below
+    shares = shares_for(cfg, quotas.cells, objects)
     need, batches_left = float("inf"), None
     if plan:
         need, _, batches_left = episodes_still_needed(quotas, final, cfg.batch, shares)
@@ -116,9 +119,7 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
                seconds_per_batch_per_group=[per_batch.get(g) for g in range(len(shares))],
                episodes_still_needed=None if done else need)
     # MuJoCo C on all cores, same kind of episodes (the edge scene's sampler).
-    from mjx_preafford.world import build_worlds, load_objects
-    cats = cfg.category_list()
-    world = build_worlds(cfg, load_objects(cfg, cats), cats)[cfg.scenes[0]]
+    world = build_worlds(cfg, objects, cats)[cfg.scenes[0]]
     ids = np.random.default_rng(0).integers(0, len(world.objects), args.c_episodes).astype(np.int32)
     ep, _ = world.sample(jax.random.key(0), jax.numpy.asarray(ids))
     ep = jax.tree_util.tree_map(np.asarray, ep)
@@ -131,14 +132,13 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     return row, cells
 
 
-def shares_for(cfg: CollectConfig) -> np.ndarray:
-    """The collection's `group_shares` (G, n_cells), from its objects' box signatures (no
-    programs built)."""
-    from mjx_preafford.world import load_objects
-    cats = cfg.category_list()
-    objects = load_objects(cfg, cats)
-    return group_shares(signature_groups(cfg, objects), np.array([o.category for o in objects]),
-                        C.Quotas(cfg, cats).cells)
+def shares_for(cfg: CollectConfig, cells: list[tuple[str, str]], objects=None) -> np.ndarray:
+    """The collection's `group_shares` (G, n_cells) of its quotas' cells, from its objects' box
+    signatures (no programs built; objects: the collection's, loaded here when None)."""
+    if objects is None:
+        from mjx_preafford.world import load_objects
+        objects = load_objects(cfg, cfg.category_list())
+    return group_shares(signature_groups(cfg, objects), np.array([o.category for o in objects]), cells)
 
 
 def episodes_still_needed(quotas, counts: dict, batch: int, shares: np.ndarray | None = None,
@@ -211,7 +211,7 @@ def estimate_from(path: str) -> None:
         quotas = C.Quotas(cfg, cfg.category_list())
         counts = counts_from_rows(quotas, [r for r in rows if r.get("task") == task["task"] and "cell" in r])
         one = task.get("programs", "one") == "one"  # rows without it come from before the groups
-        shares = shares_for(dataclasses.replace(cfg, split_signatures=not one))
+        shares = shares_for(dataclasses.replace(cfg, split_signatures=not one), quotas.cells)
         need, end, left = episodes_still_needed(quotas, counts, task["batch"], shares)
         mean = task["batch"] / task["steady_episodes_per_s"]
         per_batch = task.get("seconds_per_batch_per_group") or [None] * len(left)
