@@ -33,10 +33,12 @@ def pytest_unconfigure(config):
     if _OWN_CACHE and not hasattr(config, "workerinput"):
         shutil.rmtree(os.environ["MJX_PREAFFORD_TEST_XLA_DIR"], ignore_errors=True)
 
+
 # Every compiled XLA CPU program holds memory mappings; a whole suite in one process reaches
 # Linux's default limit (vm.max_map_count = 65530) and LLVM then crashes (SIGSEGV) in the next
 # compile. Measured: ~13k mappings after three test modules. Past this budget, the project's
-# program caches are dropped after a module (later modules recompile what they need).
+# program caches are dropped after a module (later modules build again what they need and load
+# most compiled programs from the run's persistent cache above).
 MAP_BUDGET = 30_000
 
 
@@ -52,8 +54,6 @@ def _map_count() -> int:
 def _bounded_compiled_programs():
     yield
     if _map_count() > MAP_BUDGET:
-        import jax
-
         from mjx_preafford import train, world
         world._CACHE.clear()
         world._SIMULATORS.clear()
