@@ -291,9 +291,10 @@ def collect(cfg: CollectConfig) -> dict:
     categories = cfg.category_list()
     objects = load_objects(cfg, categories)
     quotas = Quotas(cfg, categories)
+    program_groups = signature_groups(cfg, objects)
     meta = {"objects": [{"name": o.name, "category": o.category, "source": o.source} for o in objects],
             # The objects simulated together (one program each, groups.py): what a re-run needs.
-            "program_groups": [ids.tolist() for ids in signature_groups(cfg, objects)],
+            "program_groups": [ids.tolist() for ids in program_groups],
             "scenes": list(cfg.scenes), "categories": list(categories), "features": list(FEATURES),
             "device": str(jax.devices()[0]), "devices": n_dev, "processes": jax.process_count()}
     cols = columns(cfg)
@@ -315,7 +316,7 @@ def collect(cfg: CollectConfig) -> dict:
             writer.close()
         return counts
     try:  # the folder lock is released however the run ends (a notebook may retry)
-        groups = Groups(cfg, objects, categories)
+        groups = Groups(cfg, objects, categories, program_groups)
         groups.precompile(cfg.batch)  # every program at once, before the first batch needs them
         max_batches = cfg.max_batches or 20 * math.ceil((cfg.successes + cfg.failures) / cfg.batch) + 20
         root = jax.random.key(cfg.seed)

@@ -55,9 +55,11 @@ def signature_groups(cfg: CollectConfig, objects: list[ObjectAsset]) -> list[np.
 class Groups:
     """The collection's groups (ascending box count) and what the host needs across them."""
 
-    def __init__(self, cfg: CollectConfig, objects: list[ObjectAsset], categories: tuple[str, ...]):
+    def __init__(self, cfg: CollectConfig, objects: list[ObjectAsset], categories: tuple[str, ...],
+                 ids: list[np.ndarray] | None = None):
+        """ids: each group's collection ids, as `signature_groups(cfg, objects)` (the default)."""
         self.groups = []
-        for ids in signature_groups(cfg, objects):
+        for ids in signature_groups(cfg, objects) if ids is None else ids:
             mix = SceneMix(build_worlds(cfg, [objects[i] for i in ids], categories))
             local = np.full(len(objects), -1, np.int32)
             local[ids] = np.arange(len(ids), dtype=np.int32)
@@ -65,16 +67,14 @@ class Groups:
             self.groups.append(Group(mix, ids, local, boxes))
         self.scenes = self.groups[0].mix.scenes
         self.category_of = np.array([o.category for o in objects])  # (n_objects,) category names
-        # Collection ids of each category in each group (empty where the group has none).
-        self._of = [{c: grp.ids[np.flatnonzero(self.category_of[grp.ids] == c)] for c in categories}
-                    for grp in self.groups]
 
     def __len__(self) -> int:
         return len(self.groups)
 
     def objects_of(self, g: int, category: str) -> np.ndarray:
-        """Collection ids (n,) of the category's objects in group g."""
-        return self._of[g][category]
+        """Collection ids (n,) of the category's objects in group g (empty where it has none)."""
+        grp = self.groups[g]
+        return grp.ids[grp.mix.first.objects_of[category]]
 
     def shares(self, cells: list[tuple[str, str]]) -> np.ndarray:
         """(G, n_cells): the share of each cell's category's objects that group g holds."""
