@@ -335,8 +335,10 @@ class BatchMaker:
     collector's camera resolution.
     """
 
-    def __init__(self, rec: Records, config: SampleConfig = SampleConfig()):
-        self.rec, self.config = rec, config
+    def __init__(self, rec: Records, config: SampleConfig = SampleConfig(), sharding=None):
+        """sharding: where a batch's inputs go (a jax.sharding.Sharding of the batch axis, e.g. split
+        over the local devices: the clouds are then rendered on every device); None: the default device."""
+        self.rec, self.config, self.sharding = rec, config, sharding
         self.stored = rec.cloud_column is not None and config.stored_clouds
         if self.stored:
             n_stored = rec.dataset.manifest["columns"][rec.cloud_column]["shape"][0]
@@ -365,7 +367,9 @@ class BatchMaker:
 
     def __call__(self, idx, key: jax.Array, real=None):
         """-> (batch, info) of `make_batch` for records idx (B,); key: this batch's PRNG key."""
-        keys = jax.random.split(key, len(idx))
-        return make_batch(self.object_bank, self.scene_bank, self.inputs(idx, real), keys, kind=self.rec.kind,
+        keys, inputs = jax.random.split(key, len(idx)), self.inputs(idx, real)
+        if self.sharding is not None:
+            keys, inputs = jax.device_put((keys, inputs), self.sharding)
+        return make_batch(self.object_bank, self.scene_bank, inputs, keys, kind=self.rec.kind,
                           intrinsics=self.intrinsics, cloud=self.cloud,
                           tolerance=float(self.config.contact_tolerance), chunk=self.config.render_chunk)

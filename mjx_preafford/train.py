@@ -14,6 +14,11 @@ A run started again on the same --out resumes from its newest state, and then co
 as the uninterrupted run would (same batches, same keys): step s uses fold_in(key, s) and the
 sampler's numpy Generator state is part of the checkpoint. Resuming needs the same config (all
 but --steps and the logging / evaluation / checkpoint cadence); --steps may grow.
+
+Data parallel: with several local devices (GPUs of one host) every batch is split over all of
+them (`data_parallel`): each renders and runs its share, the parameters are replicated and the
+gradients summed across devices by XLA, so a step is the one-device step on the same samples
+(up to float rounding). --batch is the whole step's batch and must be divisible by the devices.
 """
 
 from __future__ import annotations
@@ -27,6 +32,8 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjx_preafford import checkpoint, samples
 from mjx_preafford.cache import LRUCache
@@ -57,7 +64,7 @@ class TrainRunConfig:
     steps: int = 20_000
     """Optimiser steps in total (a resumed run continues up to this)."""
     batch: int = 0
-    """Samples per step; 0 = 64 on a GPU, 8 on a CPU."""
+    """Samples per step, over all local devices (which must divide it); 0 = 64 on a GPU, 8 on a CPU."""
     points: int = 8192
     """Points per cloud (a dataset with stored clouds must match, unless --no-stored-clouds)."""
     resolution: int = 448
@@ -126,6 +133,19 @@ PRESETS = {
 
 def default_batch() -> int:
     return GPU_BATCH if jax.default_backend() in ("gpu", "cuda", "rocm") else CPU_BATCH
+
+
+def data_parallel(batch: int, devices=None) -> tuple[NamedSharding, NamedSharding] | None:
+    """(batch-axis sharding, replicated sharding) over the local devices (1-D mesh "batch"), or
+    None for one device. A batch the devices do not divide is a clear error."""
+    devices = jax.local_devices() if devices is None else list(devices)
+    if len(devices) == 1:
+        return None
+    if batch % len(devices):
+        raise PreAffordError(f"--batch {batch} is not divisible by the {len(devices)} local devices that share "
+                             f"every step; use a multiple of {len(devices)}")
+    mesh = Mesh(np.array(devices), ("batch",))
+    return NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
 
 
 def make_eval_fn(net: ModuleNetConfig, train: TrainConfig):
@@ -206,9 +226,10 @@ def train(cfg: TrainRunConfig) -> dict:
     if cfg.points < net.backbone.n_centres[0]:
         raise PreAffordError(f"--points {cfg.points} is below the {net.backbone.n_centres[0]} centres of the "
                              "backbone's first level; use more points or --smoke-sized-nets")
+    shardings = data_parallel(batch)
     out = Path(cfg.out)
     _prepare_out(out)
-    maker = samples.BatchMaker(rec, cfg.sample_config())
+    maker = samples.BatchMaker(rec, cfg.sample_config(), sharding=shardings and shardings[0])
     sampler = samples.Sampler(train_idx, batch, cfg.seed)
     step_fn, eval_fn = compiled(net, tcfg)
     k_init, k_step, k_cloud, k_val, k_eval = jax.random.split(jax.random.key(cfg.seed), 5)
@@ -232,9 +253,11 @@ def train(cfg: TrainRunConfig) -> dict:
         params, opt_state = init_train_state(net, k_init, tcfg)
         step = 0
         metrics_path.write_text("")
+    if shardings is not None:  # every device holds the whole state; steps keep it replicated
+        params, opt_state = jax.device_put((params, opt_state), shardings[1])
     print(f"{cfg.task}: {len(rec)} records ({len(train_idx)} train, {len(val_idx)} validation on held-out "
           f"{held}; excluded {rec.excluded or 'none'}), clouds {'stored' if maker.stored else 'rendered'}, "
-          f"batch {batch}, {'resuming at step ' + str(step) if step else 'from scratch'} -> {out}")
+          f"batch {batch}{f' over {jax.local_device_count()} devices' if shardings else ''}, {'resuming at step ' + str(step) if step else 'from scratch'} -> {out}")
 
     log = open(metrics_path, "a")
     bar = _progress(cfg, step)

@@ -6,6 +6,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import pathlib
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -69,22 +73,69 @@ def test_smoke_training_lowers_the_loss_and_saves_the_trained_module(data, tmp_p
     _assert_trees_close(params, res["params"], atol=0)
 
 
-def test_resumed_training_equals_an_uninterrupted_run(data, tmp_path):
-    full = train(_cfg(data, tmp_path / "full"))
+@pytest.fixture(scope="module")
+def full_run(data, tmp_path_factory):
+    """Six uninterrupted steps of _cfg on one device."""
+    out = tmp_path_factory.mktemp("full")
+    return out, train(_cfg(data, out))
+
+
+def test_resumed_training_equals_an_uninterrupted_run(data, full_run, tmp_path):
+    full_dir, full = full_run
     part = train(_cfg(data, tmp_path / "part", steps=3))  # "interrupted" after 3 steps
     assert part["step"] == 3
     resumed = train(_cfg(data, tmp_path / "part"))
     assert resumed["step"] == 6 and [h["step"] for h in resumed["history"]] == [4, 5, 6]
     _assert_trees_close(resumed["params"], full["params"])
     _assert_trees_close(resumed["opt_state"], full["opt_state"])
-    a, b = (_lines(tmp_path / d / "metrics.jsonl") for d in ("full", "part"))
+    a, b = (_lines(d / "metrics.jsonl") for d in (full_dir, tmp_path / "part"))
     for x, y in zip([r for r in a if r["split"] == "train"], [r for r in b if r["split"] == "train"], strict=True):
         assert x["step"] == y["step"] and x["loss"] == pytest.approx(y["loss"], rel=1e-6)
-    assert sorted(p.name for p in (tmp_path / "full" / "state").iterdir()) == ["000000003", "000000006"]
+    assert sorted(p.name for p in (full_dir / "state").iterdir()) == ["000000003", "000000006"]
     with pytest.raises(PreAffordError, match=r"differing fields: .*learning_rate: checkpoint 0.003, now 0.001.*seed"):
         train(_cfg(data, tmp_path / "part", seed=1, learning_rate=1e-3))
     longer = train(_cfg(data, tmp_path / "part", steps=7, eval_every=1))  # --steps and cadence may change
     assert longer["step"] == 7
+
+
+TWO_DEVICES = """
+import pathlib, sys
+import jax, numpy as np
+from mjx_preafford.errors import PreAffordError
+from tests.test_train import _cfg
+from mjx_preafford.train import train
+data, out = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
+assert jax.local_device_count() == 2, jax.devices()
+try:
+    train(_cfg(data, out / "odd", batch=7))
+except PreAffordError as exc:
+    print("ERROR:", exc)
+res = train(_cfg(data, out / "run"))
+leaves = jax.tree_util.tree_leaves(res["params"])
+assert all(len(x.sharding.device_set) == 2 and x.sharding.is_fully_replicated for x in leaves)
+np.savez(out / "params.npz", *[np.asarray(x) for x in leaves])
+"""
+
+
+def test_two_local_devices_train_as_one(data, full_run, tmp_path):
+    """Data parallel on 2 fake CPU devices: every batch split over both, the parameters
+    replicated; the losses and parameters equal the one-device run's up to float rounding (XLA
+    sums the halves' gradients in another order; measured 2e-5 at most, while one Adam step of
+    a gradient computed on half the batch alone moves parameters by up to the learning rate,
+    3e-3). A batch the devices do not divide is a clear error."""
+    full_dir, full = full_run
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    proc = subprocess.run([sys.executable, "-c", TWO_DEVICES, str(data), str(tmp_path)], env=env, text=True,
+                          capture_output=True, timeout=600, cwd=pathlib.Path(__file__).parents[1])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ERROR: --batch 7 is not divisible by the 2 local devices" in proc.stdout
+    two = np.load(tmp_path / "params.npz")
+    _assert_trees_close([two[f"arr_{i}"] for i in range(len(two.files))], jax.tree_util.tree_leaves(full["params"]),
+                        atol=1e-3)
+    a, b = (_lines(d / "metrics.jsonl") for d in (full_dir, tmp_path / "run"))
+    assert [r["split"] for r in a] == [r["split"] for r in b]
+    for x, y in zip(a, b):
+        assert x["loss"] == pytest.approx(y["loss"], rel=1e-4), (x, y)
 
 
 @pytest.mark.parametrize("args, message", [
