@@ -1,5 +1,6 @@
 """Device placement: multi-host runs through `jax.distributed` (start-up and the host-side
-collectives of the collector) and committed inputs for jitted programs.
+collectives of the collector), committed inputs for jitted programs, and the data-parallel
+shardings of training and the relay (`data_parallel`).
 
 The collector runs SPMD on the host: every process executes the same host loop. A batch is
 sampled from the same key on every process (identical values); each process simulates its own
@@ -16,6 +17,7 @@ import json
 import jax
 import numpy as np
 from jax.experimental import multihost_utils
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjx_preafford.errors import PreAffordError
 
@@ -108,3 +110,18 @@ def gather(tree):
     local = jax.tree_util.tree_map(np.asarray, tree)
     barrier()
     return multihost_utils.process_allgather(local, tiled=True)
+
+
+def data_parallel(batch: int, devices=None) -> tuple[NamedSharding, NamedSharding] | None:
+    """(batch-axis sharding, replicated sharding) over the local devices (1-D mesh "batch"), or
+    None for one device: a jitted program given inputs split by the first and parameters placed
+    by the second runs on every device, XLA adding the collectives (gradient sums). A batch the
+    devices do not divide is a clear error."""
+    devices = jax.local_devices() if devices is None else list(devices)
+    if len(devices) == 1:
+        return None
+    if batch % len(devices):
+        raise PreAffordError(f"--batch {batch} is not divisible by the {len(devices)} local devices that share "
+                             f"every step; use a multiple of {len(devices)}")
+    mesh = Mesh(np.array(devices), ("batch",))
+    return NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())

@@ -33,7 +33,7 @@ import numpy as np
 
 from mjx_preafford.camera import Camera
 from mjx_preafford.dataset import Column, DatasetWriter
-from mjx_preafford import cli
+from mjx_preafford import cli, distributed
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.pointcloud import render_clouds
 from mjx_preafford.policy import PolicyConfig, grasp_score
@@ -79,7 +79,8 @@ class RelayRunConfig:
     out: Path = Path("runs/relay")
     """Relay dataset folder; resumed if it holds a relay of the same inputs."""
     batch: int = 0
-    """Records scored at once (0: 256 on a GPU, 8 on a CPU)."""
+    """Records scored at once, split over the local devices (which must divide it); 0: 256 on a GPU,
+    8 on a CPU."""
     points: int = 0
     """Points per rendered cloud (0: the grasp module's training value)."""
     resolution: int = 0
@@ -136,6 +137,9 @@ def relay(cfg: RelayRunConfig) -> dict:
             raise PreAffordError(f"{cfg.pregrasp} lacks column {col!r}: not a pre-grasp dataset of this version")
     maker = samples.BatchMaker(rec, samples.SampleConfig(points=points, resolution=resolution, stored_clouds=False))
     batch = cfg.batch or (256 if jax.default_backend() in ("gpu", "cuda", "rocm") else 8)
+    shardings = distributed.data_parallel(batch)
+    if shardings is not None:
+        params = jax.device_put(params, shardings[1])
     key_json = {"pregrasp": str(Path(cfg.pregrasp).resolve()), "pregrasp_config": rec.dataset.manifest.get("config"),
                 "pregrasp_records": len(rec), "grasp": str(Path(cfg.grasp).resolve()), "grasp_step": meta.get("step"),
                 "points": points, "resolution": resolution, "batch": batch,
@@ -160,6 +164,8 @@ def relay(cfg: RelayRunConfig) -> dict:
                           pos_after=cols["pos_after"][pad], quat_after=cols["quat_after"][pad],
                           cam_rotation=base["cam_rotation"], cam_position=base["cam_position"])
             keys = jax.random.split(jax.random.fold_in(root, b), batch)
+            if shardings is not None:  # each device renders and scores its part of the batch
+                inputs, keys = jax.device_put((inputs, keys), shardings[0])
             before, after, seen = score_pair(params, maker.object_bank, maker.scene_bank, inputs, keys, net=net,
                                              pcfg=cfg.policy(), intrinsics=maker.intrinsics, cloud=maker.cloud)
             k = len(idx)

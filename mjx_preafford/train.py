@@ -16,7 +16,7 @@ sampler's numpy Generator state is part of the checkpoint. Resuming needs the sa
 but --steps and the logging / evaluation / checkpoint cadence); --steps may grow.
 
 Data parallel: with several local devices (GPUs of one host) every batch is split over all of
-them (`data_parallel`): each renders and runs its share, the parameters are replicated and the
+them (`distributed.data_parallel`): each renders and runs its share, the parameters are replicated and the
 gradients summed across devices by XLA, so a step is the one-device step on the same samples
 (up to float rounding). --batch is the whole step's batch and must be divisible by the devices.
 """
@@ -32,10 +32,9 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
-import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjx_preafford import checkpoint, samples
+from mjx_preafford.distributed import data_parallel
 from mjx_preafford.cache import LRUCache
 from mjx_preafford import cli
 from mjx_preafford.errors import PreAffordError
@@ -133,19 +132,6 @@ PRESETS = {
 
 def default_batch() -> int:
     return GPU_BATCH if jax.default_backend() in ("gpu", "cuda", "rocm") else CPU_BATCH
-
-
-def data_parallel(batch: int, devices=None) -> tuple[NamedSharding, NamedSharding] | None:
-    """(batch-axis sharding, replicated sharding) over the local devices (1-D mesh "batch"), or
-    None for one device. A batch the devices do not divide is a clear error."""
-    devices = jax.local_devices() if devices is None else list(devices)
-    if len(devices) == 1:
-        return None
-    if batch % len(devices):
-        raise PreAffordError(f"--batch {batch} is not divisible by the {len(devices)} local devices that share "
-                             f"every step; use a multiple of {len(devices)}")
-    mesh = Mesh(np.array(devices), ("batch",))
-    return NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
 
 
 def make_eval_fn(net: ModuleNetConfig, train: TrainConfig):

@@ -104,7 +104,9 @@ import jax, numpy as np
 from mjx_preafford.errors import PreAffordError
 from tests.test_train import _cfg
 from mjx_preafford.train import train
-data, out = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
+from tests.test_train import _relay_cfg
+from mjx_preafford.relay import relay
+data, out, grasp = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2]), pathlib.Path(sys.argv[3])
 assert jax.local_device_count() == 2, jax.devices()
 try:
     train(_cfg(data, out / "odd", batch=7))
@@ -114,18 +116,29 @@ res = train(_cfg(data, out / "run"))
 leaves = jax.tree_util.tree_leaves(res["params"])
 assert all(len(x.sharding.device_set) == 2 and x.sharding.is_fully_replicated for x in leaves)
 np.savez(out / "params.npz", *[np.asarray(x) for x in leaves])
+relay(_relay_cfg(data, grasp, out / "relay"))
 """
 
 
-def test_two_local_devices_train_as_one(data, full_run, tmp_path):
+def _relay_cfg(data, grasp, out):
+    from mjx_preafford.relay import RelayRunConfig
+    return RelayRunConfig(pregrasp=data / "pregrasp", grasp=grasp, out=out, batch=4, top_points=3, proposals=2,
+                          progress=False)
+
+
+def test_two_local_devices_train_and_relay_as_one(data, full_run, tmp_path):
     """Data parallel on 2 fake CPU devices: every batch split over both, the parameters
     replicated; the losses and parameters equal the one-device run's up to float rounding (XLA
     sums the halves' gradients in another order; measured 2e-5 at most, while one Adam step of
     a gradient computed on half the batch alone moves parameters by up to the learning rate,
-    3e-3). A batch the devices do not divide is a clear error."""
+    3e-3), and so do the relay's scores with the trained module. A batch the devices do not
+    divide is a clear error."""
+    from mjx_preafford.dataset import open_dataset
+    from mjx_preafford.relay import relay
     full_dir, full = full_run
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
-    proc = subprocess.run([sys.executable, "-c", TWO_DEVICES, str(data), str(tmp_path)], env=env, text=True,
+    proc = subprocess.run([sys.executable, "-c", TWO_DEVICES, str(data), str(tmp_path), str(full["final"])], env=env,
+                          text=True,
                           capture_output=True, timeout=600, cwd=pathlib.Path(__file__).parents[1])
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ERROR: --batch 7 is not divisible by the 2 local devices" in proc.stdout
@@ -136,6 +149,16 @@ def test_two_local_devices_train_as_one(data, full_run, tmp_path):
     assert [r["split"] for r in a] == [r["split"] for r in b]
     for x, y in zip(a, b):
         assert x["loss"] == pytest.approx(y["loss"], rel=1e-4), (x, y)
+    relay(_relay_cfg(data, full["final"], tmp_path / "relay_one"))
+    one, two = open_dataset(tmp_path / "relay_one"), open_dataset(tmp_path / "relay")
+    assert len(one) == len(two) == 9
+    # Per record the same score up to rounding; a top-affordance choice between near-tied points
+    # (tiny untrained nets) can amplify that in a record (measured: one of 9 off by 2e-4), while
+    # the records' scores differ from each other by 2e-4 to 5e-2.
+    for k in ("score_before", "score_after", "target"):
+        off = np.abs(two[k] - one[k])
+        assert off.max() < 1e-3 and (off > 1e-5).sum() <= 1, (k, off)
+    np.testing.assert_array_equal(two["valid"], one["valid"])
 
 
 @pytest.mark.parametrize("args, message", [
