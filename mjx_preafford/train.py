@@ -16,9 +16,10 @@ sampler's numpy Generator state is part of the checkpoint. Resuming needs the sa
 but --steps and the logging / evaluation / checkpoint cadence); --steps may grow.
 
 Data parallel: with several local devices (GPUs of one host) every batch is split over all of
-them (`distributed.data_parallel`): each renders and runs its share, the parameters are replicated and the
-gradients summed across devices by XLA, so a step is the one-device step on the same samples
-(up to float rounding). --batch is the whole step's batch and must be divisible by the devices.
+them (`distributed.data_parallel`): each renders and runs its share, the parameters are
+replicated and XLA sums the gradients across devices, so a step is the one-device step on the
+same samples (up to float rounding). --batch is the whole step's batch; the devices must divide
+it. A run may resume on another device count. One host only (no jax.distributed here).
 """
 
 from __future__ import annotations
