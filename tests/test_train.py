@@ -102,17 +102,17 @@ TWO_DEVICES = """
 import pathlib, sys
 import jax, numpy as np
 from mjx_preafford.errors import PreAffordError
-from tests.test_train import _cfg
-from mjx_preafford.train import train
-from tests.test_train import _relay_cfg
 from mjx_preafford.relay import relay
+from mjx_preafford.train import train
+from tests.test_train import _cfg, _relay_cfg
 data, out, grasp = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2]), pathlib.Path(sys.argv[3])
 assert jax.local_device_count() == 2, jax.devices()
 try:
     train(_cfg(data, out / "odd", batch=7))
 except PreAffordError as exc:
     print("ERROR:", exc)
-res = train(_cfg(data, out / "run"))
+res = train(_cfg(data, out / "run"))  # resumes the one-device state of step 3
+assert [h["step"] for h in res["history"]] == [4, 5, 6]
 leaves = jax.tree_util.tree_leaves(res["params"])
 assert all(len(x.sharding.device_set) == 2 and x.sharding.is_fully_replicated for x in leaves)
 np.savez(out / "params.npz", *[np.asarray(x) for x in leaves])
@@ -127,26 +127,29 @@ def _relay_cfg(data, grasp, out):
 
 
 def test_two_local_devices_train_and_relay_as_one(data, full_run, tmp_path):
-    """Data parallel on 2 fake CPU devices: every batch split over both, the parameters
-    replicated; the losses and parameters equal the one-device run's up to float rounding (XLA
-    sums the halves' gradients in another order; measured 2e-5 at most, while one Adam step of
-    a gradient computed on half the batch alone moves parameters by up to the learning rate,
-    3e-3), and so do the relay's scores with the trained module. A batch the devices do not
-    divide is a clear error."""
+    """Data parallel on 2 fake CPU devices: a one-device state of step 3 resumed there to step
+    6, every batch split over both devices, the parameters replicated; the losses and parameters
+    equal the uninterrupted one-device run's up to float rounding (XLA sums the halves'
+    gradients in another order; measured 2e-5 at most, while one Adam step of a gradient
+    computed on half the batch alone moves parameters by up to the learning rate, 3e-3), and so
+    do the relay's scores with the trained module. A batch the devices do not divide is a clear
+    error."""
     from mjx_preafford.dataset import open_dataset
     from mjx_preafford.relay import relay
     full_dir, full = full_run
+    assert train(_cfg(data, tmp_path / "run", steps=3))["step"] == 3
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
     proc = subprocess.run([sys.executable, "-c", TWO_DEVICES, str(data), str(tmp_path), str(full["final"])], env=env,
-                          text=True,
-                          capture_output=True, timeout=600, cwd=pathlib.Path(__file__).parents[1])
+                          text=True, capture_output=True, timeout=600, cwd=pathlib.Path(__file__).parents[1])
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ERROR: --batch 7 is not divisible by the 2 local devices" in proc.stdout
     two = np.load(tmp_path / "params.npz")
     _assert_trees_close([two[f"arr_{i}"] for i in range(len(two.files))], jax.tree_util.tree_leaves(full["params"]),
                         atol=1e-3)
     a, b = (_lines(d / "metrics.jsonl") for d in (full_dir, tmp_path / "run"))
-    assert [r["split"] for r in a] == [r["split"] for r in b]
+    # The same train steps 1-6 and the same validation at step 6 (the 3-step run also validated at its end).
+    a, b = ([r for r in rows if r["split"] == "train" or r["step"] == 6] for rows in (a, b))
+    assert [(r["split"], r["step"]) for r in a] == [(r["split"], r["step"]) for r in b]
     for x, y in zip(a, b):
         assert x["loss"] == pytest.approx(y["loss"], rel=1e-4), (x, y)
     relay(_relay_cfg(data, full["final"], tmp_path / "relay_one"))
