@@ -79,8 +79,7 @@ class RelayRunConfig:
     out: Path = Path("runs/relay")
     """Relay dataset folder; resumed if it holds a relay of the same inputs."""
     batch: int = 0
-    """Records scored at once, split over the local devices (which must divide it); 0: 256 on a GPU,
-    8 on a CPU."""
+    """Records scored at once (0: 256 on a GPU, 8 on a CPU), split over the local devices, which must divide it."""
     points: int = 0
     """Points per rendered cloud (0: the grasp module's training value)."""
     resolution: int = 0
