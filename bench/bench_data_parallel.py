@@ -24,7 +24,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import jax  # noqa: E402
 
-from bench_networks import make_batch_np  # noqa: E402
+from bench_networks import make_batch_np, time_train_step  # noqa: E402
 from common import header, print_table, write_json  # noqa: E402
 from mjx_preafford import losses as L  # noqa: E402
 from mjx_preafford.distributed import data_parallel  # noqa: E402
@@ -48,18 +48,7 @@ def step_rate(cfg, train, k: int, per_device: int, points: int, steps: int, warm
     else:
         data = jax.device_put(host, shardings[0])
         params, opt_state = jax.device_put((params, opt_state), shardings[1])
-    step = jax.jit(L.make_train_step(cfg, train), donate_argnums=(0, 1))
-    key = jax.random.PRNGKey(1)
-    t = time.perf_counter()
-    compiled = step.lower(params, opt_state, data, key).compile()
-    compile_s = time.perf_counter() - t
-    times = []
-    for i in range(warmup + steps):
-        t = time.perf_counter()
-        params, opt_state, metrics = compiled(params, opt_state, data, jax.random.fold_in(key, i))
-        jax.block_until_ready((params, metrics))
-        if i >= warmup:
-            times.append(time.perf_counter() - t)
+    compile_s, times, _, metrics, _ = time_train_step(cfg, train, params, opt_state, data, steps, warmup)
     median = statistics.median(times)
     return dict(devices=k, batch=batch, median_ms=1e3 * median, samples_per_s=batch / median, compile_s=compile_s,
                 loss=float(metrics["loss"]))

@@ -72,10 +72,9 @@ def _mem_analysis(compiled):
         return None
 
 
-def bench_jax(cfg, train, batch_np, steps, warmup):
-    dev = jax.devices()[0]
-    batch = {k: jnp.asarray(v) for k, v in batch_np.items()}
-    params, opt_state = L.init_train_state(cfg, jax.random.PRNGKey(0), train)
+def time_train_step(cfg, train, params, opt_state, batch, steps, warmup):
+    """Compiles the grasp-module train step for these (placed) inputs and times `steps` steps
+    after `warmup`. -> (compile s, step times s, last params, last metrics, compiled step)."""
     step = jax.jit(L.make_train_step(cfg, train), donate_argnums=(0, 1))
     key = jax.random.PRNGKey(1)
     t0 = time.perf_counter()
@@ -88,6 +87,14 @@ def bench_jax(cfg, train, batch_np, steps, warmup):
         jax.block_until_ready((params, metrics))
         if i >= warmup:
             times.append(time.perf_counter() - t0)
+    return compile_s, times, params, metrics, compiled
+
+
+def bench_jax(cfg, train, batch_np, steps, warmup):
+    dev = jax.devices()[0]
+    batch = {k: jnp.asarray(v) for k, v in batch_np.items()}
+    params, opt_state = L.init_train_state(cfg, jax.random.PRNGKey(0), train)
+    compile_s, times, params, metrics, compiled = time_train_step(cfg, train, params, opt_state, batch, steps, warmup)
     stats = dev.memory_stats() or {}
     peak = stats.get("peak_bytes_in_use")
     rows = [dict(framework="jax", what="train", median_ms=_median_ms(times),
