@@ -1,6 +1,7 @@
 """`python -m mjx_preafford.train` at smoke size on tiny hand-made datasets: the loss falls,
-the saved module is the trained one, resuming equals an uninterrupted run, bad inputs are clear
-errors; and the per-sample `weight` of losses.make_loss_fn."""
+the saved module is the trained one, resuming equals an uninterrupted run, training and the
+relay on 2 fake devices equal one device, bad inputs are clear errors; and the per-sample
+`weight` of losses.make_loss_fn."""
 
 from __future__ import annotations
 
@@ -156,7 +157,7 @@ def test_two_local_devices_train_and_relay_as_one(data, full_run, tmp_path):
     one, two = open_dataset(tmp_path / "relay_one"), open_dataset(tmp_path / "relay")
     assert len(one) == len(two) == 9
     # Per record the same score up to rounding; a top-affordance choice between near-tied points
-    # (tiny untrained nets) can amplify that in a record (measured: one of 9 off by 2e-4), while
+    # (tiny nets after 6 steps) can amplify that in a record (measured: one of 9 off by 2e-4), while
     # the records' scores differ from each other by 2e-4 to 5e-2.
     for k in ("score_before", "score_after", "target"):
         off = np.abs(two[k] - one[k])
