@@ -63,7 +63,8 @@ def main(argv=None):
     c_s = time.perf_counter() - t0
     # The replay starts from nothing stored, with these rows' counts of valid episodes.
     start = counts_from_rows(quotas, [dict(r, valid=round(r["valid"] * r["episodes"]), stored=0) for r in rows])
-    need, end, _ = episodes_still_needed(quotas, start, args.batch, shares_for(cfg, quotas.cells, next(iter(worlds.values())).objects))
+    shares = shares_for(cfg, quotas.cells, next(iter(worlds.values())).objects)  # the worlds' objects, not loaded again
+    need, end, _ = episodes_still_needed(quotas, start, args.batch, shares)
     tried = sum(end["tried"].values())
     for r in rows:
         r["replay_episodes"] = round(end["tried"][r["cell"]])

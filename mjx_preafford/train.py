@@ -35,9 +35,9 @@ import jax
 import jax.numpy as jnp
 
 from mjx_preafford import checkpoint, samples
-from mjx_preafford.distributed import data_parallel
 from mjx_preafford.cache import LRUCache
 from mjx_preafford import cli
+from mjx_preafford.distributed import data_parallel
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.losses import TrainConfig, init_train_state, make_loss_fn, make_train_step, weighted_mean
 from mjx_preafford.networks import ModuleNetConfig, ModuleNets
@@ -244,7 +244,8 @@ def train(cfg: TrainRunConfig) -> dict:
         params, opt_state = jax.device_put((params, opt_state), shardings[1])
     print(f"{cfg.task}: {len(rec)} records ({len(train_idx)} train, {len(val_idx)} validation on held-out "
           f"{held}; excluded {rec.excluded or 'none'}), clouds {'stored' if maker.stored else 'rendered'}, "
-          f"batch {batch}{f' over {jax.local_device_count()} devices' if shardings else ''}, {'resuming at step ' + str(step) if step else 'from scratch'} -> {out}")
+          f"batch {batch}{f' over {jax.local_device_count()} devices' if shardings else ''}, "
+          f"{'resuming at step ' + str(step) if step else 'from scratch'} -> {out}")
 
     log = open(metrics_path, "a")
     bar = _progress(cfg, step)
