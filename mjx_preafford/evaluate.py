@@ -169,6 +169,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     score_before / score_after (the grasp module's score at the first and last decision)."""
     (net_g, params_g), (net_p, params_p) = nets
     pcfg = cfg.policy
+    step_cfg = pcfg.sampling_only()
     k_place, k_cam, k_loop = jax.random.split(key, 3)
     ep, _ = world.sample(k_place, jnp.asarray(ids))
     cams = world.cameras(k_cam, ep.object_pos)
@@ -187,7 +188,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
         # physics. An object that fell off the table is out of view too, but a failure.
         invalid |= ~np.asarray(cloud.valid) & ~fell
         k_g, k_p = jax.random.split(jax.random.fold_in(k_t, 1))
-        score, grasp = grasp_step(params_g, cloud, k_g, net=net_g, pcfg=pcfg)
+        score, grasp = grasp_step(params_g, cloud, k_g, net=net_g, pcfg=step_cfg)
         score = np.asarray(score)
         score0 = score if score0 is None else score0
         # The necessity check (t = 0) and the closed loop's stop both read the grasp score;
@@ -196,7 +197,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
             active &= score < pcfg.necessity_threshold
         if t == steps or not active.any():
             break  # the push module runs only where a push will be executed
-        push = push_step(params_p, cloud, k_p, net=net_p, pcfg=pcfg, push_method=push_method)
+        push = push_step(params_p, cloud, k_p, net=net_p, pcfg=step_cfg, push_method=push_method)
         out = world.sim.push(world.shard(Episodes(jnp.asarray(ids, jnp.int32), pos, quat, push)))
         act = jnp.asarray(active)
         # A push that starts with the gripper touching something is the policy's doing, not

@@ -55,6 +55,12 @@ class PolicyConfig:
         if not 0.0 <= self.necessity_threshold <= 1.0:
             raise ValueError(f"necessity_threshold must lie in [0, 1], got {self.necessity_threshold}")
 
+    def sampling_only(self) -> "PolicyConfig":
+        """The sizes alone (threshold and push count at their defaults): what a compiled
+        decision reads. As a jit static argument it keeps a sweep over thresholds or push
+        counts, which the host loop applies, from compiling the networks again."""
+        return PolicyConfig(self.top_points, self.proposals)
+
 
 class Proposals(NamedTuple):
     """Scored proposals of one module. idx (B, K) cloud rows of the candidate points;

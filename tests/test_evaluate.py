@@ -1,7 +1,7 @@
 """Closed-loop evaluation (evaluate.py) on the edge scene with flat phones and untrained
 smoke-sized networks: physical sanity (a flat phone is not grasped), the necessity check and the
-closed loop's stop, open loop's single push, no recompilation across batches, the Wilson
-interval, the tables and the CLI errors."""
+closed loop's stop, open loop's single push, no recompilation across batches, thresholds or push
+counts, the Wilson interval, the tables and the CLI errors."""
 
 import dataclasses
 
@@ -69,6 +69,10 @@ def test_closed_loop_pushes_until_max_and_open_loop_once(setup):
     assert world.sim.traces["push"] <= 1 and world.sim.traces["grasp"] <= 1
     assert evaluate.TRACES["grasp_step"] - traces[1]["grasp_step"] <= 1
     assert evaluate.TRACES["push_step"] - traces[1]["push_step"] <= 3
+    # The threshold and the push count are the host loop's: other values compile nothing.
+    before = dict(evaluate.TRACES)
+    _run(setup, "preafford", necessity_threshold=0.5, max_pushes=1, seed=4)
+    assert evaluate.TRACES == before
 
 
 def test_sampler_grasper_runs_and_no_pregrasp_never_asks_the_push_module(setup, monkeypatch):
