@@ -42,9 +42,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_preafford import frames, policy
+from mjx_preafford import cli, distributed, frames, policy
 from mjx_preafford.config import CollectConfig
-from mjx_preafford import cli
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.objects import categories as list_categories
 from mjx_preafford.sim import Episodes
@@ -167,6 +166,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     """One batch of one method. -> numpy (B,): success, invalid, pushes, fell, blocked_grasp (the
     gripper started the grasp in contact: a failure), moved (m, the object's xy travel),
     score_before / score_after (the grasp module's score at the first and last decision)."""
+    world.batch_sharding(len(ids))  # a batch the devices do not divide fails here, before any compile
     (net_g, params_g), (net_p, params_p) = nets
     pcfg = cfg.policy
     step_cfg = pcfg.sampling_only()
@@ -227,6 +227,7 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
     """Every (table row) cell: one dict per (table, split, scene, method, grasper)."""
     cfg = cfg.validate()
     batch = cfg.batch or default_batch()
+    distributed.data_parallel(batch)  # the rollouts split every batch over the local devices
     nets = load_nets(cfg)
     runs = []
     if "2" in cfg.tables:

@@ -13,7 +13,6 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjx_preafford import distributed
 from mjx_preafford.actions import sample_grasp, sample_push
@@ -73,7 +72,7 @@ class World:
         self._banks: dict = {}
         self.sample = jax.jit(self._sample)
         self.cameras = jax.jit(self._cameras)
-        self.mesh = Mesh(np.array(jax.local_devices()), ("batch",))
+        self.devices = tuple(jax.local_devices())  # the batch axis of the physics is split over these
 
     sim_representation: str = "boxes"
     grasp_pinch: float = 0.0  # share of a hard-to-grasp object's grasps drawn as rim pinches
@@ -119,11 +118,16 @@ class World:
         return jax.vmap(lambda k, t: sample_camera(k, self.camera_config, t))(jax.random.split(key, targets.shape[0]),
                                                                              targets)
 
+    def batch_sharding(self, batch: int):
+        """The sharding of a batch of `batch` episodes over this process's devices, None with
+        one device; a batch they do not divide is a clear error (distributed.data_parallel)."""
+        placed = distributed.data_parallel(batch, self.devices)
+        return None if placed is None else placed[0]
+
     def shard(self, ep: Episodes) -> Episodes:
         """Puts the batch axis across this process's devices (a no-op with one)."""
-        if self.mesh.devices.size == 1:
-            return ep
-        return jax.device_put(ep, NamedSharding(self.mesh, PartitionSpec("batch")))
+        sharding = self.batch_sharding(ep.object_id.shape[0])
+        return ep if sharding is None else jax.device_put(ep, sharding)
 
     def simulate(self, ep: Episodes):
         """The task's primitive on a batch that every process holds whole (leading axis B):

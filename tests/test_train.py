@@ -118,6 +118,23 @@ leaves = jax.tree_util.tree_leaves(res["params"])
 assert all(len(x.sharding.device_set) == 2 and x.sharding.is_fully_replicated for x in leaves)
 np.savez(out / "params.npz", *[np.asarray(x) for x in leaves])
 relay(_relay_cfg(data, grasp, out / "relay"))
+# Evaluation splits its rollouts over the devices too: a batch they do not divide fails at once.
+from mjx_preafford import evaluate
+from mjx_preafford.config import CollectConfig
+from mjx_preafford.world import build_world, load_objects
+try:
+    evaluate.sweep(evaluate.EvalConfig(random_init=True, batch=3))
+except PreAffordError as exc:
+    print("SWEEP ERROR:", exc)
+ccfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, scenes=("edge",), signature=1)
+world = build_world("edge", load_objects(ccfg, ("phone",)), ccfg, ("phone",))
+try:
+    evaluate.run_episodes(world, None, evaluate.EvalConfig(), "preafford", "module", jax.random.key(0),
+                          np.zeros(5, np.int32))
+except PreAffordError as exc:
+    print("EPISODES ERROR:", exc)
+from jax.sharding import PartitionSpec
+assert len(world.batch_sharding(4).device_set) == 2 and world.batch_sharding(4).spec == PartitionSpec("batch")
 """
 
 
@@ -134,7 +151,7 @@ def test_two_local_devices_train_and_relay_as_one(data, full_run, tmp_path):
     gradients in another order; measured 2e-5 at most, while one Adam step of a gradient
     computed on half the batch alone moves parameters by up to the learning rate, 3e-3), and so
     do the relay's scores with the trained module. A batch the devices do not divide is a clear
-    error."""
+    error, in training and in evaluation (before anything is compiled)."""
     from mjx_preafford.dataset import open_dataset
     from mjx_preafford.relay import relay
     full_dir, full = full_run
@@ -144,6 +161,8 @@ def test_two_local_devices_train_and_relay_as_one(data, full_run, tmp_path):
                           text=True, capture_output=True, timeout=600, cwd=pathlib.Path(__file__).parents[1])
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ERROR: --batch 7 is not divisible by the 2 local devices" in proc.stdout
+    assert "SWEEP ERROR: --batch 3 is not divisible by the 2 local devices" in proc.stdout
+    assert "EPISODES ERROR: --batch 5 is not divisible by the 2 local devices" in proc.stdout
     two = np.load(tmp_path / "params.npz")
     _assert_trees_close([two[f"arr_{i}"] for i in range(len(two.files))], jax.tree_util.tree_leaves(full["params"]),
                         atol=1e-3)
