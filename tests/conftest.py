@@ -34,6 +34,21 @@ def pytest_unconfigure(config):
         shutil.rmtree(os.environ["MJX_PREAFFORD_TEST_XLA_DIR"], ignore_errors=True)
 
 
+# The xdist unit of work (README command 2: `--dist loadgroup`): one test file, so that a file's
+# module fixtures and compiled programs are built once on one worker, except that the files
+# building the same pre-grasp phone / edge world with the same 8-episode batches (evaluation,
+# the notebook, the toy pipeline) form one unit and run one after another in one process: the
+# later ones find its simulator and rollout programs compiled instead of compiling them at the
+# same time on the other worker.
+SHARED_PHONE_EDGE_WORLD = ("test_evaluate.py", "test_explore.py", "test_pipeline.py")
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        name = item.path.name
+        item.add_marker(pytest.mark.xdist_group("phone_edge_world" if name in SHARED_PHONE_EDGE_WORLD else name))
+
+
 # Every compiled XLA CPU program holds memory mappings; a whole suite in one process reaches
 # Linux's default limit (vm.max_map_count = 65530) and LLVM then crashes (SIGSEGV) in the next
 # compile. Measured: ~13k mappings after three test modules. Past this budget, the project's

@@ -55,4 +55,4 @@ def test_notebook_cells_run():
         src = "".join(cell["source"])
         exec(compile(src, f"{NOTEBOOK.name}", "exec"), ns)  # noqa: S102 - our own notebook
     assert ns["SMALL"] and 0 <= ns["m"]["grasp_score"] <= 1
-    assert ns["out"]["success"].shape == (2,)
+    assert ns["out"]["success"].shape == (8,)
