@@ -123,7 +123,9 @@ from mjx_preafford import evaluate
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.world import build_world, load_objects
 try:
-    evaluate.sweep(evaluate.EvalConfig(random_init=True, batch=3))
+    # A tiny sweep: should the check regress, the failure comes after building one small world, not all.
+    evaluate.sweep(evaluate.EvalConfig(random_init=True, batch=3, scenes=("edge",), categories=("phone",),
+                                       instances=1, signature=1))
 except PreAffordError as exc:
     print("SWEEP ERROR:", exc)
 ccfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, scenes=("edge",), signature=1)
