@@ -42,11 +42,26 @@ def pytest_unconfigure(config):
 # same time on the other worker.
 SHARED_PHONE_EDGE_WORLD = ("test_evaluate.py", "test_explore.py", "test_pipeline.py")
 
+# Units in the order they are handed to the workers (README command 2 passes
+# --no-loadscope-reorder, which keeps this order): the longest first, so that no worker starts a
+# long unit while the other runs out of work. xdist's own order (most tests first) put the
+# ~800 s phone / edge group twelfth, and one worker ran it alone at the end (2-core Xeon,
+# 2026-12-17: 2169 s with xdist's order for ~1920 s of work per worker). Listed by their
+# --durations there; units not listed are shorter and follow in file order.
+LONGEST_UNITS_FIRST = ("phone_edge_world", "test_collect.py", "test_train.py", "test_sim.py", "test_networks.py",
+                       "test_relay.py", "test_policy.py", "test_grasp_sampling.py")
+
+
+def _unit(item) -> str:
+    name = item.path.name
+    return "phone_edge_world" if name in SHARED_PHONE_EDGE_WORLD else name
+
 
 def pytest_collection_modifyitems(items):
     for item in items:
-        name = item.path.name
-        item.add_marker(pytest.mark.xdist_group("phone_edge_world" if name in SHARED_PHONE_EDGE_WORLD else name))
+        item.add_marker(pytest.mark.xdist_group(_unit(item)))
+    rank = {u: i for i, u in enumerate(LONGEST_UNITS_FIRST)}
+    items.sort(key=lambda item: rank.get(_unit(item), len(rank)))  # stable: each file's order is kept
 
 
 # Every compiled XLA CPU program holds memory mappings; a whole suite in one process reaches
