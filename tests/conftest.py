@@ -46,8 +46,9 @@ SHARED_PHONE_EDGE_WORLD = ("test_evaluate.py", "test_explore.py", "test_pipeline
 # --no-loadscope-reorder, which keeps this order): the longest first, so that no worker starts a
 # long unit while the other runs out of work. xdist's own order (most tests first) put the
 # ~800 s phone / edge group twelfth, and one worker ran it alone at the end (2-core Xeon,
-# 2026-12-17: 2169 s with xdist's order for ~1920 s of work per worker). Listed by their
-# --durations there; units not listed are shorter and follow in file order.
+# 2026-12-17 10:45 UTC: 2169 s with xdist's order for ~1920 s of work per worker; 11:25 UTC in
+# this order, fresh clone: 1829 s for ~1790 s). Listed by their --durations there; units not
+# listed are shorter and follow in file order.
 LONGEST_UNITS_FIRST = ("phone_edge_world", "test_collect.py", "test_train.py", "test_sim.py", "test_networks.py",
                        "test_relay.py", "test_policy.py", "test_grasp_sampling.py")
 
