@@ -10,15 +10,6 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 # The CLIs turn on a persistent compilation cache in ~/.cache; the suite must not write there
 # (tests/test_cache.py checks the cache in processes of its own).
 os.environ.setdefault("MJX_PREAFFORD_COMPILE_CACHE", "off")
-# XLA's CPU compiles are most of the suite's time (tests/compile_log.py over the whole suite, 2-core
-# Xeon, 2026-12-17: 2640 s of ~3700 s worker time) and LLVM's optimisation is much of each
-# compile, while the tests' tiny batches hardly feel how fast the code runs. There, the network
-# tests' first four programs took 53 s at -O1 against 86 s at XLA's default -O2. Not -O0 (47 s):
-# it made the two-device training run's parameters differ from the one-device run's by up to
-# 6e-3 after 3 steps, where -O1 and -O2 agree to 1e-7 (not investigated further). Subprocesses
-# that set XLA_FLAGS of their own append theirs to these.
-TEST_XLA_FLAGS = "--xla_backend_optimization_level=1 --xla_llvm_disable_expensive_passes=true"
-os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {TEST_XLA_FLAGS}".strip()
 
 import pytest  # noqa: E402
 

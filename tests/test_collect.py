@@ -361,8 +361,7 @@ def test_two_process_run_through_jax_distributed_equals_one_device(grasp_run, tm
     with socket.socket() as sock:
         sock.bind(("localhost", 0))
         port = sock.getsockname()[1]
-    env = dict(os.environ, JAX_PLATFORMS="cpu",  # the suite's XLA_FLAGS (conftest) and 2 devices
-               XLA_FLAGS=os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2")
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
     procs = [subprocess.Popen([sys.executable, "-c", TWO_HOSTS, _config_json(out), f"localhost:{port}", str(i)],
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in (0, 1)]
     results = []

@@ -158,8 +158,7 @@ def test_two_local_devices_train_and_relay_as_one(data, full_run, tmp_path):
     from mjx_preafford.relay import relay
     full_dir, full = full_run
     assert train(_cfg(data, tmp_path / "run", steps=3))["step"] == 3
-    env = dict(os.environ, JAX_PLATFORMS="cpu",  # the suite's XLA_FLAGS (conftest) and 2 devices
-               XLA_FLAGS=os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2")
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
     proc = subprocess.run([sys.executable, "-c", TWO_DEVICES, str(data), str(tmp_path), str(full["final"])], env=env,
                           text=True, capture_output=True, timeout=600, cwd=pathlib.Path(__file__).parents[1])
     assert proc.returncode == 0, proc.stderr[-3000:]
