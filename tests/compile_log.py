@@ -9,7 +9,12 @@ or ::teardown for fixtures), logger and jax's message. The messages come from
 `jax_log_compiles`: "Compiling <fun> with global shapes and types ...", "Finished XLA
 compilation of <fun> in <s> sec" (persistent-cache hits included, at a few ms) and the
 tracing and lowering times. On the 2-core Xeon (2026-12-17) XLA compiles were 2640 s of the
-suite's ~3700 s worker time.
+suite's ~3700 s worker time. Tried there and left out: compiling the suite at
+`--xla_backend_optimization_level=1 --xla_llvm_disable_expensive_passes=true` cut the network
+tests' first four programs from 86 s to 53 s, but the whole suite not measurably (1287 s against
+1290 s, fresh clone, back to back): the MJX programs that dominate hardly compile faster.
+`-O0` (47 s) moved the two-device training test's parameters 6e-3 off the one-device run's,
+where -O1 and -O2 agree to 1e-7.
 """
 
 from __future__ import annotations
