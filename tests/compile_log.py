@@ -7,8 +7,8 @@ Each process (xdist worker) appends to `$MJX_PREAFFORD_COMPILE_LOG/<worker>.tsv`
 folder /tmp/mjx-preafford-compile-log; remove it between runs): time, test id (with ::setup
 or ::teardown for fixtures), logger and jax's message. The messages come from
 `jax_log_compiles`: "Compiling <fun> with global shapes and types ...", "Finished XLA
-compilation of <fun> in <s> sec" (persistent-cache hits included, at a few ms) and the
-tracing and lowering times. On the 2-core Xeon (2026-12-17) XLA compiles were 2640 s of the
+compilation of <fun> in <s> sec" (persistent-cache loads included: 0.01-1.4 s each, 20 of
+them, in the run below) and the tracing and lowering times. On the 2-core Xeon (2026-12-17) XLA compiles were 2640 s of the
 suite's ~3700 s worker time. Tried there and left out: compiling the suite at
 `--xla_backend_optimization_level=1 --xla_llvm_disable_expensive_passes=true` cut the network
 tests' first four programs from 86 s to 53 s, but the whole suite not measurably (1287 s against
