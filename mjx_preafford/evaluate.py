@@ -168,6 +168,9 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     score_before / score_after (the grasp module's score at the first and last decision)."""
     world.batch_sharding(len(ids))  # a batch the devices do not divide fails here, before any compile
     (net_g, params_g), (net_p, params_p) = nets
+    # Committed to the device the clouds are rendered on, as a checkpoint restores them: jit
+    # keys its programs on placement, so freshly initialised and loaded networks share one.
+    params_g, params_p = distributed.on_local_device((params_g, params_p))
     pcfg = cfg.policy
     step_cfg = pcfg.sampling_only()
     k_place, k_cam, k_loop = jax.random.split(key, 3)

@@ -75,6 +75,37 @@ def test_closed_loop_pushes_until_max_and_open_loop_once(setup):
     assert evaluate.TRACES == before
 
 
+def test_networks_from_a_checkpoint_run_the_programs_of_fresh_ones(setup, tmp_path):
+    """A checkpoint restores parameters committed to a device, fresh ones are not; jit keys its
+    programs on that, so run_episodes places both alike and the toy pipeline's evaluation of
+    trained networks compiles no decision program that this file's did not."""
+    world, nets, ids = setup
+    _run(setup, "preafford", necessity_threshold=1.0, max_pushes=1, seed=5)
+    loaded = []
+    for name, (net, params) in zip(("g", "p"), nets):
+        checkpoint.save_module(tmp_path / name, params, net, step=0, meta={})
+        net2, params2, _ = checkpoint.load_module(tmp_path / name)
+        assert net2 == net
+        loaded.append((net2, params2))
+    compiled: list[str] = []
+
+    def listen(event, duration, fun_name=None, **_):  # traces are keyed on shapes alone, compiles on placement too
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiled.append(str(fun_name))
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        out = evaluate.run_episodes(world, tuple(loaded), dataclasses.replace(BASE, necessity_threshold=1.0,
+                                                                              max_pushes=1),
+                                    "preafford", "module", jax.random.key(5), ids)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    assert not [n for n in compiled if "_step" in n], compiled
+    again = _run(setup, "preafford", necessity_threshold=1.0, max_pushes=1, seed=5)
+    np.testing.assert_array_equal(out["pushes"], again["pushes"])
+    np.testing.assert_allclose(out["score_before"], again["score_before"], rtol=1e-6)
+
+
 def test_sampler_grasper_runs_and_no_pregrasp_never_asks_the_push_module(setup, monkeypatch):
     def no_push(*args, **kwargs):
         raise AssertionError("no_pregrasp ran the push module")
