@@ -115,7 +115,8 @@ class EvalConfig:
 
     @property
     def policy(self) -> policy.PolicyConfig:
-        return policy.PolicyConfig(self.top_points, self.proposals, self.necessity_threshold, self.max_pushes)
+        return policy.PolicyConfig(top_points=self.top_points, proposals=self.proposals,
+                                   necessity_threshold=self.necessity_threshold, max_pushes=self.max_pushes)
 
 
 PRESETS = {

@@ -59,7 +59,7 @@ class PolicyConfig:
         """The sizes alone (threshold and push count at their defaults): what a compiled
         decision reads. As a jit static argument it keeps a sweep over thresholds or push
         counts, which the host loop applies, from compiling the networks again."""
-        return PolicyConfig(self.top_points, self.proposals)
+        return PolicyConfig(top_points=self.top_points, proposals=self.proposals)
 
 
 class Proposals(NamedTuple):
