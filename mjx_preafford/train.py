@@ -37,7 +37,7 @@ import jax.numpy as jnp
 from mjx_preafford import checkpoint, samples
 from mjx_preafford.cache import LRUCache
 from mjx_preafford import cli
-from mjx_preafford.distributed import data_parallel
+from mjx_preafford.distributed import data_parallel, on_local_device
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.losses import TrainConfig, init_train_state, make_loss_fn, make_train_step, weighted_mean
 from mjx_preafford.networks import ModuleNetConfig, ModuleNets
@@ -242,6 +242,8 @@ def train(cfg: TrainRunConfig) -> dict:
         metrics_path.write_text("")
     if shardings is not None:  # every device holds the whole state; steps keep it replicated
         params, opt_state = jax.device_put((params, opt_state), shardings[1])
+    else:  # committed, as a checkpoint restores it: jit keys programs on placement, so a resumed
+        params, opt_state = on_local_device((params, opt_state))  # run reuses a fresh run's program
     print(f"{cfg.task}: {len(rec)} records ({len(train_idx)} train, {len(val_idx)} validation on held-out "
           f"{held}; excluded {rec.excluded or 'none'}), clouds {'stored' if maker.stored else 'rendered'}, "
           f"batch {batch}{f' over {jax.local_device_count()} devices' if shardings else ''}, "

@@ -85,7 +85,20 @@ def test_resumed_training_equals_an_uninterrupted_run(data, full_run, tmp_path):
     full_dir, full = full_run
     part = train(_cfg(data, tmp_path / "part", steps=3))  # "interrupted" after 3 steps
     assert part["step"] == 3
-    resumed = train(_cfg(data, tmp_path / "part"))
+    compiled: list[str] = []
+
+    def listen(event, duration, fun_name=None, **_):
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiled.append(str(fun_name))
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        resumed = train(_cfg(data, tmp_path / "part"))
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    # The restored state is placed as a fresh one: the resumed run reuses the fresh run's programs
+    # (jit keys them on placement too, so a committed restore used to compile them again).
+    assert not [n for n in compiled if "train_step" in n or "eval_fn" in n], compiled
     assert resumed["step"] == 6 and [h["step"] for h in resumed["history"]] == [4, 5, 6]
     _assert_trees_close(resumed["params"], full["params"])
     _assert_trees_close(resumed["opt_state"], full["opt_state"])
