@@ -1,6 +1,8 @@
-"""`python -m mjx_preafford.pipeline` end to end at toy size (phones on the edge table): every
-stage writes its folder, the tables come out, and a second run skips the finished work.
-Shares its pre-grasp world (phones, 2 instances, 1 box, edge) with tests/test_evaluate.py."""
+"""`python -m mjx_preafford.pipeline` end to end at toy size (phones and books on the edge table,
+phones in the evaluation): every stage writes its folder, the tables come out, and a second run
+skips the finished work. Its collections build the worlds of tests/test_collect.py's TINY runs
+(phones and books, 2 instances, 1 box, edge, batch 8) and its evaluation that of
+tests/test_evaluate.py (phones): the run's persistent XLA cache then holds their programs."""
 
 import dataclasses
 import json
@@ -16,15 +18,17 @@ from mjx_preafford.train import TrainRunConfig
 
 
 def _toy(out) -> pipeline.PipelineConfig:
-    data = dict(categories=("phone",), scenes=("edge",), instances=2, signature=1, batch=8, successes=2, failures=12,
-                max_batches=2, progress=False)
-    nets = dict(steps=2, batch=1, points=256, resolution=64, smoke_sized_nets=True, eval_every=2, val_batches=1,
-                checkpoint_every=2, log_every=1, progress=False)
+    data = dict(categories=("phone", "book"), scenes=("edge",), instances=2, signature=1, batch=8, successes=2,
+                failures=12, max_batches=2, progress=False)
+    nets = dict(steps=2, resolution=64, smoke_sized_nets=True, eval_every=2, val_batches=1, checkpoint_every=2,
+                log_every=1, progress=False)
     return pipeline.PipelineConfig(
-        out=out, grasp_data=CollectConfig(**data), grasp_model=TrainRunConfig(**nets),
+        out=out, grasp_data=CollectConfig(**data), grasp_model=TrainRunConfig(batch=1, points=256, **nets),
         push_data=CollectConfig(task="pregrasp", **data), relay=RelayRunConfig(batch=8, top_points=4, proposals=3,
                                                                               progress=False),
-        push_model=TrainRunConfig(task="pregrasp", **nets),
+        # The smoke preset's batch and points: the pre-grasp training step of tests/test_train.py
+        # and tests/test_relay.py.
+        push_model=TrainRunConfig(task="pregrasp", batch=4, points=512, **nets),
         evaluate=EvalConfig(categories=("phone",), scenes=("edge",), methods=("no_pregrasp", "preafford"), signature=1,
                             tables=("2",), episodes=8, batch=8, instances=2, resolution=64, points=256,
                             top_points=4, proposals=4, max_pushes=1))
