@@ -419,12 +419,14 @@ def test_importing_the_package_does_not_start_jax():
     assert proc.returncode == 0, proc.stderr[-2000:]
 
 
-def test_each_signature_group_compiles_once_and_simulates_whole_batches_of_its_objects(tmp_path):
-    """With --signature 0 phones (1 box) and caps (7 parts: 8 boxes) get a program pair each
-    (groups.py). collect compiles every group's sampler and simulator ahead of its first batch
-    (Groups.precompile) on inputs placed as the batches place theirs, so no batch compiles one
-    again (a mismatch in placement or dtype would compile it a second time); every batch is
-    one group's; the records' object ids are the manifest's, of the right category."""
+def test_each_signature_group_compiles_once_and_simulates_whole_batches_of_its_objects(tmp_path, monkeypatch):
+    """With --signature 0 phones and books (1 box) and caps (7 parts: 8 boxes) get a program pair
+    per group (groups.py). collect builds every group's sampler and simulator ahead of its first
+    batch (Groups.precompile) on inputs placed as the batches place theirs, so no batch compiles
+    one again (a mismatch in placement or dtype would compile it a second time); every batch is
+    one group's; the records' object ids are the manifest's, of the right category. The 1-box
+    group is TINY's world, whose programs grasp_run may have left in this process or the run's
+    persistent cache: it then compiles nothing, the cap group once."""
     import jax
 
     from mjx_preafford.groups import Groups
@@ -436,31 +438,43 @@ def test_each_signature_group_compiles_once_and_simulates_whole_batches_of_its_o
         if event == "/jax/core/compile/backend_compile_duration":
             names.append(str(fun_name))
 
-    cfg = dataclasses.replace(TINY, categories=("phone", "cap"), signature=0, instances=2, batch=6, max_batches=4,
-                              out=tmp_path / "ds")
+    precompile = Groups.precompile
+
+    def marked(self, *args, **kwargs):
+        out = precompile(self, *args, **kwargs)
+        names.append("<precompiled>")
+        return out
+
+    monkeypatch.setattr(Groups, "precompile", marked)
+    cats = ("phone", "book", "cap")
+    cfg = dataclasses.replace(TINY, categories=cats, signature=0, instances=2, max_batches=4, out=tmp_path / "ds")
     groups = Groups(cfg, load_objects(cfg, cfg.categories), cfg.categories)
     assert [g.boxes for g in groups.groups] == [1, 8]
-    assert [groups.category_of[g.ids].tolist() for g in groups.groups] == [["phone", "phone"], ["cap", "cap"]]
+    assert [groups.category_of[g.ids].tolist() for g in groups.groups] == [["phone", "phone", "book", "book"],
+                                                                           ["cap", "cap"]]
     # Groups.choose by hand: the group whose cells still need the most; a tie goes to fewer boxes.
-    cells = [("phone", "edge"), ("cap", "edge")]
-    g, p = groups.choose(np.array([0.3, 0.7]), cells)
-    assert g == 1 and p.tolist() == [0.0, 1.0]
-    assert groups.choose(np.array([0.5, 0.5]), cells)[0] == 0
+    cells = [("phone", "edge"), ("book", "edge"), ("cap", "edge")]
+    g, p = groups.choose(np.array([0.1, 0.2, 0.7]), cells)
+    assert g == 1 and p.tolist() == [0.0, 0.0, 1.0]
+    assert groups.choose(np.array([0.25, 0.25, 0.5]), cells)[0] == 0
     jax.monitoring.register_event_duration_secs_listener(listen)
-    try:  # batch 6: a shape no other test uses, so every program is compiled here
+    try:
         collect(cfg)
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
-    assert sum("_sample_mixed" in n for n in names) == 2, names
-    assert sum("_grasp_batch" in n for n in names) == 2, names
+    cut = names.index("<precompiled>")
+    for program in ("_sample_mixed", "_grasp_batch"):
+        assert 1 <= sum(program in n for n in names[:cut]) <= 2, names  # the cap group's at least
+        assert not any(program in n for n in names[cut:]), names  # no batch compiled one again
     ds = open_dataset(cfg.out)
     objects = ds.manifest["meta"]["objects"]
     assert ds.manifest["meta"]["program_groups"] == [g.ids.tolist() for g in groups.groups]
     cat = np.array(cfg.categories)[ds["category"]]
     assert [objects[i]["category"] for i in ds["object"]] == cat.tolist()
-    per_batch = {b: set(cat[ds["batch"] == b]) for b in np.unique(ds["batch"])}
-    assert all(len(c) == 1 for c in per_batch.values()), per_batch
-    assert set().union(*per_batch.values()) == {"phone", "cap"}  # both groups got batches
+    group_of = {"phone": 0, "book": 0, "cap": 1}
+    per_batch = {b: {group_of[c] for c in cat[ds["batch"] == b]} for b in np.unique(ds["batch"])}
+    assert all(len(g) == 1 for g in per_batch.values()), per_batch  # each batch one group's
+    assert set().union(*per_batch.values()) == {0, 1}  # both groups got batches
 
 
 def test_one_program_pads_every_object_to_the_largest_signature():
