@@ -21,6 +21,7 @@ from mjx_preafford.dataset import open_dataset
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.scene import scenes_dir
 from mjx_preafford.stats import wilson
+from tests.compiles import backend_compiles
 
 TINY = CollectConfig(task="grasp", batch=8, successes=2, failures=4, scenes=("edge",), categories=("phone", "book"),
                      instances=2, signature=1, max_batches=3, progress=False)
@@ -427,25 +428,9 @@ def test_each_signature_group_compiles_once_and_simulates_whole_batches_of_its_o
     one group's; the records' object ids are the manifest's, of the right category. The 1-box
     group is TINY's world, whose programs grasp_run may have left in this process or the run's
     persistent cache: it then compiles nothing, the cap group once."""
-    import jax
-
     from mjx_preafford.groups import Groups
     from mjx_preafford.world import load_objects
 
-    names: list[str] = []
-
-    def listen(event, duration, fun_name=None, **_):
-        if event == "/jax/core/compile/backend_compile_duration":
-            names.append(str(fun_name))
-
-    precompile = Groups.precompile
-
-    def marked(self, *args, **kwargs):
-        out = precompile(self, *args, **kwargs)
-        names.append("<precompiled>")
-        return out
-
-    monkeypatch.setattr(Groups, "precompile", marked)
     cats = ("phone", "book", "cap")
     cfg = dataclasses.replace(TINY, categories=cats, signature=0, instances=2, max_batches=4, out=tmp_path / "ds")
     groups = Groups(cfg, load_objects(cfg, cfg.categories), cfg.categories)
@@ -457,11 +442,15 @@ def test_each_signature_group_compiles_once_and_simulates_whole_batches_of_its_o
     g, p = groups.choose(np.array([0.1, 0.2, 0.7]), cells)
     assert g == 1 and p.tolist() == [0.0, 0.0, 1.0]
     assert groups.choose(np.array([0.25, 0.25, 0.5]), cells)[0] == 0
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    try:
+    precompile = Groups.precompile
+    with backend_compiles() as names:
+        def marked(self, *args, **kwargs):
+            out = precompile(self, *args, **kwargs)
+            names.append("<precompiled>")
+            return out
+
+        monkeypatch.setattr(Groups, "precompile", marked)
         collect(cfg)
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
     cut = names.index("<precompiled>")
     for program in ("_sample_mixed", "_grasp_batch"):
         assert 1 <= sum(program in n for n in names[:cut]) <= 2, names  # the cap group's at least

@@ -13,6 +13,7 @@ from mjx_preafford import checkpoint, evaluate
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.networks import ModuleNetConfig, init_params
 from mjx_preafford.world import build_world, load_objects
+from tests.compiles import backend_compiles
 
 B = 8
 BASE = evaluate.EvalConfig(random_init=True, resolution=64, points=256, top_points=4, proposals=4, max_pushes=2)
@@ -87,19 +88,10 @@ def test_networks_from_a_checkpoint_run_the_programs_of_fresh_ones(setup, tmp_pa
         net2, params2, _ = checkpoint.load_module(tmp_path / name)
         assert net2 == net
         loaded.append((net2, params2))
-    compiled: list[str] = []
-
-    def listen(event, duration, fun_name=None, **_):  # traces are keyed on shapes alone, compiles on placement too
-        if event == "/jax/core/compile/backend_compile_duration":
-            compiled.append(str(fun_name))
-
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    try:
+    with backend_compiles() as compiled:
         out = evaluate.run_episodes(world, tuple(loaded), dataclasses.replace(BASE, necessity_threshold=1.0,
                                                                               max_pushes=1),
                                     "preafford", "module", jax.random.key(5), ids)
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
     assert not [n for n in compiled if "_step" in n], compiled
     again = _run(setup, "preafford", necessity_threshold=1.0, max_pushes=1, seed=5)
     np.testing.assert_array_equal(out["pushes"], again["pushes"])

@@ -21,6 +21,7 @@ from mjx_preafford import checkpoint, losses
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.networks import ModuleNetConfig, init_params, matrix_to_rotation_6d
 from mjx_preafford.train import PRESETS, TrainRunConfig, main, parse, train
+from tests.compiles import backend_compiles
 from tests.synthetic import make_records, tiny_config, write_dataset, write_relay
 
 
@@ -85,17 +86,8 @@ def test_resumed_training_equals_an_uninterrupted_run(data, full_run, tmp_path):
     full_dir, full = full_run
     part = train(_cfg(data, tmp_path / "part", steps=3))  # "interrupted" after 3 steps
     assert part["step"] == 3
-    compiled: list[str] = []
-
-    def listen(event, duration, fun_name=None, **_):
-        if event == "/jax/core/compile/backend_compile_duration":
-            compiled.append(str(fun_name))
-
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    try:
+    with backend_compiles() as compiled:
         resumed = train(_cfg(data, tmp_path / "part"))
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
     # The restored state is placed as a fresh one: the resumed run reuses the fresh run's programs
     # (jit keys them on placement too, so a committed restore used to compile them again).
     assert not [n for n in compiled if "train_step" in n or "eval_fn" in n], compiled
