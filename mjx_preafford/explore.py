@@ -7,19 +7,20 @@ plotly figures (plotly is imported only by the figure functions: `pip install -e
     maps = explore.maps(view, nets)
     explore.cloud_figure(view.points, maps["push_affordance"], "push affordance").show()
 
-Everything here calls the same compiled pieces as collection and evaluation (world.World,
-policy.*), so what a notebook shows is what those runs see.
+Everything here calls the same pieces as collection and evaluation (world.World, policy.*),
+so what a notebook shows is what those runs see.
 """
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_preafford import policy
+from mjx_preafford import distributed, policy
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.world import World, build_world, load_objects
 
@@ -74,22 +75,33 @@ def maps(view: View, nets, *, seed: int = 0, cfg: policy.PolicyConfig = policy.P
     """Both modules on one cloud. -> numpy: grasp_affordance, push_affordance (N,) (NaN on
     environment points), grasp_score () (the necessity check's number), push / grasp choices
     (contact row, cloud-frame action, critic score) and the push proposals (K, P, 2) with their
-    scores (K, P) at the top points (K,)."""
+    scores (K, P) at the top points (K,). One compiled program per (network configs, cfg,
+    cloud size): a notebook's later calls (other seeds, views, checkpoints) reuse it."""
     (net_g, params_g), (net_p, params_p) = nets
-    pts = jnp.asarray(view.points)[None]
-    k_g, k_p = jax.random.split(jax.random.key(seed))
-    _, aff_g = policy.affordance_map(net_g, params_g, pts)
-    _, aff_p = policy.affordance_map(net_p, params_p, pts)
-    score, grasp = policy.grasp_score(net_g, params_g, pts, k_g, cfg)
-    prop = policy.propose(net_p, params_p, pts, k_p, cfg)
-    push = policy.best(pts, prop)
+    # Committed like restored checkpoints, so fresh and loaded networks share the program.
+    params_g, params_p, points = distributed.on_local_device((params_g, params_p, view.points[None]))
+    out = _maps(net_g, params_g, net_p, params_p, points, jax.random.key(seed), cfg)
+    score, prop_g, grasp, prop, push = jax.tree_util.tree_map(lambda a: np.asarray(a)[0], out)  # on the host
     obj = view.points[:, 3] > 0.5
-    nan_env = lambda a: np.where(obj, np.asarray(a[0]), np.nan)  # noqa: E731
-    return dict(grasp_affordance=nan_env(aff_g), push_affordance=nan_env(aff_p), grasp_score=float(score[0]),
-                grasp_idx=int(grasp.idx[0]), grasp_action=np.asarray(grasp.action[0]), grasp_critic=float(grasp.score[0]),
-                push_idx=int(push.idx[0]), push_action=np.asarray(push.action[0]), push_critic=float(push.score[0]),
-                push_rows=np.asarray(prop.idx[0]), push_proposals=np.asarray(prop.actions[0]),
-                push_scores=np.asarray(prop.scores[0]))
+    nan_env = lambda a: np.where(obj, a, np.nan)  # noqa: E731
+    return dict(grasp_affordance=nan_env(prop_g.affordance), push_affordance=nan_env(prop.affordance),
+                grasp_score=float(score), grasp_idx=int(grasp.idx), grasp_action=grasp.action,
+                grasp_critic=float(grasp.score), push_idx=int(push.idx), push_action=push.action,
+                push_critic=float(push.score), push_rows=prop.idx, push_proposals=prop.actions,
+                push_scores=prop.scores)
+
+
+@functools.partial(jax.jit, static_argnames=("net_g", "net_p", "cfg"))
+def _maps(net_g, params_g, net_p, params_p, points, key, cfg):
+    """points (1, N, 4) -> the graspability (1,), the grasp module's proposals and best grasp,
+    the push module's proposals and best push (policy.propose / best, as evaluation decides).
+    Compiled because op by op these calls compiled ~700 small programs (42 s on a 2-core Xeon,
+    2026-12-17) and every later call still took ~9 s; now 8 s once, then milliseconds."""
+    k_g, k_p = jax.random.split(key)
+    prop_g = policy.propose(net_g, params_g, points, k_g, cfg)
+    prop_p = policy.propose(net_p, params_p, points, k_p, cfg)
+    return (policy.graspability(prop_g), prop_g, policy.best(points, prop_g), prop_p,
+            policy.best(points, prop_p))
 
 
 def cloud_figure(points: np.ndarray, values: np.ndarray | None = None, title: str = "", *, size: float = 2.0):

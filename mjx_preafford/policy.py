@@ -119,10 +119,15 @@ def best(points, prop: Proposals) -> Choice:
     return Choice(idx, points[rows, idx, :3], prop.actions[rows, ki, pi], prop.scores[rows, ki, pi])
 
 
+def graspability(prop: Proposals):
+    """(B,) the mean C2 over the grasp module's scored proposals: the necessity check's score."""
+    return jnp.mean(prop.scores, axis=(1, 2))
+
+
 def grasp_score(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig):
     """Graspability (B,) = mean C2 over the top points' proposals, and the best grasp (Choice)."""
     prop = propose(net, params, points, key, cfg)
-    return jnp.mean(prop.scores, axis=(1, 2)), best(points, prop)
+    return graspability(prop), best(points, prop)
 
 
 def centroid_row(points):

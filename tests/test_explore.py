@@ -35,6 +35,34 @@ def test_maps_on_one_view(view):
     assert set(m["push_rows"].tolist()) == set(top.tolist())
 
 
+def test_later_maps_compile_nothing_and_match_grasp_score(view, tmp_path):
+    """One program serves other seeds and checkpoint-loaded networks (restored parameters are
+    committed to a device, fresh ones not), and it computes what policy.grasp_score computes
+    in a program of its own with the same key stream."""
+    import jax
+
+    from mjx_preafford import checkpoint
+    from tests.compiles import backend_compiles
+
+    cfg = explore.policy.PolicyConfig(top_points=4, proposals=4)
+    nets = explore.networks()
+    explore.maps(view, nets, cfg=cfg)
+    loaded = []
+    for name, (net, params) in zip("gp", nets):
+        checkpoint.save_module(tmp_path / name, params, net, step=0, meta={})
+        loaded.append(checkpoint.load_module(tmp_path / name)[:2])
+    with backend_compiles() as compiled:
+        m = explore.maps(view, tuple(loaded), cfg=cfg, seed=3)
+    assert "jit(_maps)" not in compiled, compiled
+    (net_g, params_g), _ = nets
+    pts = jax.numpy.asarray(view.points)[None]
+    k_g, _ = jax.random.split(jax.random.key(3))
+    score, grasp = jax.jit(explore.policy.grasp_score, static_argnums=(0, 4))(net_g, params_g, pts, k_g, cfg)
+    np.testing.assert_allclose(m["grasp_score"], float(score[0]), rtol=1e-5)
+    assert m["grasp_idx"] == int(grasp.idx[0])
+    np.testing.assert_allclose(m["grasp_action"], np.asarray(grasp.action[0]), rtol=1e-4, atol=1e-5)
+
+
 def test_cloud_figure(view):
     pytest.importorskip("plotly")
     values = np.where(view.points[:, 3] > 0.5, 0.5, np.nan)
