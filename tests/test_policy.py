@@ -15,6 +15,16 @@ from mjx_preafford.sim.kinematics import euler_zyx_to_mat
 
 B, N = 3, 128
 CFG = policy.PolicyConfig(top_points=5, proposals=4)
+# Compiled, as evaluation runs them (op by op they compiled ~700 one-op programs, ~70 s).
+propose = jax.jit(policy.propose, static_argnums=(0, 4))
+best = jax.jit(policy.best)
+grasp_score = jax.jit(policy.grasp_score, static_argnums=(0, 4))
+choose_push = jax.jit(policy.choose_push, static_argnums=(0, 4, 5))
+
+
+def host(tree):
+    """Results as numpy, so that the checks below index arrays without dispatching JAX ops."""
+    return jax.tree_util.tree_map(np.asarray, tree)
 
 
 @pytest.fixture(scope="module")
@@ -34,10 +44,10 @@ def _clouds(seed=0):
 def test_best_is_the_numpy_argmax(nets):
     (g, pg), _ = nets
     pts = _clouds()
-    prop = policy.propose(g, pg, pts, jax.random.key(3), CFG)
+    prop = host(propose(g, pg, pts, jax.random.key(3), CFG))
     assert prop.scores.shape == (B, 5, 4) and prop.actions.shape == (B, 5, 4, 6)
-    choice = policy.best(pts, prop)
-    s = np.asarray(prop.scores)
+    choice, pts = host(best(pts, prop)), np.asarray(pts)
+    s = prop.scores
     for b in range(B):
         k, p = np.unravel_index(np.argmax(s[b]), s[b].shape)
         assert choice.idx[b] == prop.idx[b, k]
@@ -49,8 +59,8 @@ def test_best_is_the_numpy_argmax(nets):
 def test_candidates_are_top_affordance_object_points(nets):
     (g, pg), _ = nets
     pts = _clouds(1)
-    prop = policy.propose(g, pg, pts, jax.random.key(0), CFG)
-    aff = np.asarray(prop.affordance)
+    prop = host(propose(g, pg, pts, jax.random.key(0), CFG))
+    aff = prop.affordance
     assert np.all(aff[:, N // 4:] == -1.0) and np.all((aff[:, : N // 4] >= 0) & (aff[:, : N // 4] <= 1))
     for b in range(B):
         expect = np.argsort(-aff[b], kind="stable")[:5]
@@ -61,8 +71,8 @@ def test_candidates_are_top_affordance_object_points(nets):
 def test_grasp_score_is_mean_c2_and_in_unit_interval(nets):
     (g, pg), _ = nets
     pts, key = _clouds(2), jax.random.key(5)
-    score, choice = policy.grasp_score(g, pg, pts, key, CFG)
-    prop = policy.propose(g, pg, pts, key, CFG)
+    score, choice = host(grasp_score(g, pg, pts, key, CFG))
+    prop = host(propose(g, pg, pts, key, CFG))
     np.testing.assert_allclose(score, np.asarray(prop.scores).mean(axis=(1, 2)), rtol=1e-6)
     assert np.all((np.asarray(score) >= 0) & (np.asarray(score) <= 1))
     assert np.all(np.asarray(choice.score) >= np.asarray(score))  # the best is at least the mean
@@ -74,20 +84,20 @@ def test_grasp_score_is_mean_c2_and_in_unit_interval(nets):
 def test_push_baselines(nets):
     _, (p, pp) = nets
     pts, key = _clouds(3), jax.random.key(7)
-    pre = policy.choose_push(p, pp, pts, key, CFG, "preafford")
-    rnd = policy.choose_push(p, pp, pts, key, CFG, "random_direction")
+    pre = host(choose_push(p, pp, pts, key, CFG, "preafford"))
+    rnd = host(choose_push(p, pp, pts, key, CFG, "random_direction"))
     # Random direction keeps the affordance point and the proposal's length, not its direction.
     np.testing.assert_array_equal(rnd.idx, pre.idx)
     np.testing.assert_allclose(np.linalg.norm(rnd.action, axis=-1), np.linalg.norm(pre.action, axis=-1), rtol=1e-5)
     assert not np.allclose(rnd.action, pre.action)
-    cen = policy.choose_push(p, pp, pts, key, CFG, "center_point")
+    cen = host(choose_push(p, pp, pts, key, CFG, "center_point"))
     x = np.asarray(pts)
     for b in range(B):
         obj = x[b, x[b, :, 3] > 0.5, :3]
         expect = np.argmin(np.linalg.norm(obj - obj.mean(0), axis=1))
         assert cen.idx[b] == expect
     with pytest.raises(ValueError, match="push method"):
-        policy.choose_push(p, pp, pts, key, CFG, "sideways")
+        choose_push(p, pp, pts, key, CFG, "sideways")
 
 
 def test_policy_config_errors():
