@@ -63,6 +63,7 @@ def test_targets_follow_the_relay_formula_with_independent_scores(inputs, tmp_pa
     intr = Intrinsics(RES, RES, 35.0)
     obank, sbank = make_object_bank(objects, intrinsics=intr), make_scene_bank(["edge"])
     pcfg = PolicyConfig(top_points=4, proposals=3)
+    score = jax.jit(grasp_score, static_argnums=(0, 4))  # op by op: ~500 one-op compiles, ~45 s
     for b in range(math.ceil(N / 4)):
         idx = np.resize(np.arange(4 * b, min(N, 4 * b + 4)), 4)
         keys = jax.random.split(jax.random.fold_in(jax.random.key(0), b), 4)
@@ -71,7 +72,7 @@ def test_targets_follow_the_relay_formula_with_independent_scores(inputs, tmp_pa
         for when in ("before", "after"):
             pc = render_clouds(obank, sbank, rec["object"][idx], np.zeros(4, np.int32), rec[f"pos_{when}"][idx],
                                rec[f"quat_{when}"][idx], cams, keys, intrinsics=intr, config=CloudConfig.for_points(PTS))
-            scores.append(np.asarray(grasp_score(net, params, pc.points, jax.random.fold_in(keys[0], 1), pcfg)[0]))
+            scores.append(np.asarray(score(net, params, pc.points, jax.random.fold_in(keys[0], 1), pcfg)[0]))
         k = min(N, 4 * b + 4) - 4 * b
         np.testing.assert_allclose(got["score_before"][4 * b:4 * b + k], scores[0][:k], rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(got["score_after"][4 * b:4 * b + k], scores[1][:k], rtol=1e-5, atol=1e-6)
