@@ -72,6 +72,8 @@ class World:
         self._banks: dict = {}
         self.sample = jax.jit(self._sample)
         self.cameras = jax.jit(self._cameras)
+        # Compiled: op by op, evaluation's sampler grasper compiled ~270 one-op programs (27 s).
+        self.grasp_actions = jax.jit(self._grasp_actions)
         self.devices = tuple(jax.local_devices())  # the batch axis of the physics is split over these
 
     sim_representation: str = "boxes"
@@ -110,9 +112,9 @@ class World:
         """One collector grasp (6,) of object i at pose (pos (3,), quat (4,)) in this world's scene."""
         return self._grasp(key, i, pos, quat, self.scenery, self.features.table_top)
 
-    def grasp_actions(self, key, ids, pos, quat):
+    def _grasp_actions(self, key, ids, pos, quat):
         """Collector grasps (B, 6) of objects ids (B,) at poses pos (B, 3), quat (B, 4)."""
-        return jax.vmap(self._grasp_action)(jax.random.split(key, ids.shape[0]), jnp.asarray(ids), pos, quat)
+        return jax.vmap(self._grasp_action)(jax.random.split(key, ids.shape[0]), ids, pos, quat)
 
     def _cameras(self, key, targets):
         return jax.vmap(lambda k, t: sample_camera(k, self.camera_config, t))(jax.random.split(key, targets.shape[0]),
