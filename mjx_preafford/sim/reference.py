@@ -11,6 +11,7 @@ compare success, fell and poses, not the wall/slope-contact flag.
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 
@@ -86,17 +87,12 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
     settled = settle[:, -1]
     o = idx.object_qpos
     q_settled = settled[:, 1:1 + nq]
-    carry = jax.vmap(lambda a, p0, q0, p1, q1: carry_action(a, p0, q0, p1, q1, kind))
-    action = np.asarray(carry(jnp.asarray(ep.action), jnp.asarray(pos0, jnp.float32), jnp.asarray(quat0, jnp.float32),
-                              jnp.asarray(q_settled[:, o:o + 3], jnp.float32),
-                              jnp.asarray(q_settled[:, o + 3:o + 7], jnp.float32)))
+    action, controls, start, fingers = (np.asarray(x) for x in _primitive_inputs(
+        sim, kind, jnp.asarray(ep.action), jnp.asarray(pos0, jnp.float32), jnp.asarray(quat0, jnp.float32),
+        jnp.asarray(q_settled[:, o:o + 3], jnp.float32), jnp.asarray(q_settled[:, o + 3:o + 7], jnp.float32)))
+    controls, start, fingers = (x.astype(np.float64) for x in (controls, start, fingers))
     # Stage 2: the gripper at the primitive's start, then the primitive's controls.
-    plan_fn = sim.push_plan if kind == "push" else sim.grasp_plan
-    n_steps, snaps = (sim.push_steps, sim.push_snaps) if kind == "push" else (sim.grasp_steps, sim.grasp_snaps)
-    plans = jax.vmap(plan_fn)(jnp.asarray(action))
-    controls = np.asarray(jax.vmap(lambda p: sim.controls(p, n_steps))(plans), dtype=np.float64)
-    start = np.asarray(jax.vmap(lambda p: jnp.concatenate([p.waypoints[0], p.euler]))(plans), dtype=np.float64)
-    fingers = np.asarray(plans.finger_start, dtype=np.float64)
+    snaps = sim.push_snaps if kind == "push" else sim.grasp_snaps
     states2, gripper_contact, qpos_start = [], [], []
     for e, m in enumerate(batch_models):
         d = mujoco.MjData(m)
@@ -130,6 +126,25 @@ def c_outcomes(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind:
                nthread: int | None = None, timings: dict | None = None) -> PushOutcome | GraspOutcome:
     """Outcomes of the episodes in MuJoCo C, labelled by the simulator's own label functions."""
     trace, action = c_traces(sim, models, ep, kind, nthread, timings)
-    label = sim.push_labels if kind == "push" else sim.grasp_labels
-    out = jax.vmap(label)(jax.tree_util.tree_map(jnp.asarray, trace), jnp.asarray(action))
-    return jax.tree_util.tree_map(np.asarray, out)
+    return jax.tree_util.tree_map(np.asarray, _labels(sim, kind, trace, action))
+
+
+# The simulator's own action, plan and label functions, compiled (per simulator and kind): run
+# op by op they compiled ~100 one-op programs per call (~10 s on the 2-core Xeon).
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _primitive_inputs(sim: Simulator, kind: str, action, pos0, quat0, pos1, quat1):
+    """Actions (B, A) carried from the placed pose (pos0, quat0) to the settled one (pos1,
+    quat1) as in MJX, and their primitive's controls (B, T, nu), gripper start (B, 6) and
+    finger start (B, 2)."""
+    action = jax.vmap(lambda a, p0, q0, p1, q1: carry_action(a, p0, q0, p1, q1, kind))(action, pos0, quat0, pos1,
+                                                                                       quat1)
+    plans = jax.vmap(sim.push_plan if kind == "push" else sim.grasp_plan)(action)
+    n_steps = sim.push_steps if kind == "push" else sim.grasp_steps
+    controls = jax.vmap(lambda p: sim.controls(p, n_steps))(plans)
+    start = jax.vmap(lambda p: jnp.concatenate([p.waypoints[0], p.euler]))(plans)
+    return action, controls, start, plans.finger_start
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _labels(sim: Simulator, kind: str, trace: Trace, action):
+    return jax.vmap(sim.push_labels if kind == "push" else sim.grasp_labels)(trace, action)
