@@ -15,11 +15,10 @@ from mjx_preafford.sim.kinematics import euler_zyx_to_mat
 
 B, N = 3, 128
 CFG = policy.PolicyConfig(top_points=5, proposals=4)
-# Compiled, as evaluation runs them (op by op they compiled ~700 one-op programs, ~70 s).
+# Compiled, as evaluation runs them (op by op they compiled ~700 one-op programs, ~70 s); a
+# test that compares several calls on one cloud makes them one program (XLA shares the backbone).
 propose = jax.jit(policy.propose, static_argnums=(0, 4))
 best = jax.jit(policy.best)
-grasp_score = jax.jit(policy.grasp_score, static_argnums=(0, 4))
-choose_push = jax.jit(policy.choose_push, static_argnums=(0, 4, 5))
 
 
 def host(tree):
@@ -71,8 +70,8 @@ def test_candidates_are_top_affordance_object_points(nets):
 def test_grasp_score_is_mean_c2_and_in_unit_interval(nets):
     (g, pg), _ = nets
     pts, key = _clouds(2), jax.random.key(5)
-    score, choice = host(grasp_score(g, pg, pts, key, CFG))
-    prop = host(propose(g, pg, pts, key, CFG))
+    both = jax.jit(lambda pg, pts, key: (policy.grasp_score(g, pg, pts, key, CFG), policy.propose(g, pg, pts, key, CFG)))
+    (score, choice), prop = host(both(pg, pts, key))
     np.testing.assert_allclose(score, np.asarray(prop.scores).mean(axis=(1, 2)), rtol=1e-6)
     assert np.all((np.asarray(score) >= 0) & (np.asarray(score) <= 1))
     assert np.all(np.asarray(choice.score) >= np.asarray(score))  # the best is at least the mean
@@ -84,20 +83,20 @@ def test_grasp_score_is_mean_c2_and_in_unit_interval(nets):
 def test_push_baselines(nets):
     _, (p, pp) = nets
     pts, key = _clouds(3), jax.random.key(7)
-    pre = host(choose_push(p, pp, pts, key, CFG, "preafford"))
-    rnd = host(choose_push(p, pp, pts, key, CFG, "random_direction"))
+    methods = ("preafford", "random_direction", "center_point")
+    pre, rnd, cen = host(jax.jit(lambda pp, pts, key: [policy.choose_push(p, pp, pts, key, CFG, m)
+                                                       for m in methods])(pp, pts, key))
     # Random direction keeps the affordance point and the proposal's length, not its direction.
     np.testing.assert_array_equal(rnd.idx, pre.idx)
     np.testing.assert_allclose(np.linalg.norm(rnd.action, axis=-1), np.linalg.norm(pre.action, axis=-1), rtol=1e-5)
     assert not np.allclose(rnd.action, pre.action)
-    cen = host(choose_push(p, pp, pts, key, CFG, "center_point"))
     x = np.asarray(pts)
     for b in range(B):
         obj = x[b, x[b, :, 3] > 0.5, :3]
         expect = np.argmin(np.linalg.norm(obj - obj.mean(0), axis=1))
         assert cen.idx[b] == expect
     with pytest.raises(ValueError, match="push method"):
-        choose_push(p, pp, pts, key, CFG, "sideways")
+        policy.choose_push(p, pp, pts, key, CFG, "sideways")
 
 
 def test_policy_config_errors():
