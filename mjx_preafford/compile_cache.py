@@ -18,6 +18,7 @@ call the library directly, never through here, so their compile times are cold.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import pathlib
 import sys
@@ -52,10 +53,11 @@ def enable() -> pathlib.Path | None:
         print(f"warning: compilation cache {folder} is not writable ({exc.strerror}); compiling without it "
               "(set MJX_PREAFFORD_COMPILE_CACHE to another folder or to off)", file=sys.stderr)
         return None
-    try:  # JAX bounds the cache only with filelock (a dependency of this package); without it, JAX
-        import filelock  # noqa: F401  # fails every cache read, so run unbounded instead
+    # JAX bounds the cache only with filelock (a dependency of this package); without it, JAX
+    # fails every cache read, so run unbounded instead.
+    if importlib.util.find_spec("filelock") is not None:
         jax.config.update("jax_compilation_cache_max_size", MAX_BYTES)
-    except ImportError:
+    else:
         print(f"warning: filelock is not installed; the compilation cache {folder} is not size-bounded",
               file=sys.stderr)
     jax.config.update("jax_compilation_cache_dir", str(folder))
