@@ -95,8 +95,9 @@ def maps(view: View, nets, *, seed: int = 0, cfg: policy.PolicyConfig = policy.P
 def _maps(net_g, params_g, net_p, params_p, points, key, cfg):
     """points (1, N, 4) -> the graspability (1,), the grasp module's proposals and best grasp,
     the push module's proposals and best push (policy.propose / best, as evaluation decides).
-    Compiled because op by op these calls compiled ~700 small programs (42 s on a 2-core Xeon,
-    2026-12-17) and every later call still took ~9 s; now 8 s once, then milliseconds."""
+    Compiled because op by op these calls compile ~700 one-op programs: 34.6 s the first call,
+    4.5 s every later one, against 7.5 s once and then 0.02 s (`python bench/bench_explore.py`,
+    2-core AMD EPYC, 2026-12-17)."""
     k_g, k_p = jax.random.split(key)
     prop_g = policy.propose(net_g, params_g, points, k_g, cfg)
     prop_p = policy.propose(net_p, params_p, points, k_p, cfg)

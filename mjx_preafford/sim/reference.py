@@ -130,7 +130,8 @@ def c_outcomes(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind:
 
 
 # The simulator's own action, plan and label functions, compiled (per simulator and kind): run
-# op by op they compiled ~100 one-op programs per call (~10 s on the 2-core Xeon).
+# op by op they compiled ~100 one-op programs per call (~10 s in the test suite, 2-core AMD EPYC,
+# 2026-12-17).
 @functools.partial(jax.jit, static_argnums=(0, 1))
 def _primitive_inputs(sim: Simulator, kind: str, action, pos0, quat0, pos1, quat1):
     """Actions (B, A) carried from the placed pose (pos0, quat0) to the settled one (pos1,
