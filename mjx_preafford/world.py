@@ -72,7 +72,8 @@ class World:
         self._banks: dict = {}
         self.sample = jax.jit(self._sample)
         self.cameras = jax.jit(self._cameras)
-        # Compiled: op by op, evaluation's sampler grasper compiled ~270 one-op programs (27 s).
+        # Compiled: op by op, evaluation's sampler grasper compiled ~270 one-op programs (27 s in
+        # the test suite on a 2-core AMD EPYC, 2026-12-17).
         self.grasp_actions = jax.jit(self._grasp_actions)
         self.devices = tuple(jax.local_devices())  # the batch axis of the physics is split over these
 
