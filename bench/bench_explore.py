@@ -58,8 +58,7 @@ def main() -> None:
             jax.block_until_ready(fn(call))
             rows.append(dict(path=name, call=call + 1, seconds=round(time.perf_counter() - t, 3)))
     print_table(rows, ["path", "call", "seconds"])
-    if args.json:
-        write_json(args.json, dict(info, args=vars(args), rows=rows))
+    write_json(args.json, dict(info, args=vars(args)), rows)
 
 
 if __name__ == "__main__":

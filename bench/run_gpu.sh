@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every GPU benchmark in one device call (under 10 minutes), results under $OUT.
 #   On this machine, once:  ../shared/tools/device-wheels .whl -- $(cat bench/gpu-wheels.txt)
-#   Device call: carry [".whl"], command: bash bench/run_gpu.sh [rollouts camera networks collect first-batch solver compile-cache data-parallel]
+#   Device call: carry [".whl"], command: bash bench/run_gpu.sh [rollouts camera networks collect first-batch solver compile-cache data-parallel explore]
 # Each benchmark gets a time budget so the whole call ends inside the 10-minute limit.
 set -uo pipefail
 OUT=${OUT:-out}
@@ -32,6 +32,7 @@ for b in $which; do
     solver)   timeout ${SOLVER_TIMEOUT:-360} python3 bench/bench_solver.py --budget-s ${SOLVER_BUDGET:-270} ${SOLVER_ARGS:---batch 4096} --json "$OUT/solver.json" 2>&1 | grep -v "import warp" | tee "$OUT/solver.log" ;;
     data-parallel) timeout ${DP_TIMEOUT:-300} python3 bench/bench_data_parallel.py ${DP_ARGS:-} --json "$OUT/data_parallel.json" 2>&1 | tee "$OUT/data_parallel.log" ;;
     collect)  [ -f bench/bench_collect.py ] && timeout ${COLLECT_TIMEOUT:-300} python3 bench/bench_collect.py ${COLLECT_ARGS:-} --json "$OUT/collect.json" 2>&1 | tee "$OUT/collect.log" ;;
+    explore)  timeout ${EXPLORE_TIMEOUT:-180} python3 bench/bench_explore.py ${EXPLORE_ARGS:---resolution 448 --points 8192 --top-points 10 --proposals 10} --json "$OUT/explore.json" 2>&1 | grep -v "import warp" | tee "$OUT/explore.log" ;;
     *) echo "unknown benchmark $b" ;;
   esac
 done

@@ -62,9 +62,9 @@ def test_closed_loop_pushes_until_max_and_open_loop_once(setup):
     for method in ("random_direction", "center_point"):
         out = _run(setup, method, necessity_threshold=1.0, seed=2)
         assert (out["pushes"][~out["invalid"]] == BASE.max_pushes).all()
-    # Same shapes, new keys and methods: the rollouts compiled once, the grasp decision once for
-    # every method, the push decision once per push method.
-    _run(setup, "preafford", necessity_threshold=1.0, seed=3)
+    # Same shapes, new keys and methods (open_loop pushed with PreAfford's decision again, under
+    # another key): the rollouts compiled once, the grasp decision once for every method, the
+    # push decision once per push method.
     if traces[0]["push"]:  # programs shared with earlier tests: no new trace at all
         assert world.sim.traces == traces[0]
     assert world.sim.traces["push"] <= 1 and world.sim.traces["grasp"] <= 1
