@@ -27,13 +27,10 @@ from mjx_preafford import explore, policy  # noqa: E402
 
 
 def op_by_op(view, nets, seed: int, cfg: policy.PolicyConfig):
-    """The policy calls of `maps`, uncompiled: two proposal passes and their best choices."""
+    """`maps`' program body (explore._maps), called uncompiled: every op dispatched alone."""
     (net_g, params_g), (net_p, params_p) = nets
-    pts = jnp.asarray(view.points)[None]
-    k_g, k_p = jax.random.split(jax.random.key(seed))
-    prop_g = policy.propose(net_g, params_g, pts, k_g, cfg)
-    prop_p = policy.propose(net_p, params_p, pts, k_p, cfg)
-    return policy.graspability(prop_g), policy.best(pts, prop_g), policy.best(pts, prop_p)
+    return explore._maps.__wrapped__(net_g, params_g, net_p, params_p, jnp.asarray(view.points)[None],
+                                     jax.random.key(seed), cfg)
 
 
 def main() -> None:
