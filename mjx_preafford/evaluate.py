@@ -155,11 +155,13 @@ def grasp_step(params, cloud, key, *, net, pcfg):
     return score, frames.grasp_to_world(cloud.rotation, cloud.origin, g.point, g.action)
 
 
-@functools.partial(jax.jit, static_argnames=("net", "pcfg", "push_method"))
-def push_step(params, cloud, key, *, net, pcfg, push_method):
-    """The pre-grasp decision per cloud (PreAfford's or a baseline's). -> push (B, 5), world."""
+@functools.partial(jax.jit, static_argnames=("net", "pcfg"))
+def push_step(params, cloud, key, method_id, *, net, pcfg):
+    """The pre-grasp decision per cloud of the push method `method_id` (int32 scalar, the index in
+    policy.PUSH_METHODS: data, so PreAfford and its baselines share one program).
+    -> push (B, 5), world."""
     TRACES["push_step"] += 1
-    p = policy.choose_push(net, params, cloud.points, key, pcfg, push_method)
+    p = policy.choose_push(net, params, cloud.points, key, pcfg, method_id)
     return frames.push_to_world(cloud.rotation, cloud.origin, p.point, p.action)
 
 
@@ -183,7 +185,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     pushes = np.zeros(b, np.int32)
     active = np.full(b, method != "no_pregrasp")
     steps = 1 if method == "open_loop" else pcfg.max_pushes
-    push_method = method if method in policy.PUSH_METHODS else "preafford"
+    push_id = np.int32(policy.push_method_id(method if method in policy.PUSH_METHODS else "preafford"))
     score0 = None
     for t in range(steps + 1):
         k_t = jax.random.fold_in(k_loop, t)
@@ -201,7 +203,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
             active &= score < pcfg.necessity_threshold
         if t == steps or not active.any():
             break  # the push module runs only where a push will be executed
-        push = push_step(params_p, cloud, k_p, net=net_p, pcfg=step_cfg, push_method=push_method)
+        push = push_step(params_p, cloud, k_p, push_id, net=net_p, pcfg=step_cfg)
         out = world.sim.push(world.shard(Episodes(jnp.asarray(ids, jnp.int32), pos, quat, push)))
         act = jnp.asarray(active)
         # A push that starts with the gripper touching something is the policy's doing, not

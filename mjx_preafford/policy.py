@@ -15,6 +15,7 @@ Baselines of the paper's Table II that change one choice of the push module:
     length of the chosen proposal (ablates the proposal network);
   centre point: the object point nearest the centroid of the object points, pushed with the
     best-scored proposal there (ablates the affordance network).
+All three are one computation with the method as (possibly traced) data: one compiled program.
 
 Everything is in the cloud frame (frames.py converts to world actions). Parameters are
 explicit arguments; configurations are static (hashable frozen dataclasses).
@@ -139,19 +140,36 @@ def centroid_row(points):
     return jnp.argmin(d2, axis=-1).astype(jnp.int32)
 
 
-def choose_push(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig, method: str = "preafford") -> Choice:
-    """The push (cloud frame: action (B, 2) = (dx, dy) m) of `method` (PUSH_METHODS)."""
+def push_method_id(method: str) -> int:
+    """The index of a push method name in PUSH_METHODS (what choose_push takes traced)."""
     if method not in PUSH_METHODS:
         raise ValueError(f"push method must be one of {PUSH_METHODS}, got {method!r}")
+    return PUSH_METHODS.index(method)
+
+
+def choose_push(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig, method="preafford") -> Choice:
+    """The push (cloud frame: action (B, 2) = (dx, dy) m) of `method`: a name of PUSH_METHODS, or
+    its index (push_method_id) as an int32 scalar, which may be traced.
+
+    The three methods are one computation with the method as data, so that one compiled program
+    serves a whole Table II sweep (on the 2-core CPU each variant of this program compiled in
+    10-40 s): one backbone pass; the candidate rows are the top-affordance object points, or for
+    the centre point its one row repeated, of which only the first keeps its `proposals` scores
+    (the same candidates as scoring that row alone); random direction then turns the chosen push.
+    """
+    if isinstance(method, str):
+        method = push_method_id(method)
+    method = jnp.asarray(method, jnp.int32)
+    centre, random_dir = method == PUSH_METHODS.index("center_point"), method == PUSH_METHODS.index("random_direction")
     k_prop, k_dir = jax.random.split(key)
-    if method == "center_point":
-        feats, _ = affordance_map(net, params, points)
-        idx = centroid_row(points)[:, None]
-        acts, scores = score_at(net, params, feats, points[..., :3], idx, k_prop, cfg.proposals)
-        return best(points, Proposals(idx, acts, scores, jnp.zeros(points.shape[:2])))
-    choice = best(points, propose(net, params, points, k_prop, cfg))
-    if method == "random_direction":
-        angle = jax.random.uniform(k_dir, choice.score.shape, minval=-jnp.pi, maxval=jnp.pi)
-        length = jnp.linalg.norm(choice.action, axis=-1)
-        choice = choice._replace(action=jnp.stack([jnp.cos(angle), jnp.sin(angle)], -1) * length[:, None])
-    return choice
+    feats, aff = affordance_map(net, params, points)
+    _, top = jax.lax.top_k(aff, cfg.top_points)
+    idx = jnp.where(centre, centroid_row(points)[:, None], top).astype(jnp.int32)  # (B, K)
+    acts, scores = score_at(net, params, feats, points[..., :3], idx, k_prop, cfg.proposals)
+    repeated = (jnp.arange(cfg.top_points) > 0)[None, :, None]
+    scores = jnp.where(centre & repeated, -jnp.inf, scores)
+    choice = best(points, Proposals(idx, acts, scores, aff))
+    angle = jax.random.uniform(k_dir, choice.score.shape, minval=-jnp.pi, maxval=jnp.pi)
+    length = jnp.linalg.norm(choice.action, axis=-1)
+    turned = jnp.stack([jnp.cos(angle), jnp.sin(angle)], -1) * length[:, None]
+    return choice._replace(action=jnp.where(random_dir, turned, choice.action))

@@ -63,13 +63,13 @@ def test_closed_loop_pushes_until_max_and_open_loop_once(setup):
         out = _run(setup, method, necessity_threshold=1.0, seed=2)
         assert (out["pushes"][~out["invalid"]] == BASE.max_pushes).all()
     # Same shapes, new keys and methods (open_loop pushed with PreAfford's decision again, under
-    # another key): the rollouts compiled once, the grasp decision once for every method, the
-    # push decision once per push method.
+    # another key): the rollouts compiled once, the grasp decision once for every method, and the
+    # push decision once for all push methods (the method is data).
     if traces[0]["push"]:  # programs shared with earlier tests: no new trace at all
         assert world.sim.traces == traces[0]
     assert world.sim.traces["push"] <= 1 and world.sim.traces["grasp"] <= 1
     assert evaluate.TRACES["grasp_step"] - traces[1]["grasp_step"] <= 1
-    assert evaluate.TRACES["push_step"] - traces[1]["push_step"] <= 3
+    assert evaluate.TRACES["push_step"] - traces[1]["push_step"] <= 1
     # The threshold and the push count are the host loop's: other values compile nothing.
     before = dict(evaluate.TRACES)
     _run(setup, "preafford", necessity_threshold=0.5, max_pushes=1, seed=4)

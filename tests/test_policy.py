@@ -10,7 +10,7 @@ import pytest
 
 from mjx_preafford import frames, policy, relay
 from mjx_preafford.camera import look_at, world_to_base
-from mjx_preafford.networks import ModuleNetConfig, init_params, rotation_6d_to_matrix
+from mjx_preafford.networks import ModuleNetConfig, ModuleNets, init_params, rotation_6d_to_matrix
 from mjx_preafford.sim.kinematics import euler_zyx_to_mat
 
 B, N = 3, 128
@@ -84,17 +84,54 @@ def test_push_baselines(nets):
     _, (p, pp) = nets
     pts, key = _clouds(3), jax.random.key(7)
     methods = ("preafford", "random_direction", "center_point")
-    pre, rnd, cen = host(jax.jit(lambda pp, pts, key: [policy.choose_push(p, pp, pts, key, CFG, m)
-                                                       for m in methods])(pp, pts, key))
+    traces = []
+
+    def by_id(pp, pts, key, i):
+        traces.append(i)
+        return policy.choose_push(p, pp, pts, key, CFG, i)
+
+    # The method is data: one program for all three.
+    by_id = jax.jit(by_id)
+    pre, rnd, cen = (host(by_id(pp, pts, key, np.int32(policy.push_method_id(m)))) for m in methods)
+    assert len(traces) == 1
     # Random direction keeps the affordance point and the proposal's length, not its direction.
     np.testing.assert_array_equal(rnd.idx, pre.idx)
     np.testing.assert_allclose(np.linalg.norm(rnd.action, axis=-1), np.linalg.norm(pre.action, axis=-1), rtol=1e-5)
     assert not np.allclose(rnd.action, pre.action)
+    # PreAfford's push is the best of propose's candidates (the numpy argmax of test_best...).
+    prop = host(propose(p, pp, pts, jax.random.split(key)[0], CFG))
+    np.testing.assert_allclose(pre.score, prop.scores.reshape(B, -1).max(-1), rtol=1e-6)
     x = np.asarray(pts)
     for b in range(B):
         obj = x[b, x[b, :, 3] > 0.5, :3]
         expect = np.argmin(np.linalg.norm(obj - obj.mean(0), axis=1))
         assert cen.idx[b] == expect
+        np.testing.assert_allclose(cen.point[b], x[b, expect, :3])
+    # The centre push's score is what the critic gives its action at that point (compiled:
+    # op by op these calls would compile hundreds of one-op programs).
+    model = ModuleNets(p)
+
+    @jax.jit
+    def critic_of(pp, pts, idx, point, action):
+        feats = model.apply(pp, pts[..., :3], pts[..., 3], method=ModuleNets.features)
+        f_s = feats[jnp.arange(B), idx]
+        return model.apply(pp, f_s, point, action, method=ModuleNets.critic_score)
+
+    np.testing.assert_allclose(host(critic_of(pp, pts, cen.idx, cen.point, cen.action)), cen.score, rtol=1e-5,
+                               atol=1e-6)
+    # ... and the best of the `proposals` samples at that one row: the repeated candidate rows
+    # (there for the shared program) add no samples.
+    @jax.jit
+    def centre_samples(pp, pts, idx, key):
+        feats, _ = policy.affordance_map(p, pp, pts)
+        rep = jnp.broadcast_to(idx[:, None], (B, CFG.top_points))
+        return policy.score_at(p, pp, feats, pts[..., :3], rep, key, CFG.proposals)
+
+    acts, scores = host(centre_samples(pp, pts, cen.idx, jax.random.split(key)[0]))
+    first = np.argmax(scores[:, 0], -1)
+    np.testing.assert_allclose(cen.score, scores[np.arange(B), 0, first], rtol=1e-6)
+    np.testing.assert_allclose(cen.action, acts[np.arange(B), 0, first], rtol=1e-6)
+    assert np.any(scores[:, 1:].max((1, 2)) > cen.score)  # other rows' samples score higher
     with pytest.raises(ValueError, match="push method"):
         policy.choose_push(p, pp, pts, key, CFG, "sideways")
 
