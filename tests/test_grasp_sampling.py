@@ -5,6 +5,8 @@ No MJX program is compiled here: physics runs in MuJoCo C (`sim.reference`)."""
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -57,13 +59,18 @@ def test_scenery_clearance_matches_hand_computed_box_overlap(phone, x):
     assert not bool(gripper_is_clear(jnp.asarray(tcp, jnp.float32), rot, GRIPPER_BOXES_OPEN, far, TOP))
 
 
+@jax.jit
+def _grasp_batch(keys, pts, nrm, pos, boxes, scenery, pinch):
+    """Collector grasps (n, 6) of the phone at pos (3,) for keys (n,): the position and the pinch
+    share are arguments, so the tests below share one program per batch size."""
+    return jax.vmap(lambda k: sample_grasp(k, pts, nrm, pos, jnp.array([1.0, 0.0, 0.0, 0.0]), boxes, TOP,
+                                           scenery=scenery, thin_axis=jnp.array([0.0, 0.0, 1.0]), pinch=pinch))(keys)
+
+
 def _grasps(phone, pos, pinch, n=64, seed=0):
     obj, pts, nrm, boxes, scenery = phone
-    fn = jax.jit(jax.vmap(lambda k: sample_grasp(k, pts, nrm, jnp.asarray(pos, jnp.float32),
-                                                 jnp.array([1.0, 0.0, 0.0, 0.0]), boxes, TOP,
-                                                 scenery=scenery, thin_axis=jnp.array([0.0, 0.0, 1.0]),
-                                                 pinch=pinch)))
-    return np.asarray(fn(jax.random.split(jax.random.key(seed), n)))
+    keys = jax.random.split(jax.random.key(seed), n)
+    return np.asarray(_grasp_batch(keys, pts, nrm, jnp.asarray(pos, jnp.float32), boxes, scenery, jnp.float32(pinch)))
 
 
 def test_a_phone_overhanging_the_edge_gets_rim_pinches(phone):
@@ -164,18 +171,25 @@ def test_feature_placements_rest_where_they_are_put(flat_worlds, scene):
     assert np.asarray(out.invalid)[at].mean() <= 0.15
 
 
+@functools.partial(jax.jit, static_argnums=2)
+def _wall_poses(keys, pts, features):
+    from mjx_preafford.placement import sample_pose
+    return jax.vmap(lambda k: sample_pose(k, features, pts, "grasp"))(keys)
+
+
 @pytest.mark.parametrize("category, leans", [("phone", True), ("keyboard", False)])
 def test_wall_leans_stay_below_the_walls_top(category, leans):
     """Grasp placements at the wall: flat, or leaning lengthwise at 50-70 deg with the top below
     the wall's top (hand check on the placed collision points); a keyboard (~0.45 m) cannot lean
     that steeply under a 0.20 m wall, so it always lies flat."""
-    from mjx_preafford.placement import WALL_LEAN, collision_points, sample_pose
+    from mjx_preafford.placement import WALL_LEAN, collision_points
     from mjx_preafford.sim.kinematics import quat_to_mat
 
     obj = make_object(category, 0)
     f = SceneFeatures.from_model(build_model("wall", obj), "wall")
     pts = jnp.asarray(collision_points(obj, "boxes"))
-    poses = jax.jit(jax.vmap(lambda k: sample_pose(k, f, pts, "grasp")))(jax.random.split(jax.random.key(4), 400))
+    # The points are an argument: the phone and the keyboard (8 box corners each) share a program.
+    poses = _wall_poses(jax.random.split(jax.random.key(4), 400), pts, f)
     at = np.asarray(poses.feature) == 1
     rot = np.asarray(jax.vmap(quat_to_mat)(poses.quat))[at]
     tilt = np.degrees(np.arccos(np.clip(rot[:, 2, 2], -1.0, 1.0)))
