@@ -98,8 +98,21 @@ def test_push_baselines(nets):
     np.testing.assert_array_equal(rnd.idx, pre.idx)
     np.testing.assert_allclose(np.linalg.norm(rnd.action, axis=-1), np.linalg.norm(pre.action, axis=-1), rtol=1e-5)
     assert not np.allclose(rnd.action, pre.action)
+    # The references, in one program (op by op they would compile hundreds of one-op programs):
+    # propose's candidates, the critic's score of the centre push, and the samples of the
+    # centre row repeated as choose_push scores it.
+    model = ModuleNets(p)
+
+    @jax.jit
+    def references(pp, pts, key, idx, point, action):
+        prop = policy.propose(p, pp, pts, key, CFG)
+        feats, _ = policy.affordance_map(p, pp, pts)
+        critic = model.apply(pp, feats[jnp.arange(B), idx], point, action, method=ModuleNets.critic_score)
+        rep = jnp.broadcast_to(idx[:, None], (B, CFG.top_points))
+        return prop, critic, policy.score_at(p, pp, feats, pts[..., :3], rep, key, CFG.proposals)
+
+    prop, critic, (acts, scores) = host(references(pp, pts, jax.random.split(key)[0], cen.idx, cen.point, cen.action))
     # PreAfford's push is the best of propose's candidates (the numpy argmax of test_best...).
-    prop = host(propose(p, pp, pts, jax.random.split(key)[0], CFG))
     np.testing.assert_allclose(pre.score, prop.scores.reshape(B, -1).max(-1), rtol=1e-6)
     x = np.asarray(pts)
     for b in range(B):
@@ -107,27 +120,10 @@ def test_push_baselines(nets):
         expect = np.argmin(np.linalg.norm(obj - obj.mean(0), axis=1))
         assert cen.idx[b] == expect
         np.testing.assert_allclose(cen.point[b], x[b, expect, :3])
-    # The centre push's score is what the critic gives its action at that point (compiled:
-    # op by op these calls would compile hundreds of one-op programs).
-    model = ModuleNets(p)
-
-    @jax.jit
-    def critic_of(pp, pts, idx, point, action):
-        feats = model.apply(pp, pts[..., :3], pts[..., 3], method=ModuleNets.features)
-        f_s = feats[jnp.arange(B), idx]
-        return model.apply(pp, f_s, point, action, method=ModuleNets.critic_score)
-
-    np.testing.assert_allclose(host(critic_of(pp, pts, cen.idx, cen.point, cen.action)), cen.score, rtol=1e-5,
-                               atol=1e-6)
+    # The centre push's score is what the critic gives its action at that point ...
+    np.testing.assert_allclose(critic, cen.score, rtol=1e-5, atol=1e-6)
     # ... and the best of the `proposals` samples at that one row: the repeated candidate rows
     # (there for the shared program) add no samples.
-    @jax.jit
-    def centre_samples(pp, pts, idx, key):
-        feats, _ = policy.affordance_map(p, pp, pts)
-        rep = jnp.broadcast_to(idx[:, None], (B, CFG.top_points))
-        return policy.score_at(p, pp, feats, pts[..., :3], rep, key, CFG.proposals)
-
-    acts, scores = host(centre_samples(pp, pts, cen.idx, jax.random.split(key)[0]))
     first = np.argmax(scores[:, 0], -1)
     np.testing.assert_allclose(cen.score, scores[np.arange(B), 0, first], rtol=1e-6)
     np.testing.assert_allclose(cen.action, acts[np.arange(B), 0, first], rtol=1e-6)
