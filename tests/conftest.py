@@ -18,7 +18,13 @@ import pytest  # noqa: E402
 # that build the same program on different workers (or after the map budget below dropped the
 # in-memory caches) load it instead of compiling it again. The first process to import this
 # file (the xdist controller, or the only process) makes the folder; workers inherit it through
-# the environment and the controller removes it when the run ends.
+# the environment and the controller removes it when the run ends. A hit needs the very same
+# HLO, and that can depend on what the process traced before: the edge + wall push program of
+# test_sim.py, alone, after test_pipeline.py, after test_evaluate.py + test_explore.py or after
+# test_sim.py's earlier tests, is test_collect.py's (a hit); after all of them in one process (the
+# suite's order on that worker) it lowers an inner take with its modulus as an argument instead
+# of a constant, gets another key and compiles (2-core AMD EPYC, 2026-12-17, jax 0.10.2;
+# XLA_FLAGS=--xla_dump_to shows the two modules). Cause not found.
 _OWN_CACHE = "MJX_PREAFFORD_TEST_XLA_DIR" not in os.environ
 if _OWN_CACHE:
     import tempfile
