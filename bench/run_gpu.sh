@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every GPU benchmark in one device call (under 10 minutes), results under $OUT.
 #   On this machine, once:  ../shared/tools/device-wheels .whl -- $(cat bench/gpu-wheels.txt)
-#   Device call: carry [".whl"], command: bash bench/run_gpu.sh [rollouts camera networks collect first-batch solver compile-cache data-parallel explore]
+#   Device call: carry [".whl"], command: bash bench/run_gpu.sh [rollouts camera networks collect first-batch solver compile-cache data-parallel explore push-decision]
 # Each benchmark gets a time budget so the whole call ends inside the 10-minute limit.
 set -uo pipefail
 OUT=${OUT:-out}
@@ -33,6 +33,7 @@ for b in $which; do
     data-parallel) timeout ${DP_TIMEOUT:-300} python3 bench/bench_data_parallel.py ${DP_ARGS:-} --json "$OUT/data_parallel.json" 2>&1 | tee "$OUT/data_parallel.log" ;;
     collect)  [ -f bench/bench_collect.py ] && timeout ${COLLECT_TIMEOUT:-300} python3 bench/bench_collect.py ${COLLECT_ARGS:-} --json "$OUT/collect.json" 2>&1 | tee "$OUT/collect.log" ;;
     explore)  timeout ${EXPLORE_TIMEOUT:-180} python3 bench/bench_explore.py ${EXPLORE_ARGS:---resolution 448 --points 8192 --top-points 10 --proposals 10} --json "$OUT/explore.json" 2>&1 | grep -v "import warp" | tee "$OUT/explore.log" ;;
+    push-decision) timeout ${PUSH_DECISION_TIMEOUT:-240} python3 bench/bench_push_decision.py ${PUSH_DECISION_ARGS:---paper-nets --points 8192 --top-points 10 --proposals 10 --batch 256} --json "$OUT/push_decision.json" 2>&1 | tee "$OUT/push_decision.log" ;;
     *) echo "unknown benchmark $b" ;;
   esac
 done
