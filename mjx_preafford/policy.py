@@ -28,6 +28,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from mjx_preafford.networks import ModuleNetConfig, ModuleNets
 from mjx_preafford.pointnet2 import gather_points
@@ -149,7 +150,8 @@ def push_method_id(method: str) -> int:
 
 def choose_push(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig, method="preafford") -> Choice:
     """The push (cloud frame: action (B, 2) = (dx, dy) m) of `method`: a name of PUSH_METHODS, or
-    its index (push_method_id) as an int32 scalar, which may be traced.
+    its index (push_method_id) as an int32 scalar, which may be traced (a traced index is not
+    checked: callers take it from push_method_id).
 
     The three methods are one computation with the method as data, so that one compiled program
     serves a whole Table II sweep (on the 2-core CPU each variant of this program compiled in
@@ -159,6 +161,8 @@ def choose_push(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig, me
     """
     if isinstance(method, str):
         method = push_method_id(method)
+    elif isinstance(method, (int, np.integer)) and not 0 <= int(method) < len(PUSH_METHODS):
+        raise ValueError(f"push method index must lie in [0, {len(PUSH_METHODS)}), got {method}")
     method = jnp.asarray(method, jnp.int32)
     centre, random_dir = method == PUSH_METHODS.index("center_point"), method == PUSH_METHODS.index("random_direction")
     k_prop, k_dir = jax.random.split(key)

@@ -130,6 +130,8 @@ def test_push_baselines(nets):
     assert np.any(scores[:, 1:].max((1, 2)) > cen.score)  # other rows' samples score higher
     with pytest.raises(ValueError, match="push method"):
         policy.choose_push(p, pp, pts, key, CFG, "sideways")
+    with pytest.raises(ValueError, match=r"push method index must lie in \[0, 3\), got 3"):
+        policy.choose_push(p, pp, pts, key, CFG, np.int32(3))
 
 
 def test_policy_config_errors():
