@@ -15,6 +15,12 @@ tests' first four programs from 86 s to 53 s, but the whole suite not measurably
 1290 s, fresh clone, back to back): the MJX programs that dominate hardly compile faster.
 `-O0` (47 s) moved the two-device training test's parameters 6e-3 off the one-device run's,
 where -O1 and -O2 agree to 1e-7.
+
+With MJX_PREAFFORD_COMPILE_LOG_KEYS=1 the messages are kept whole (not cut at 600 characters)
+and the log adds, per compile, the persistent cache's hit or miss and the hash of each part of
+its key (`jax._src.cache_key` at DEBUG: computation, compile options, XLA flags, ...): what
+showed, on 2026-12-17, that a program one worker compiled was missed by the other because its
+computation hash differed (tests/conftest.py).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import time
 FOLDER = pathlib.Path(os.environ.get("MJX_PREAFFORD_COMPILE_LOG", "/tmp/mjx-preafford-compile-log"))
 _LOGGERS = ("jax._src.interpreters.pxla", "jax._src.dispatch", "jax._src.compiler")
 _current = {"id": "<collection>"}
+_KEYS = os.environ.get("MJX_PREAFFORD_COMPILE_LOG_KEYS", "") not in ("", "0")
 
 
 class _ToFile(logging.Handler):
@@ -38,7 +45,8 @@ class _ToFile(logging.Handler):
         self.file = open(path, "a", buffering=1)
 
     def emit(self, record):
-        msg = record.getMessage().replace("\t", " ").replace("\n", " ")[:600]
+        msg = record.getMessage().replace("\t", " ").replace("\n", " ")
+        msg = msg if _KEYS else msg[:600]
         self.file.write(f"{time.time():.2f}\t{_current['id']}\t{record.name}\t{msg}\n")
 
 
@@ -47,6 +55,13 @@ def pytest_configure(config):
 
     jax.config.update("jax_log_compiles", True)
     handler = _ToFile(FOLDER / f"{os.environ.get('PYTEST_XDIST_WORKER', 'main')}.tsv")
+    if _KEYS:
+        handler.setLevel(logging.DEBUG)
+        keys = logging.getLogger("jax._src.cache_key")
+        keys.setLevel(logging.DEBUG)
+        keys.addHandler(handler)
+        keys.propagate = False
+        logging.getLogger("jax._src.compiler").setLevel(logging.DEBUG)  # the cache's hit / miss lines
     for name in _LOGGERS:
         logger = logging.getLogger(name)
         logger.addHandler(handler)
