@@ -103,11 +103,21 @@ def score_at(net: ModuleNetConfig, params, feats, xyz, idx, key, n: int):
     return acts, model.apply(params, rep(f_s), rep(p), acts, method=ModuleNets.critic_score)
 
 
-def propose(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig) -> Proposals:
-    """Top-affordance object points, their proposals and critic scores (module docstring)."""
+def propose(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig, centre=False) -> Proposals:
+    """Top-affordance object points, their proposals and critic scores (module docstring).
+
+    centre (bool, may be traced): instead, the object row nearest the centroid, repeated over the
+    top_points candidate rows with only the first row's `proposals` scores kept (-inf elsewhere):
+    the same candidates as scoring that row alone, in the shapes of the top-affordance ones, so
+    that the centre-point baseline shares choose_push's one program."""
     feats, aff = affordance_map(net, params, points)
     _, idx = jax.lax.top_k(aff, cfg.top_points)
+    if centre is not False:
+        idx = jnp.where(centre, centroid_row(points)[:, None], idx)  # (B, K)
     acts, scores = score_at(net, params, feats, points[..., :3], idx, key, cfg.proposals)
+    if centre is not False:
+        repeated = (jnp.arange(cfg.top_points) > 0)[None, :, None]
+        scores = jnp.where(centre & repeated, -jnp.inf, scores)
     return Proposals(idx.astype(jnp.int32), acts, scores, aff)
 
 
@@ -155,24 +165,17 @@ def choose_push(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig, me
 
     The three methods are one computation with the method as data, so that one compiled program
     serves a whole Table II sweep (on the 2-core CPU each variant of this program compiled in
-    10-40 s): one backbone pass; the candidate rows are the top-affordance object points, or for
-    the centre point its one row repeated, of which only the first keeps its `proposals` scores
-    (the same candidates as scoring that row alone); random direction then turns the chosen push.
+    10-40 s): propose's candidates (the centre point's with `centre`), their best, which random
+    direction then turns.
     """
     if isinstance(method, str):
         method = push_method_id(method)
     elif isinstance(method, (int, np.integer)) and not 0 <= int(method) < len(PUSH_METHODS):
         raise ValueError(f"push method index must lie in [0, {len(PUSH_METHODS)}), got {method}")
     method = jnp.asarray(method, jnp.int32)
-    centre, random_dir = method == PUSH_METHODS.index("center_point"), method == PUSH_METHODS.index("random_direction")
     k_prop, k_dir = jax.random.split(key)
-    feats, aff = affordance_map(net, params, points)
-    _, top = jax.lax.top_k(aff, cfg.top_points)
-    idx = jnp.where(centre, centroid_row(points)[:, None], top).astype(jnp.int32)  # (B, K)
-    acts, scores = score_at(net, params, feats, points[..., :3], idx, k_prop, cfg.proposals)
-    repeated = (jnp.arange(cfg.top_points) > 0)[None, :, None]
-    scores = jnp.where(centre & repeated, -jnp.inf, scores)
-    choice = best(points, Proposals(idx, acts, scores, aff))
+    choice = best(points, propose(net, params, points, k_prop, cfg, centre=method == push_method_id("center_point")))
+    random_dir = method == push_method_id("random_direction")
     angle = jax.random.uniform(k_dir, choice.score.shape, minval=-jnp.pi, maxval=jnp.pi)
     length = jnp.linalg.norm(choice.action, axis=-1)
     turned = jnp.stack([jnp.cos(angle), jnp.sin(angle)], -1) * length[:, None]
