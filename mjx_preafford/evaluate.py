@@ -171,15 +171,16 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     score_before / score_after (the grasp module's score at the first and last decision)."""
     world.batch_sharding(len(ids))  # a batch the devices do not divide fails here, before any compile
     (net_g, params_g), (net_p, params_p) = nets
-    # Committed to the device the clouds are rendered on, as a checkpoint restores them: jit
-    # keys its programs on placement, so freshly initialised and loaded networks share one.
-    params_g, params_p = distributed.on_local_device((params_g, params_p))
-    pcfg = cfg.policy
-    step_cfg = pcfg.sampling_only()
     k_place, k_cam, k_loop = jax.random.split(key, 3)
     ep, _ = world.sample(k_place, jnp.asarray(ids))
     cams = world.cameras(k_cam, ep.object_pos)
-    pos, quat = ep.object_pos, ep.object_quat
+    # Every stage runs on all devices, each on its part of the batch: the poses are split as the
+    # rollouts split them and the networks copied to each device (with one device both are
+    # committed to it, as a checkpoint restores them: jit keys its programs on placement, so
+    # freshly initialised and loaded networks share one).
+    (pos, quat), (params_g, params_p) = world.place((ep.object_pos, ep.object_quat), (params_g, params_p))
+    pcfg = cfg.policy
+    step_cfg = pcfg.sampling_only()
     b = len(ids)
     invalid, fell = np.zeros(b, bool), np.zeros(b, bool)
     pushes = np.zeros(b, np.int32)
@@ -220,7 +221,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     invalid |= np.asarray(out.invalid & ~out.start_contact)
     # An object pushed off the table is a valid episode and a failed grasp.
     success = np.asarray(out.success) & ~fell & ~invalid
-    moved = np.linalg.norm(np.asarray(pos[:, :2] - ep.object_pos[:, :2]), axis=1)
+    moved = np.linalg.norm(np.asarray(pos)[:, :2] - np.asarray(ep.object_pos)[:, :2], axis=1)
     return dict(success=success, invalid=invalid, pushes=pushes, fell=fell, score_before=score0, score_after=score,
                 blocked_grasp=np.asarray(out.start_contact), moved=moved)
 

@@ -53,6 +53,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 from jax import lax
+from jax.sharding import PartitionSpec
 
 from mjx_preafford.camera import Camera, CameraError, Intrinsics, pixel_footprint, quat_to_mat, world_to_base
 from mjx_preafford.errors import ObjectError, SceneError
@@ -511,28 +512,38 @@ def render_cloud(object_points, object_normals, scene: SceneBank, object_pos, ob
                              world_to_base(camera), camera.position, k_cloud, config=config)
 
 
-@functools.partial(jax.jit, static_argnames=("intrinsics", "config", "noise", "batch_size"))
+@functools.partial(jax.jit, static_argnames=("intrinsics", "config", "noise", "batch_size", "mesh"))
 def render_clouds(object_bank: ObjectBank, scene_bank: SceneBank, object_ids, scene_ids, object_pos, object_quat,
                   cameras: Camera, keys, *, intrinsics: Intrinsics, config: CloudConfig,
-                  noise: DepthNoise | None = None, batch_size: int | None = None) -> PointCloud:
+                  noise: DepthNoise | None = None, batch_size: int | None = None, mesh=None) -> PointCloud:
     """A batch of clouds in one compiled program; episodes may mix objects and scenes.
 
     object_ids, scene_ids: (B,) int rows of the banks; object_pos (B, 3) m; object_quat (B, 4)
     wxyz; cameras: Camera with (B, 3, 3), (B, 3); keys: (B,) keys (one per episode: an episode's
-    cloud depends only on its own inputs). batch_size: episodes rendered at once (lax.map over
-    chunks, bounding memory: about 40 bytes x (H W + M) per episode); None = all at once.
-    -> PointCloud with leading axis B.
+    cloud depends only on its own inputs). batch_size: episodes rendered at once per device
+    (lax.map over chunks, bounding memory: about 40 bytes x (H W + M) per episode); None = all at
+    once. mesh: a 1-D jax.sharding.Mesh with axis "batch" (distributed.data_parallel's) splits the
+    batch over its devices, each rendering its own part (shard_map: the chunked map's sequential
+    axis cannot be partitioned by XLA itself); the banks are replicated. B must divide by its
+    size. -> PointCloud with leading axis B.
     """
-    def one(args):
-        oi, si, pos, quat, cam, key = args
-        scene = jax.tree_util.tree_map(lambda a: a[si], scene_bank)
-        return render_cloud(object_bank.points[oi], object_bank.normals[oi], scene, pos, quat, cam, key,
-                            intrinsics=intrinsics, config=config, noise=noise)
+    def part(obank, sbank, args):
+        def one(a):
+            oi, si, pos, quat, cam, key = a
+            scene = jax.tree_util.tree_map(lambda x: x[si], sbank)
+            return render_cloud(obank.points[oi], obank.normals[oi], scene, pos, quat, cam, key,
+                                intrinsics=intrinsics, config=config, noise=noise)
+        if batch_size is None:
+            return jax.vmap(one)(args)
+        return lax.map(one, args, batch_size=batch_size)
+
     args = (jnp.asarray(object_ids, jnp.int32), jnp.asarray(scene_ids, jnp.int32), jnp.asarray(object_pos, jnp.float32),
             jnp.asarray(object_quat, jnp.float32), cameras, keys)
-    if batch_size is None:
-        return jax.vmap(one)(args)
-    return lax.map(one, args, batch_size=batch_size)
+    if mesh is None:
+        return part(object_bank, scene_bank, args)
+    split = jax.shard_map(part, mesh=mesh, in_specs=(PartitionSpec(), PartitionSpec(), PartitionSpec("batch")),
+                          out_specs=PartitionSpec("batch"), check_vma=False)
+    return split(object_bank, scene_bank, args)
 
 
 def check_clouds(cloud: PointCloud, what: str = "cloud") -> PointCloud:

@@ -100,13 +100,14 @@ COLUMNS = {name: Column(dtype) for name, dtype in (
     ("p_d", "float32"), ("p_r", "float32"), ("p_s", "float32"), ("valid", "bool"))}
 
 
-@functools.partial(jax.jit, static_argnames=("net", "pcfg", "intrinsics", "cloud"))
-def score_pair(params, object_bank, scene_bank, inputs, keys, *, net, pcfg, intrinsics, cloud):
+@functools.partial(jax.jit, static_argnames=("net", "pcfg", "intrinsics", "cloud", "mesh"))
+def score_pair(params, object_bank, scene_bank, inputs, keys, *, net, pcfg, intrinsics, cloud, mesh=None):
     """Graspability before and after each push (B,) x2, and whether both clouds saw the object.
 
     inputs (B leading): object, scene (B,) int32; pos_before/pos_after (B, 3) m,
     quat_before/quat_after (B, 4); cam_rotation (B, 3, 3), cam_position (B, 3). The same camera
-    and keys render both clouds, and the same proposal key scores both.
+    and keys render both clouds, and the same proposal key scores both. mesh: the devices' 1-D
+    "batch" mesh when the batch is split over several (each renders its own part).
     """
     cams = Camera(inputs["cam_rotation"], inputs["cam_position"])
     k_prop = jax.random.fold_in(keys[0], 1)
@@ -114,7 +115,7 @@ def score_pair(params, object_bank, scene_bank, inputs, keys, *, net, pcfg, intr
     for when in ("before", "after"):
         pc = render_clouds(object_bank, scene_bank, inputs["object"], inputs["scene"], inputs[f"pos_{when}"],
                            inputs[f"quat_{when}"], cams, keys, intrinsics=intrinsics, config=cloud,
-                           batch_size=min(64, keys.shape[0]))
+                           batch_size=min(64, keys.shape[0] // (1 if mesh is None else mesh.size)), mesh=mesh)
         score, _ = grasp_score(net, params, pc.points, k_prop, pcfg)
         out += [score, pc.valid]
     return out[0], out[2], out[1] & out[3]
@@ -166,7 +167,8 @@ def relay(cfg: RelayRunConfig) -> dict:
             if shardings is not None:  # each device renders and scores its part of the batch
                 inputs, keys = jax.device_put((inputs, keys), shardings[0])
             before, after, seen = score_pair(params, maker.object_bank, maker.scene_bank, inputs, keys, net=net,
-                                             pcfg=cfg.policy(), intrinsics=maker.intrinsics, cloud=maker.cloud)
+                                             pcfg=cfg.policy(), intrinsics=maker.intrinsics, cloud=maker.cloud,
+                                             mesh=None if shardings is None else shardings[0].mesh)
             k = len(idx)
             before, after, seen = np.asarray(before)[:k], np.asarray(after)[:k], np.asarray(seen)[:k]
             target, p_d, p_r, p_s = (np.asarray(x) for x in relay_target(

@@ -271,9 +271,9 @@ def eval_batches(indices, batch: int, limit: int = 0):
 # --------------------------------------------------------------------------- device: batches
 
 
-@functools.partial(jax.jit, static_argnames=("kind", "intrinsics", "cloud", "tolerance", "chunk"))
+@functools.partial(jax.jit, static_argnames=("kind", "intrinsics", "cloud", "tolerance", "chunk", "mesh"))
 def make_batch(object_bank, scene_bank, inputs: dict, keys, *, kind: str, intrinsics: Intrinsics,
-               cloud: CloudConfig, tolerance: float, chunk: int):
+               cloud: CloudConfig, tolerance: float, chunk: int, mesh=None):
     """Records -> (network batch, info). Pure; one program per shape and static arguments.
 
     inputs (B leading): object, scene (B,) int32; pos (B, 3) m and quat (B, 4) wxyz: the object
@@ -283,12 +283,14 @@ def make_batch(object_bank, scene_bank, inputs: dict, keys, *, kind: str, intrin
     -> batch: xyz (B, N, 3) m and flag (B, N) in the cloud frame, contact_idx (B,) int32,
     action (B, 2 | 6) cloud frame, target, weight, proposal_weight (B,); info: contact_dist (B,)
     m, cloud_valid (B,), rotation (B, 3, 3), origin (B, 3) (p_cloud = R (p_world - origin)),
-    n_invalid_cloud, n_far_contact (real samples masked for each reason).
+    n_invalid_cloud, n_far_contact (real samples masked for each reason). mesh: the devices'
+    1-D "batch" mesh when the batch is split over several (each renders its own part).
     """
     TRACES["make_batch"] += 1  # runs at trace time only
     cams = Camera(inputs["cam_rotation"], inputs["cam_position"])
     pc = render_clouds(object_bank, scene_bank, inputs["object"], inputs["scene"], inputs["pos"], inputs["quat"],
-                       cams, keys, intrinsics=intrinsics, config=cloud, batch_size=min(chunk, keys.shape[0]))
+                       cams, keys, intrinsics=intrinsics, config=cloud,
+                       batch_size=min(chunk, keys.shape[0] // (1 if mesh is None else mesh.size)), mesh=mesh)
     points = inputs["points"] if "points" in inputs else pc.points
     points = jnp.where(jnp.isfinite(points), points, 0.0)  # float16 overflow would poison the batch
     rot, origin, action = pc.rotation, pc.origin, inputs["action"]
@@ -372,4 +374,5 @@ class BatchMaker:
             keys, inputs = jax.device_put((keys, inputs), self.sharding)
         return make_batch(self.object_bank, self.scene_bank, inputs, keys, kind=self.rec.kind,
                           intrinsics=self.intrinsics, cloud=self.cloud,
-                          tolerance=float(self.config.contact_tolerance), chunk=self.config.render_chunk)
+                          tolerance=float(self.config.contact_tolerance), chunk=self.config.render_chunk,
+                          mesh=None if self.sharding is None else self.sharding.mesh)

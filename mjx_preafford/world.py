@@ -132,6 +132,17 @@ class World:
         sharding = self.batch_sharding(ep.object_id.shape[0])
         return ep if sharding is None else jax.device_put(ep, sharding)
 
+    def place(self, tree, replicated=()):
+        """Arrays of a batch (leading axis B) split over this process's devices as `shard`
+        splits episodes, and the pytree `replicated` (network parameters, banks) copied to each;
+        with one device both committed to it (jit keys programs on placement). A batch the
+        devices do not divide is a clear error. -> (tree, replicated)."""
+        batch = jax.tree_util.tree_leaves(tree)[0].shape[0]
+        placed = distributed.data_parallel(batch, self.devices)
+        if placed is None:
+            return distributed.on_local_device((tree, replicated))
+        return jax.device_put(tree, placed[0]), jax.device_put(replicated, placed[1])
+
     def simulate(self, ep: Episodes):
         """The task's primitive on a batch that every process holds whole (leading axis B):
         each process runs its part on its own devices; -> the whole batch's outcomes, on every
@@ -161,9 +172,24 @@ class World:
         if scenes not in self._banks:
             self._banks[scenes] = make_scene_bank(list(scenes))
         keys = jax.random.split(key, len(ids))
-        args = distributed.on_local_device((jnp.asarray(ids), jnp.asarray(sid), pos, quat, cams, keys))
-        return render_clouds(self._banks[resolution], self._banks[scenes], *args, intrinsics=intrinsics,
-                             config=CloudConfig.for_points(n_points), batch_size=64)
+        args = (jnp.asarray(ids), jnp.asarray(sid), pos, quat, cams, keys)
+        banks, mesh = (self._banks[resolution], self._banks[scenes]), None
+        if len(self.devices) > 1 and len(ids) % len(self.devices) == 0:  # each device renders its part
+            args, banks = self.place(args, self._replicated((resolution, scenes), banks))
+            mesh = distributed.data_parallel(len(ids), self.devices)[0].mesh
+        else:  # one device, or a batch the devices do not divide (explore's one cloud): the first
+            args = distributed.on_local_device(args)
+        return render_clouds(*banks, *args, intrinsics=intrinsics, config=CloudConfig.for_points(n_points),
+                             batch_size=64, mesh=mesh)
+
+    def _replicated(self, name, banks):
+        """`banks` copied to every device once (they are constant; a copy per render would cost
+        a transfer per call)."""
+        key = ("replicated", name)
+        if key not in self._banks:
+            replicated = distributed.data_parallel(len(self.devices), self.devices)[1]
+            self._banks[key] = jax.device_put(banks, replicated)
+        return self._banks[key]
 
     def clouds(self, key, ids, pos, quat, cams, n_points: int, resolution: int, scenes=None, scene_ids=None):
         """`render`'s points (B, n_points, 4) as float16 (what a dataset stores)."""

@@ -142,6 +142,38 @@ except PreAffordError as exc:
     print("EPISODES ERROR:", exc)
 from jax.sharding import PartitionSpec
 assert len(world.batch_sharding(4).device_set) == 2 and world.batch_sharding(4).spec == PartitionSpec("batch")
+# Every stage of an episode splits the batch: render, decisions, rollouts; the closed loop renders
+# the pushed phones (poses split by the push rollout) again before the grasp.
+ecfg = evaluate.EvalConfig(random_init=True, resolution=64, points=256, top_points=4, proposals=4, max_pushes=1,
+                           necessity_threshold=1.0)
+nets, ids = evaluate.load_nets(ecfg), np.zeros(2, np.int32)
+res = evaluate.run_episodes(world, nets, ecfg, "preafford", "module", jax.random.key(3), ids)
+valid = ~res["invalid"]
+assert valid.any() and (res["pushes"][valid] == 1).all() and not res["success"][valid].any(), res
+# ... and the split batch's clouds and decisions equal those of the batch on the first device.
+ep, _ = world.sample(jax.random.key(4), jax.numpy.asarray(ids))
+cams = world.cameras(jax.random.key(5), ep.object_pos)
+def decide():
+    cloud = world.render(jax.random.key(6), ids, ep.object_pos, ep.object_quat, cams, ecfg.points, ecfg.resolution)
+    (g, params_g), (p, params_p) = nets
+    _, (params_g, params_p) = world.place(cloud.points, (params_g, params_p))
+    score, grasp = evaluate.grasp_step(params_g, cloud, jax.random.key(7), net=g, pcfg=ecfg.policy.sampling_only())
+    push = evaluate.push_step(params_p, cloud, jax.random.key(8), np.int32(0), net=p, pcfg=ecfg.policy.sampling_only())
+    return cloud, score, grasp, push
+split = decide()
+assert all(len(x.sharding.device_set) == 2 for x in (split[0].points, split[1], split[3])), split[0].points.sharding
+# A batch of several render chunks (64 episodes) stays split: XLA alone would gather it and
+# render the whole batch on each device (output replicated).
+many = np.zeros(256, np.int32)
+big = world.render(jax.random.key(9), many, np.repeat(np.asarray(ep.object_pos[:1]), 256, 0),
+                   np.repeat(np.asarray(ep.object_quat[:1]), 256, 0),
+                   jax.tree_util.tree_map(lambda x: np.repeat(np.asarray(x[:1]), 256, 0), cams), 32, 16)
+assert big.points.sharding.spec == PartitionSpec("batch") and big.points.shape == (256, 32, 4), big.points.sharding
+world.devices = world.devices[:1]
+first = decide()
+assert all(x.sharding.device_set == {jax.devices()[0]} for x in (first[0].points, first[1], first[3]))
+for a, b in zip(jax.tree_util.tree_leaves(split), jax.tree_util.tree_leaves(first), strict=True):
+    np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-5)
 """
 
 
@@ -157,7 +189,9 @@ def test_two_local_devices_train_and_relay_as_one(data, full_run, tmp_path):
     equal the uninterrupted one-device run's up to float rounding (XLA sums the halves'
     gradients in another order; measured 2e-5 at most, while one Adam step of a gradient
     computed on half the batch alone moves parameters by up to the learning rate, 3e-3), and so
-    do the relay's scores with the trained module. A batch the devices do not divide is a clear
+    do the relay's scores with the trained module (each device rendering its part). Evaluation
+    runs closed-loop episodes with every stage split over both devices, and its clouds and
+    decisions equal the first device's alone. A batch the devices do not divide is a clear
     error, in training and in evaluation (before anything is compiled)."""
     from mjx_preafford.dataset import open_dataset
     from mjx_preafford.relay import relay
