@@ -175,7 +175,7 @@ class World:
         args = (jnp.asarray(ids), jnp.asarray(sid), pos, quat, cams, keys)
         banks, mesh = (self._banks[resolution], self._banks[scenes]), None
         if len(self.devices) > 1 and len(ids) % len(self.devices) == 0:  # each device renders its part
-            args, banks = self.place(args, self._replicated((resolution, scenes), banks))
+            args, banks = self.place(args)[0], self._replicated((resolution, scenes), banks)
             mesh = distributed.data_parallel(len(ids), self.devices)[0].mesh
         else:  # one device, or a batch the devices do not divide (explore's one cloud): the first
             args = distributed.on_local_device(args)
