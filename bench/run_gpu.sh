@@ -30,7 +30,7 @@ for b in $which; do
     compile-cache) timeout ${CACHE_TIMEOUT:-300} python3 bench/bench_compile_cache.py ${CACHE_ARGS:---batch 4096} --json "$OUT/compile_cache.json" 2>&1 | grep -v "import warp" | tee "$OUT/compile_cache.log" ;;
     first-batch) timeout ${FIRST_TIMEOUT:-150} python3 bench/bench_first_batch.py ${FIRST_ARGS:---batch 4096} --json "$OUT/first_batch.json" 2>&1 | grep -v "import warp" | tee "$OUT/first_batch.log" ;;
     solver)   timeout ${SOLVER_TIMEOUT:-360} python3 bench/bench_solver.py --budget-s ${SOLVER_BUDGET:-270} ${SOLVER_ARGS:---batch 4096} --json "$OUT/solver.json" 2>&1 | grep -v "import warp" | tee "$OUT/solver.log" ;;
-    data-parallel) timeout ${DP_TIMEOUT:-300} python3 bench/bench_data_parallel.py ${DP_ARGS:---render-per-device 256} --json "$OUT/data_parallel.json" 2>&1 | tee "$OUT/data_parallel.log" ;;
+    data-parallel) timeout ${DP_TIMEOUT:-480} python3 bench/bench_data_parallel.py ${DP_ARGS:---render-per-device 256} --json "$OUT/data_parallel.json" 2>&1 | tee "$OUT/data_parallel.log" ;;
     collect)  [ -f bench/bench_collect.py ] && timeout ${COLLECT_TIMEOUT:-300} python3 bench/bench_collect.py ${COLLECT_ARGS:-} --json "$OUT/collect.json" 2>&1 | tee "$OUT/collect.log" ;;
     explore)  timeout ${EXPLORE_TIMEOUT:-180} python3 bench/bench_explore.py ${EXPLORE_ARGS:---resolution 448 --points 8192 --top-points 10 --proposals 10} --json "$OUT/explore.json" 2>&1 | grep -v "import warp" | tee "$OUT/explore.log" ;;
     push-decision) timeout ${PUSH_DECISION_TIMEOUT:-240} python3 bench/bench_push_decision.py ${PUSH_DECISION_ARGS:---paper-nets --points 8192 --top-points 10 --proposals 10 --batch 256} --json "$OUT/push_decision.json" 2>&1 | tee "$OUT/push_decision.log" ;;
