@@ -520,9 +520,9 @@ def render_clouds(object_bank: ObjectBank, scene_bank: SceneBank, object_ids, sc
 
     object_ids, scene_ids: (B,) int rows of the banks; object_pos (B, 3) m; object_quat (B, 4)
     wxyz; cameras: Camera with (B, 3, 3), (B, 3); keys: (B,) keys (one per episode: an episode's
-    cloud depends only on its own inputs). batch_size: episodes rendered at once per device
-    (lax.map over chunks, bounding memory: about 40 bytes x (H W + M) per episode); None = all at
-    once. mesh: a 1-D jax.sharding.Mesh with axis "batch" (distributed.data_parallel's) splits the
+    cloud depends only on its own inputs). batch_size: at most this many episodes rendered at once
+    per device (lax.map over chunks of min(batch_size, the device's part), bounding memory: about
+    40 bytes x (H W + M) per episode); None = all at once. mesh: a 1-D jax.sharding.Mesh with axis "batch" (distributed.data_parallel's) splits the
     batch over its devices, each rendering its own part (shard_map: the chunked map's sequential
     axis cannot be partitioned by XLA itself); the banks are replicated. B must divide by its
     size. -> PointCloud with leading axis B.
@@ -535,7 +535,7 @@ def render_clouds(object_bank: ObjectBank, scene_bank: SceneBank, object_ids, sc
                                 intrinsics=intrinsics, config=config, noise=noise)
         if batch_size is None:
             return jax.vmap(one)(args)
-        return lax.map(one, args, batch_size=batch_size)
+        return lax.map(one, args, batch_size=min(batch_size, args[0].shape[0]))
 
     args = (jnp.asarray(object_ids, jnp.int32), jnp.asarray(scene_ids, jnp.int32), jnp.asarray(object_pos, jnp.float32),
             jnp.asarray(object_quat, jnp.float32), cameras, keys)

@@ -115,7 +115,7 @@ def score_pair(params, object_bank, scene_bank, inputs, keys, *, net, pcfg, intr
     for when in ("before", "after"):
         pc = render_clouds(object_bank, scene_bank, inputs["object"], inputs["scene"], inputs[f"pos_{when}"],
                            inputs[f"quat_{when}"], cams, keys, intrinsics=intrinsics, config=cloud,
-                           batch_size=min(64, keys.shape[0] // (1 if mesh is None else mesh.size)), mesh=mesh)
+                           batch_size=64, mesh=mesh)
         score, _ = grasp_score(net, params, pc.points, k_prop, pcfg)
         out += [score, pc.valid]
     return out[0], out[2], out[1] & out[3]

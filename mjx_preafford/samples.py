@@ -289,8 +289,7 @@ def make_batch(object_bank, scene_bank, inputs: dict, keys, *, kind: str, intrin
     TRACES["make_batch"] += 1  # runs at trace time only
     cams = Camera(inputs["cam_rotation"], inputs["cam_position"])
     pc = render_clouds(object_bank, scene_bank, inputs["object"], inputs["scene"], inputs["pos"], inputs["quat"],
-                       cams, keys, intrinsics=intrinsics, config=cloud,
-                       batch_size=min(chunk, keys.shape[0] // (1 if mesh is None else mesh.size)), mesh=mesh)
+                       cams, keys, intrinsics=intrinsics, config=cloud, batch_size=chunk, mesh=mesh)
     points = inputs["points"] if "points" in inputs else pc.points
     points = jnp.where(jnp.isfinite(points), points, 0.0)  # float16 overflow would poison the batch
     rot, origin, action = pc.rotation, pc.origin, inputs["action"]

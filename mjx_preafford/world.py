@@ -175,21 +175,16 @@ class World:
         args = (jnp.asarray(ids), jnp.asarray(sid), pos, quat, cams, keys)
         banks, mesh = (self._banks[resolution], self._banks[scenes]), None
         if len(self.devices) > 1 and len(ids) % len(self.devices) == 0:  # each device renders its part
-            args, banks = self.place(args)[0], self._replicated((resolution, scenes), banks)
-            mesh = distributed.data_parallel(len(ids), self.devices)[0].mesh
+            split, replicated = distributed.data_parallel(len(ids), self.devices)
+            args, mesh = jax.device_put(args, split), split.mesh
+            name = ("replicated", resolution, scenes)  # the constant banks copied to the devices once
+            if name not in self._banks:
+                self._banks[name] = jax.device_put(banks, replicated)
+            banks = self._banks[name]
         else:  # one device, or a batch the devices do not divide (explore's one cloud): the first
             args = distributed.on_local_device(args)
         return render_clouds(*banks, *args, intrinsics=intrinsics, config=CloudConfig.for_points(n_points),
                              batch_size=64, mesh=mesh)
-
-    def _replicated(self, name, banks):
-        """`banks` copied to every device once (they are constant; a copy per render would cost
-        a transfer per call)."""
-        key = ("replicated", name)
-        if key not in self._banks:
-            replicated = distributed.data_parallel(len(self.devices), self.devices)[1]
-            self._banks[key] = jax.device_put(banks, replicated)
-        return self._banks[key]
 
     def clouds(self, key, ids, pos, quat, cams, n_points: int, resolution: int, scenes=None, scene_ids=None):
         """`render`'s points (B, n_points, 4) as float16 (what a dataset stores)."""
