@@ -163,15 +163,19 @@ class World:
                scene_ids=None):
         """PointClouds (leading axis B) of the objects ids (B,) at poses pos (B, 3), quat (B, 4),
         seen by a resolution x resolution camera (fovy 35 deg) at the poses `cams`, in this
-        world's scene, or with `scenes` and scene_ids (B,) (indices into it) in a mix of scenes."""
+        world's scene, or with `scenes` and scene_ids (B,) (indices into it) in a mix of scenes.
+        Episode e draws its points with key split(key, B)[e]."""
+        sid = np.zeros(len(ids), np.int32) if scene_ids is None else np.asarray(scene_ids, np.int32)
+        return self._render(jax.random.split(key, len(ids)), ids, sid, pos, quat, cams, n_points, resolution, scenes)
+
+    def _render(self, keys, ids, sid, pos, quat, cams, n_points, resolution, scenes):
+        """`render` with the episodes' keys (B,) and scene indices sid (B,) given."""
         intrinsics = Intrinsics(resolution, resolution, 35.0)
         scenes = (self.scene,) if scenes is None else tuple(scenes)
-        sid = np.zeros(len(ids), np.int32) if scene_ids is None else np.asarray(scene_ids, np.int32)
         if resolution not in self._banks:  # surface samples dense enough for this resolution
             self._banks[resolution] = make_object_bank(self.objects, intrinsics=intrinsics)
         if scenes not in self._banks:
             self._banks[scenes] = make_scene_bank(list(scenes))
-        keys = jax.random.split(key, len(ids))
         args = (jnp.asarray(ids), jnp.asarray(sid), pos, quat, cams, keys)
         banks, mesh = (self._banks[resolution], self._banks[scenes]), None
         if len(self.devices) > 1 and len(ids) % len(self.devices) == 0:  # each device renders its part
@@ -187,9 +191,20 @@ class World:
                              batch_size=64, mesh=mesh)
 
     def clouds(self, key, ids, pos, quat, cams, n_points: int, resolution: int, scenes=None, scene_ids=None):
-        """`render`'s points (B, n_points, 4) as float16 (what a dataset stores)."""
-        return np.asarray(self.render(key, ids, pos, quat, cams, n_points, resolution, scenes, scene_ids).points,
-                          np.float16)
+        """`render`'s points (B, n_points, 4) as float16 (what a dataset stores), on every
+        process. With several processes (a batch every process holds whole, as `simulate`'s)
+        each renders its own part, with the keys `render` gives those episodes, and the parts
+        are gathered: the same clouds, each rendered once."""
+        if jax.process_count() == 1:
+            return np.asarray(self.render(key, ids, pos, quat, cams, n_points, resolution, scenes, scene_ids).points,
+                              np.float16)
+        n = len(ids)
+        sid = np.zeros(n, np.int32) if scene_ids is None else np.asarray(scene_ids, np.int32)
+        part = distributed.local_slice(n)
+        mine = jax.tree_util.tree_map(lambda x: np.asarray(x)[part], (ids, sid, pos, quat, cams))
+        keys = jax.random.split(key, n)[part]
+        cloud = self._render(keys, *mine, n_points, resolution, scenes)
+        return distributed.gather(np.asarray(cloud.points, np.float16))
 
 
 class SceneMix:

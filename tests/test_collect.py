@@ -347,6 +347,24 @@ counts = collect(cfg)
 import jax
 assert jax.process_count() == 2 and jax.device_count() == 4 and jax.local_device_count() == 2, jax.devices()
 print("COUNTS", json.dumps(counts, sort_keys=True))
+# Clouds of a batch that both processes hold: each renders its own half (the spy counts the
+# episodes it renders), and every process gets the whole batch's clouds.
+import numpy as np
+from mjx_preafford import world as world_module
+from mjx_preafford.camera import Camera
+from mjx_preafford.groups import Groups
+from mjx_preafford.world import load_objects
+rendered, render_clouds = [], world_module.render_clouds
+def spy(*args, **kwargs):
+    rendered.append(args[2].shape[0])  # (object bank, scene bank, ids (B,), ...)
+    return render_clouds(*args, **kwargs)
+world_module.render_clouds = spy
+x = np.load(sys.argv[4])
+group = Groups(cfg, load_objects(cfg, cfg.category_list()), cfg.category_list()).groups[0]
+cloud = group.mix.clouds(jax.random.key(7), x["scene"], group.local[x["object"]], x["pos_before"], x["quat_before"],
+                         Camera(x["camera_rotation"], x["camera_position"]), 32, 16)
+assert rendered == [len(x["object"]) // 2] and cloud.shape == (len(x["object"]), 32, 4), (rendered, cloud.shape)
+np.save(f"{sys.argv[5]}{jax.process_index()}.npy", cloud)
 """
 
 
@@ -354,16 +372,35 @@ def test_two_process_run_through_jax_distributed_equals_one_device(grasp_run, tm
     """Two processes of 2 fake CPU devices each, joined by jax.distributed (gloo collectives):
     each process shards its half of every batch over its 2 devices, process 0 writes, and the
     dataset equals the one-device run's; both processes end with the same counts. A batch the
-    4 devices do not divide is a clear error on both."""
+    4 devices do not divide is a clear error on both. Clouds (--clouds): each process renders
+    its half of a batch, and both get the clouds that one device renders for the whole batch."""
     import socket
+
+    import jax
+
+    from mjx_preafford.camera import Camera
+    from mjx_preafford.groups import Groups
+    from mjx_preafford.world import load_objects
 
     out_one, _ = grasp_run
     out = tmp_path / "hosts"
+    # Four of the one-device run's records (poses, cameras) of the first program group, to render.
+    cats = TINY.category_list()
+    group = Groups(TINY, load_objects(TINY, cats), cats).groups[0]
+    ds = _columns(out_one)
+    rows = np.resize(np.flatnonzero(group.local[ds["object"]] >= 0), 4)
+    inputs = {k: ds[k][rows] for k in ("object", "scene", "pos_before", "quat_before", "camera_rotation",
+                                         "camera_position")}
+    np.savez(tmp_path / "inputs.npz", **inputs)
+    reference = group.mix.clouds(jax.random.key(7), inputs["scene"], group.local[inputs["object"]],
+                                 inputs["pos_before"], inputs["quat_before"],
+                                 Camera(inputs["camera_rotation"], inputs["camera_position"]), 32, 16)
     with socket.socket() as sock:
         sock.bind(("localhost", 0))
         port = sock.getsockname()[1]
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
-    procs = [subprocess.Popen([sys.executable, "-c", TWO_HOSTS, _config_json(out), f"localhost:{port}", str(i)],
+    procs = [subprocess.Popen([sys.executable, "-c", TWO_HOSTS, _config_json(out), f"localhost:{port}", str(i),
+                               str(tmp_path / "inputs.npz"), str(tmp_path / "clouds")],
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in (0, 1)]
     results = []
     try:
@@ -381,6 +418,15 @@ def test_two_process_run_through_jax_distributed_equals_one_device(grasp_run, tm
     assert counts[0] == counts[1]
     assert "episodes" in counts[0]
     _assert_same_records(out_one, out)
+    # The same points (float16 rounding), up to order: a half batch vectorises differently, and
+    # near-tied scene points may then come out in another order (measured: 5 of 512 values).
+    ref = reference.astype(np.float32)
+    for i in (0, 1):
+        got = np.load(tmp_path / f"clouds{i}.npy").astype(np.float32)
+        assert got.shape == ref.shape
+        for a, b in zip(got, ref):
+            gap = np.linalg.norm(a[:, None] - b[None], axis=-1)  # (N, N), the flag a 4th coordinate
+            assert gap.min(axis=0).max() < 1e-3 and gap.min(axis=1).max() < 1e-3
 
 
 def test_clouds_are_stored_on_request(tmp_path):
