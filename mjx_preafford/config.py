@@ -11,7 +11,7 @@ import dataclasses
 import pathlib
 from typing import Literal
 
-from mjx_preafford.errors import PreAffordError
+from mjx_preafford.errors import PreAffordError, check_flags
 from mjx_preafford.scene import MAX_CONTACTS
 
 # Version of the collector's balancing (collect.cell_weights: how a batch is spread over the
@@ -110,8 +110,7 @@ class CollectConfig:
             raise PreAffordError(f"--batch must be >= 0 (0 = automatic), got {self.batch}")
         if self.successes < 0 or self.failures < 0 or self.successes + self.failures == 0:
             raise PreAffordError(f"--successes ({self.successes}) and --failures ({self.failures}) must be >= 0, not both 0")
-        if self.instances < 1:
-            raise PreAffordError(f"--instances must be >= 1, got {self.instances}")
+        check_flags(self, instances=1, seed=0, max_batches=0)  # numpy seeds the host rng: no negatives
         if self.representation == "boxes" and self.signature not in (0, *SIGNATURES):
             raise PreAffordError(f"--signature must be 0 (automatic) or one of {SIGNATURES}, got {self.signature}")
         if self.num_processes < 1 or not 0 <= self.process_id < self.num_processes:

@@ -11,3 +11,12 @@ class ObjectError(PreAffordError):
 
 class SceneError(PreAffordError):
     """An unknown scene, or a scene model without the named parts the code relies on."""
+
+
+def check_flags(cfg, **minimums) -> None:
+    """Raises a PreAffordError naming the first of cfg's fields below its minimum, as its
+    command-line flag (`max_pushes=0`: "--max-pushes must be >= 0, got -1")."""
+    for name, low in minimums.items():
+        value = getattr(cfg, name)
+        if value < low:
+            raise PreAffordError(f"--{name.replace('_', '-')} must be >= {low}, got {value}")

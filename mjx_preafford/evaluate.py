@@ -44,7 +44,7 @@ import numpy as np
 
 from mjx_preafford import cli, distributed, frames, policy
 from mjx_preafford.config import CollectConfig
-from mjx_preafford.errors import PreAffordError
+from mjx_preafford.errors import PreAffordError, check_flags
 from mjx_preafford.objects import categories as list_categories
 from mjx_preafford.sim import Episodes
 from mjx_preafford.stats import wilson
@@ -92,7 +92,9 @@ class EvalConfig:
     out: pathlib.Path | None = None
     """Folder for results.json and tables.md (optional)."""
 
-    def validate(self) -> "EvalConfig":
+    def validate(self, paths: bool = True) -> "EvalConfig":
+        """Raises a PreAffordError naming a bad value; paths=False leaves out the checkpoints'
+        existence (a pipeline checks its stages before the training stages write them)."""
         bad = [s for s in self.scenes if s not in SCENES]
         if bad:
             raise PreAffordError(f"unknown scene(s) {bad}; choose from {SCENES}")
@@ -102,9 +104,12 @@ class EvalConfig:
         bad = [c for c in self.categories if c not in list_categories()]
         if bad:
             raise PreAffordError(f"unknown categor(y/ies) {bad}; choose from {tuple(list_categories())}")
-        if self.episodes < 1 or self.batch < 0:
-            raise PreAffordError(f"--episodes must be >= 1 and --batch >= 0, got {self.episodes}, {self.batch}")
-        if not self.random_init:
+        # Before any world is built or program compiled (the sizes reach the programs' shapes).
+        check_flags(self, episodes=1, batch=0, seed=0, instances=1, signature=0, resolution=8, points=1, top_points=1,
+                    proposals=1, max_pushes=0)
+        if not 0.0 <= self.necessity_threshold <= 1.0:
+            raise PreAffordError(f"--necessity-threshold must lie in [0, 1], got {self.necessity_threshold}")
+        if paths and not self.random_init:
             for name in ("grasp", "push"):
                 path = getattr(self, name)
                 if path is None:

@@ -34,6 +34,7 @@ from mjx_preafford import relay as relaying
 from mjx_preafford import train as training
 from mjx_preafford.config import PRESETS as COLLECT_PRESETS
 from mjx_preafford.config import CollectConfig
+from mjx_preafford.errors import PreAffordError
 from mjx_preafford import cli
 from mjx_preafford.evaluate import EvalConfig
 from mjx_preafford.relay import RelayRunConfig
@@ -95,6 +96,7 @@ PRESETS = {"default": PipelineConfig(), "smoke": _smoke()}
 def run(cfg: PipelineConfig, log=print) -> list[dict]:
     """Runs the chosen stages in order. -> the evaluation rows (empty if it did not run)."""
     cfg = cfg.resolved()
+    check(cfg)
     rows: list[dict] = []
     for stage in STAGES:
         if stage not in cfg.stages:
@@ -113,6 +115,18 @@ def run(cfg: PipelineConfig, log=print) -> list[dict]:
             log(evaluation.write_results(rows, sub.out))
         log(f"== {stage} done in {time.perf_counter() - t0:.0f} s")
     return rows
+
+
+def check(cfg: PipelineConfig) -> None:
+    """Every chosen stage's settings, before the first stage starts: a bad evaluation flag would
+    otherwise surface after the collections and trainings. The folders a stage reads are checked
+    when it starts (the stages before it write them)."""
+    for stage in cfg.stages:
+        sub = getattr(cfg, stage)
+        try:
+            sub.validate(paths=False) if stage == "evaluate" else sub.validate()
+        except PreAffordError as exc:
+            raise PreAffordError(f"{stage} stage (--{stage.replace('_', '-')}.*): {exc}") from None
 
 
 def parse(argv=None) -> PipelineConfig:

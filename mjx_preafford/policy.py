@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_preafford.errors import PreAffordError
 from mjx_preafford.networks import ModuleNetConfig, ModuleNets
 from mjx_preafford.pointnet2 import gather_points
 
@@ -52,10 +53,11 @@ class PolicyConfig:
 
     def __post_init__(self):
         for name in ("top_points", "proposals", "max_pushes"):
-            if getattr(self, name) < (0 if name == "max_pushes" else 1):
-                raise ValueError(f"PolicyConfig.{name} must be positive, got {getattr(self, name)}")
+            low = 0 if name == "max_pushes" else 1
+            if getattr(self, name) < low:
+                raise PreAffordError(f"PolicyConfig.{name} must be >= {low}, got {getattr(self, name)}")
         if not 0.0 <= self.necessity_threshold <= 1.0:
-            raise ValueError(f"necessity_threshold must lie in [0, 1], got {self.necessity_threshold}")
+            raise PreAffordError(f"necessity_threshold must lie in [0, 1], got {self.necessity_threshold}")
 
     def sampling_only(self) -> "PolicyConfig":
         """The sizes alone (threshold and push count at their defaults): what a compiled

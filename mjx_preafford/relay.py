@@ -34,7 +34,7 @@ import numpy as np
 from mjx_preafford.camera import Camera
 from mjx_preafford.dataset import Column, DatasetWriter
 from mjx_preafford import cli, distributed
-from mjx_preafford.errors import PreAffordError
+from mjx_preafford.errors import PreAffordError, check_flags
 from mjx_preafford.pointcloud import render_clouds
 from mjx_preafford.policy import PolicyConfig, grasp_score
 
@@ -91,6 +91,12 @@ class RelayRunConfig:
     seed: int = 0
     progress: bool = True
 
+    def validate(self) -> "RelayRunConfig":
+        check_flags(self, batch=0, points=0, top_points=1, proposals=1, seed=0)
+        if self.resolution and self.resolution < 8:
+            raise PreAffordError(f"--resolution must be 0 (the grasp module's) or >= 8, got {self.resolution}")
+        return self
+
     def policy(self) -> PolicyConfig:
         return PolicyConfig(top_points=self.top_points, proposals=self.proposals)
 
@@ -125,6 +131,7 @@ def relay(cfg: RelayRunConfig) -> dict:
     """Writes the relay dataset (module docstring). -> counts {records, valid, mean_target}."""
     from mjx_preafford import samples
     from mjx_preafford.checkpoint import load_module
+    cfg = cfg.validate()
     net, params, meta = load_module(cfg.grasp)
     if net.action != "grasp":
         raise PreAffordError(f"--grasp {cfg.grasp} holds a {net.action} module; the relay needs the grasp module")

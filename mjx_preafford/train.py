@@ -38,7 +38,7 @@ from mjx_preafford import checkpoint, samples
 from mjx_preafford.cache import LRUCache
 from mjx_preafford import cli
 from mjx_preafford.distributed import data_parallel, on_local_device
-from mjx_preafford.errors import PreAffordError
+from mjx_preafford.errors import PreAffordError, check_flags
 from mjx_preafford.losses import TrainConfig, init_train_state, make_loss_fn, make_train_step, weighted_mean
 from mjx_preafford.networks import ModuleNetConfig, ModuleNets
 from mjx_preafford.pointnet2 import gather_points
@@ -95,11 +95,8 @@ class TrainRunConfig:
     """Show a tqdm progress bar."""
 
     def validate(self) -> "TrainRunConfig":
-        for name in ("steps", "eval_every", "checkpoint_every", "log_every"):
-            if getattr(self, name) < 1:
-                raise PreAffordError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
-        if self.batch < 0 or self.val_batches < 0:
-            raise PreAffordError(f"--batch ({self.batch}) and --val-batches ({self.val_batches}) must be >= 0")
+        check_flags(self, steps=1, eval_every=1, checkpoint_every=1, log_every=1, batch=0, val_batches=0, seed=0,
+                    split_seed=0)
         if not self.learning_rate > 0:
             raise PreAffordError(f"--learning-rate must be > 0, got {self.learning_rate}")
         if self.task == "grasp" and self.relay is not None:

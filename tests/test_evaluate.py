@@ -136,6 +136,16 @@ def test_config_errors(tmp_path):
         evaluate.main([])
     with pytest.raises(SystemExit, match="does not exist"):
         evaluate.main(["--grasp", str(tmp_path / "g"), "--push", str(tmp_path / "p")])
+    # Sizes and policy settings are checked before any world is built (each named as its flag;
+    # --instances 0 used to fail deep in the object loader, the others after the first batch began).
+    for flags, message in [(["--instances", "0"], "--instances must be >= 1, got 0"),
+                           (["--max-pushes", "-1"], "--max-pushes must be >= 0, got -1"),
+                           (["--top-points", "0"], "--top-points must be >= 1, got 0"),
+                           (["--points", "0"], "--points must be >= 1, got 0"),
+                           (["--resolution", "4"], "--resolution must be >= 8, got 4"),
+                           (["--necessity-threshold", "1.5"], r"--necessity-threshold must lie in \[0, 1\], got 1.5")]:
+        with pytest.raises(SystemExit, match=message):
+            evaluate.main(["--random-init"] + flags)
     push = ModuleNetConfig.smoke("push")
     params = init_params(push, jax.random.key(0))
     checkpoint.save_module(tmp_path / "p", params, push, step=0, meta={})

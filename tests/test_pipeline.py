@@ -63,3 +63,11 @@ def test_linking_folders_come_from_out(tmp_path):
         pipeline.parse(["--preset", "huge"])
     smoke = pipeline.parse(["--preset", "smoke", "--grasp-data.batch", "32"])
     assert smoke.grasp_data.batch == 32 and smoke.grasp_model.smoke_sized_nets
+    # Every stage's settings are checked before the first stage runs (nothing is written).
+    for flags, message in [(["--evaluate.max-pushes", "-1"], r"evaluate stage \(--evaluate\.\*\): --max-pushes must"),
+                           (["--relay.top-points", "0"], r"relay stage .*--top-points must be >= 1"),
+                           (["--push-model.steps", "0"], r"push_model stage \(--push-model\.\*\): --steps must"),
+                           (["--grasp-data.scenes", "moon"], r"grasp_data stage .*unknown scene 'moon'")]:
+        with pytest.raises(SystemExit, match=message):
+            pipeline.main(["--preset", "smoke", "--out", str(tmp_path / "bad")] + flags)
+    assert not (tmp_path / "bad").exists()

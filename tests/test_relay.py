@@ -123,6 +123,12 @@ def test_bad_inputs(inputs, tmp_path):
     with pytest.raises(SystemExit, match="error: no dataset at .*nothing-here"):
         relay.main(["--pregrasp", str(root / "nothing-here"), "--grasp", str(root / "grasp"), "--out",
                     str(tmp_path / "r2"), "--no-progress"])
+    for flags, message in [(["--top-points", "0"], "--top-points must be >= 1, got 0"),
+                           (["--batch", "-2"], "--batch must be >= 0, got -2"),
+                           (["--resolution", "3"], "--resolution must be 0 .* or >= 8, got 3")]:
+        with pytest.raises(SystemExit, match=message):  # before the checkpoint is read
+            relay.main(["--pregrasp", str(root / "pregrasp"), "--grasp", str(tmp_path / "missing"), "--out",
+                        str(tmp_path / "r4"), "--no-progress"] + flags)
     gcfg = tiny_config("grasp")
     write_dataset(tmp_path / "grasp_data", gcfg, make_records(gcfg, 2))
     with pytest.raises(SystemExit, match="holds a grasp dataset, not pregrasp"):
