@@ -22,6 +22,7 @@ import numpy as np
 
 from mjx_preafford import distributed, policy
 from mjx_preafford.config import CollectConfig
+from mjx_preafford.errors import PreAffordError
 from mjx_preafford.world import World, build_world, load_objects
 
 
@@ -43,6 +44,8 @@ def scene_view(scene: str = "edge", category: str = "phone", *, instance: int = 
                seed: int = 0, resolution: int = 448, points: int = 8192, signature: int = 0) -> View:
     """Places object `instance` of `category` as the evaluation does (flat, at a gap from the
     scene's feature) and renders one cloud from a random camera; `seed` picks both."""
+    if not 0 <= instance < instances:  # a jax gather would clamp it: another object, silently
+        raise PreAffordError(f"instance {instance} must lie in 0 .. instances - 1 (instances={instances})")
     ccfg = CollectConfig(task="pregrasp", categories=(category,), instances=instances, scenes=(scene,),
                          signature=signature)
     world = build_world(scene, load_objects(ccfg, (category,)), ccfg, (category,))

@@ -63,6 +63,12 @@ def test_later_maps_compile_nothing_and_match_grasp_score(view, tmp_path):
     np.testing.assert_allclose(m["grasp_action"], np.asarray(grasp.action[0]), rtol=1e-4, atol=1e-5)
 
 
+def test_an_instance_beyond_the_loaded_ones_is_a_clear_error():
+    from mjx_preafford.errors import PreAffordError
+    with pytest.raises(PreAffordError, match=r"instance 2 must lie in 0 .. instances - 1 \(instances=2\)"):
+        explore.scene_view("edge", "phone", instance=2, instances=2, signature=1)
+
+
 def test_cloud_figure(view):
     pytest.importorskip("plotly")
     values = np.where(view.points[:, 3] > 0.5, 0.5, np.nan)
