@@ -3,10 +3,10 @@ collectives of the collector), committed inputs for jitted programs, and the dat
 shardings of training and the relay (`data_parallel`).
 
 The collector runs SPMD on the host: every process executes the same host loop. A batch is
-sampled from the same key on every process (identical values); each process simulates its own
-contiguous part on its local devices (a process-local program: no collective inside the
-simulation, whose compile time differs between hosts; so do the clouds), and the parts are gathered back to
-numpy on every process, so each takes the same host decisions (quotas, next scene, objects).
+sampled from the same key on every process (identical values); each process simulates (and,
+with --clouds, renders) its own contiguous part on its local devices (process-local programs:
+no collective inside the simulation, whose compile time differs between hosts), and the parts
+are gathered back to numpy on every process, so each takes the same host decisions (quotas, next scene, objects).
 Only process 0 opens the dataset and writes; its resume state is broadcast at the start.
 """
 
