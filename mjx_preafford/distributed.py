@@ -6,8 +6,9 @@ The collector runs SPMD on the host: every process executes the same host loop. 
 sampled from the same key on every process (identical values); each process simulates (and,
 with --clouds, renders) its own contiguous part on its local devices (process-local programs:
 no collective inside the simulation, whose compile time differs between hosts), and the parts
-are gathered back to numpy on every process, so each takes the same host decisions (quotas, next scene, objects).
-Only process 0 opens the dataset and writes; its resume state is broadcast at the start.
+are gathered back to numpy on every process, so each takes the same host decisions (quotas,
+next scene, objects). Only process 0 opens the dataset and writes; its resume state is
+broadcast at the start.
 """
 
 from __future__ import annotations
