@@ -35,6 +35,7 @@ import numpy as np
 from mjx_preafford.config import PRESETS, CollectConfig
 from mjx_preafford import cli, distributed
 from mjx_preafford.errors import PreAffordError
+from mjx_preafford.objects import table_mismatches
 from mjx_preafford.placement import FEATURES
 from mjx_preafford.stats import wilson
 from mjx_preafford.groups import Group, Groups, signature_groups
@@ -292,7 +293,7 @@ def collect(cfg: CollectConfig) -> dict:
     objects = load_objects(cfg, categories)
     quotas = Quotas(cfg, categories)
     program_groups = signature_groups(cfg, objects)
-    meta = {"objects": [{"name": o.name, "category": o.category, "source": o.source} for o in objects],
+    meta = {"objects": [o.table_entry() for o in objects],
             # The objects simulated together (one program each, groups.py): what a re-run needs.
             "program_groups": [ids.tolist() for ids in program_groups],
             "scenes": list(cfg.scenes), "categories": list(categories), "features": list(FEATURES),
@@ -302,6 +303,10 @@ def collect(cfg: CollectConfig) -> dict:
     if distributed.is_main():  # only process 0 touches the dataset; the others get its state
         try:
             writer = DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta)
+            if changed := table_mismatches((writer.manifest.get("meta") or {}).get("objects", []), objects):
+                writer.close()
+                raise PreAffordError(f"{cfg.out} holds records of other objects than this version builds from the "
+                                     "same config; resuming would mix them: " + "; ".join(changed))
             state = {"counts": writer.counts or quotas.empty(), "next_batch": writer.next_batch}
         except PreAffordError as exc:
             state = {"error": str(exc)}

@@ -36,6 +36,7 @@ from mjx_preafford.camera import Camera, Intrinsics
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.dataset import Column, Dataset, open_dataset
 from mjx_preafford.errors import PreAffordError
+from mjx_preafford.objects import table_mismatches
 from mjx_preafford.pointcloud import CloudConfig, make_object_bank, make_scene_bank, render_clouds
 
 __all__ = ["KINDS", "TRACES", "Records", "SampleConfig", "Sampler", "BatchMaker", "collect_config",
@@ -150,10 +151,9 @@ def load_records(data, relay=None, *, task: str | None = None, need_targets: boo
     cfg = collect_config(key)
     categories = tuple(meta.get("categories") or cfg.category_list())
     objects = load_objects(cfg, categories)
-    names = [o.get("name") for o in meta.get("objects", [])]
-    if names != [o.name for o in objects]:
-        raise PreAffordError(f"{ds.path}: the objects rebuilt from its config ({[o.name for o in objects][:5]} ...) "
-                             f"are not the ones it was collected with ({names[:5]} ...)")
+    if changed := table_mismatches(meta.get("objects", []), objects):  # its clouds would be rendered wrong
+        raise PreAffordError(f"{ds.path}: the objects rebuilt from its config are not the ones it was collected "
+                             "with: " + "; ".join(changed))
     scenes = tuple(meta.get("scenes") or cfg.scenes)
     cols = {k: ds[k] for k in _SMALL}
     if (bad := cols["object"][(cols["object"] < 0) | (cols["object"] >= len(objects))]).size:

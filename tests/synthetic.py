@@ -94,7 +94,7 @@ def write_dataset(path, cfg: CollectConfig, records: dict | None) -> None:
     """A dataset like the collector's (manifest config and meta), holding `records`."""
     cfg = dataclasses.replace(cfg, out=path)
     objects = load_objects(cfg, cfg.category_list())
-    meta = {"objects": [{"name": o.name, "category": o.category, "source": o.source} for o in objects],
+    meta = {"objects": [o.table_entry() for o in objects],
             "scenes": list(cfg.scenes), "categories": list(cfg.category_list()), "features": list(FEATURES)}
     with DatasetWriter(path, cfg.dataset_key(), columns(cfg), seed=cfg.seed, meta=meta) as w:
         if records is not None:

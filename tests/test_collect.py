@@ -255,6 +255,31 @@ def test_a_dataset_of_other_physics_is_not_resumed(grasp_run, tmp_path, monkeypa
         collect(dataclasses.replace(TINY, out=out))
 
 
+def test_a_dataset_of_other_object_geometry_is_neither_resumed_nor_trained_on(grasp_run, tmp_path):
+    """Objects rebuilt under the same names but with another geometry (a changed generator, a
+    ShapeNet model replaced in the user's folder): the stored fingerprints differ, so neither
+    a resumed collection nor training (which re-renders clouds from the objects) uses the
+    records. A table of names alone (datasets written before fingerprints) still loads."""
+    from mjx_preafford.samples import load_records
+    out, _ = grasp_run
+    ds = tmp_path / "ds"
+    shutil.copytree(out, ds)
+    manifest = json.loads((ds / "manifest.json").read_text())
+    table = manifest["meta"]["objects"]
+    assert [row["name"] for row in table] == ["phone_000", "phone_001", "book_000", "book_001"]
+    assert load_records(ds).objects[0].fingerprint() == table[0]["fingerprint"]
+    table[1]["fingerprint"]["extents"][0] *= 1.01  # phone_001 1 % longer then
+    (ds / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(PreAffordError, match=r"holds records of other objects .*phone_001: extents \[0\.1"):
+        collect(dataclasses.replace(TINY, out=ds))
+    with pytest.raises(PreAffordError, match="not the ones it was collected with: phone_001: extents"):
+        load_records(ds)
+    for row in table:
+        del row["fingerprint"]
+    (ds / "manifest.json").write_text(json.dumps(manifest))
+    assert len(load_records(ds)) == len(open_dataset(out))
+
+
 def test_the_physics_key_ignores_comments_and_layout_of_the_scene_xmls(tmp_path, monkeypatch):
     """A comment added and the indentation changed: the same physics, the same key; one
     attribute changed (a friction): another key."""

@@ -87,6 +87,20 @@ class ObjectAsset:
     def visual_mesh(self) -> trimesh.Trimesh:
         return trimesh.Trimesh(self.visual_vertices, self.visual_faces, process=False)
 
+    def fingerprint(self) -> dict:
+        """What a dataset's object table keeps of this object's geometry and physics (JSON):
+        visual mesh and part counts, its size (m), area (m^2), collision box volume (m^3) and
+        mass (kg). A generator that changed, or a ShapeNet model replaced under the same name,
+        changes it; `table_mismatches` compares two."""
+        return {"vertices": len(self.visual_vertices), "faces": len(self.visual_faces), "parts": self.num_parts,
+                "extents": [float(x) for x in self.extents], "area": float(self.visual_mesh().area),
+                "box_volume": float(8.0 * np.prod(self.boxes[:, 7:10], axis=1).sum()), "mass": float(self.mass)}
+
+    def table_entry(self) -> dict:
+        """This object's row of a dataset's object table (manifest meta "objects")."""
+        return {"name": self.name, "category": self.category, "source": self.source,
+                "fingerprint": self.fingerprint()}
+
     def padded_boxes(self, k: int) -> np.ndarray:
         """The boxes padded to exactly k rows with tiny boxes inside the object. -> (k, 10)."""
         n = len(self.boxes)
@@ -98,6 +112,26 @@ class ObjectAsset:
         centre = self.hulls[largest].mean(axis=0)
         pad = np.concatenate([centre, [1.0, 0.0, 0.0, 0.0], [PAD_BOX_HALF] * 3])
         return np.concatenate([self.boxes, np.tile(pad, (k - n, 1))], axis=0)
+
+
+def table_mismatches(table: list[dict], objects: list[ObjectAsset], most: int = 3) -> list[str]:
+    """How the objects rebuilt now differ from a dataset's object table (`table_entry` rows):
+    names in order, and fingerprints where the table has them (tables written before 2026-12-18
+    hold names only). Counts must be equal, sizes, area, volume and mass agree to 1e-6 relative
+    (float noise of the same code across machines stays far below). -> up to `most` lines."""
+    names = [row.get("name") for row in table]
+    if names != [o.name for o in objects]:
+        return [f"objects {[o.name for o in objects][:5]} ... are not {names[:5]} ..."]
+    out = []
+    for row, obj in zip(table, objects):
+        old = row.get("fingerprint")
+        if old is None:
+            continue
+        new = obj.fingerprint()
+        bad = [k for k in new if k not in old or not np.allclose(old[k], new[k], rtol=1e-6, atol=1e-12)]
+        if bad:
+            out.append(f"{obj.name}: " + ", ".join(f"{k} {old.get(k)} then, {new[k]} now" for k in bad))
+    return out[:most]
 
 
 def validate_mesh(vertices, faces, what: str) -> tuple[np.ndarray, np.ndarray]:
