@@ -36,7 +36,7 @@ from mjx_preafford.camera import Camera, Intrinsics
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.dataset import Column, Dataset, open_dataset
 from mjx_preafford.errors import PreAffordError
-from mjx_preafford.objects import table_mismatches
+from mjx_preafford.objects.record import VISUAL_FINGERPRINT, table_mismatches
 from mjx_preafford.pointcloud import CloudConfig, make_object_bank, make_scene_bank, render_clouds
 
 __all__ = ["KINDS", "TRACES", "Records", "SampleConfig", "Sampler", "BatchMaker", "collect_config",
@@ -151,7 +151,7 @@ def load_records(data, relay=None, *, task: str | None = None, need_targets: boo
     cfg = collect_config(key)
     categories = tuple(meta.get("categories") or cfg.category_list())
     objects = load_objects(cfg, categories)
-    if changed := table_mismatches(meta.get("objects", []), objects):  # its clouds would be rendered wrong
+    if changed := table_mismatches(meta.get("objects", []), objects, VISUAL_FINGERPRINT):  # else: wrong clouds
         raise PreAffordError(f"{ds.path}: the objects rebuilt from its config are not the ones it was collected "
                              "with: " + "; ".join(changed))
     scenes = tuple(meta.get("scenes") or cfg.scenes)

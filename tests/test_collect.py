@@ -259,7 +259,8 @@ def test_a_dataset_of_other_object_geometry_is_neither_resumed_nor_trained_on(gr
     """Objects rebuilt under the same names but with another geometry (a changed generator, a
     ShapeNet model replaced in the user's folder): the stored fingerprints differ, so neither
     a resumed collection nor training (which re-renders clouds from the objects) uses the
-    records. A table of names alone (datasets written before fingerprints) still loads."""
+    records; training reads the visual fields alone (its clouds; not the collision parts or
+    mass). A table of names alone (datasets written before fingerprints) still loads."""
     from mjx_preafford.samples import load_records
     out, _ = grasp_run
     ds = tmp_path / "ds"
@@ -269,11 +270,16 @@ def test_a_dataset_of_other_object_geometry_is_neither_resumed_nor_trained_on(gr
     assert [row["name"] for row in table] == ["phone_000", "phone_001", "book_000", "book_001"]
     assert load_records(ds).objects[0].fingerprint() == table[0]["fingerprint"]
     table[1]["fingerprint"]["extents"][0] *= 1.01  # phone_001 1 % longer then
+    table[2]["fingerprint"]["mass"] *= 1.01  # book_000's collision parts or mass: the physics alone
     (ds / "manifest.json").write_text(json.dumps(manifest))
-    with pytest.raises(PreAffordError, match=r"holds records of other objects .*phone_001: extents \[0\.1"):
+    with pytest.raises(PreAffordError, match=r"holds records of other objects .*phone_001: extents \[0\.1.*"
+                                             r"book_000: mass"):
         collect(dataclasses.replace(TINY, out=ds))
-    with pytest.raises(PreAffordError, match="not the ones it was collected with: phone_001: extents"):
-        load_records(ds)
+    with pytest.raises(PreAffordError, match="not the ones it was collected with: phone_001: extents [^;]*$"):
+        load_records(ds)  # the clouds depend on the visual mesh alone
+    table[1]["fingerprint"]["extents"][0] /= 1.01
+    (ds / "manifest.json").write_text(json.dumps(manifest))
+    assert len(load_records(ds)) == len(open_dataset(out))
     for row in table:
         del row["fingerprint"]
     (ds / "manifest.json").write_text(json.dumps(manifest))

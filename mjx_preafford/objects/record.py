@@ -114,11 +114,18 @@ class ObjectAsset:
         return np.concatenate([self.boxes, np.tile(pad, (k - n, 1))], axis=0)
 
 
-def table_mismatches(table: list[dict], objects: list[ObjectAsset], most: int = 3) -> list[str]:
+# The fingerprint fields that the clouds depend on (what training and the relay re-render);
+# the others are physics (collision parts, mass), which only a resumed collection re-runs.
+VISUAL_FINGERPRINT = ("vertices", "faces", "extents", "area")
+
+
+def table_mismatches(table: list[dict], objects: list[ObjectAsset], fields: tuple[str, ...] | None = None,
+                     most: int = 3) -> list[str]:
     """How the objects rebuilt now differ from a dataset's object table (`table_entry` rows):
-    names in order, and fingerprints where the table has them (tables written before 2026-12-18
-    hold names only). Counts must be equal, sizes, area, volume and mass agree to 1e-6 relative
-    (float noise of the same code across machines stays far below). -> up to `most` lines."""
+    names in order, and the fingerprint `fields` (None: all) where the table has them (tables
+    written before 2026-12-18 hold names only). Counts must be equal; sizes, area, volume and
+    mass agree to 1e-6 relative (float noise of the same code across machines stays far
+    below). -> up to `most` lines."""
     names = [row.get("name") for row in table]
     if names != [o.name for o in objects]:
         return [f"objects {[o.name for o in objects][:5]} ... are not {names[:5]} ..."]
@@ -128,7 +135,7 @@ def table_mismatches(table: list[dict], objects: list[ObjectAsset], most: int = 
         if old is None:
             continue
         new = obj.fingerprint()
-        bad = [k for k in new if k not in old or not np.allclose(old[k], new[k], rtol=1e-6, atol=1e-12)]
+        bad = [k for k in (fields or new) if k not in old or not np.allclose(old[k], new[k], rtol=1e-6, atol=1e-12)]
         if bad:
             out.append(f"{obj.name}: " + ", ".join(f"{k} {old.get(k)} then, {new[k]} now" for k in bad))
     return out[:most]
