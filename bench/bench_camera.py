@@ -31,8 +31,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 from mjx_preafford.camera import Intrinsics, PoseConfig, sample_cameras  # noqa: E402
 from mjx_preafford.objects import make_object  # noqa: E402
-from mjx_preafford.pointcloud import (CloudConfig, make_object_bank, make_scene_bank, render_clouds,  # noqa: E402
-                                      render_view)
+from mjx_preafford.banks import make_object_bank, make_scene_bank  # noqa: E402
+from mjx_preafford.pointcloud import CloudConfig, render_clouds, render_view  # noqa: E402
 
 CATEGORIES = ("phone", "keyboard", "cap", "bowl", "laptop", "display")
 SCENES = ("edge", "wall", "slope", "slot", "multi")

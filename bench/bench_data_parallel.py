@@ -68,7 +68,8 @@ def render_rate(k: int, per_device: int, points: int, resolution: int, placement
     import numpy as np
 
     from mjx_preafford.camera import Intrinsics, PoseConfig, sample_cameras
-    from mjx_preafford.pointcloud import CloudConfig, make_object_bank, make_scene_bank, render_clouds
+    from mjx_preafford.banks import make_object_bank, make_scene_bank
+    from mjx_preafford.pointcloud import CloudConfig, render_clouds
     intr, b = Intrinsics(resolution, resolution, 35.0), k * per_device
     banks = (make_object_bank([make_object("phone", 0)], intrinsics=intr), make_scene_bank(["edge"]))
     rng = np.random.default_rng(0)

@@ -23,7 +23,8 @@ from mjx_preafford.config import CollectConfig
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.objects import ObjectAsset, load_shapenet, make_object
 from mjx_preafford.placement import point_bank, sample_pose
-from mjx_preafford.pointcloud import CloudConfig, make_object_bank, make_scene_bank, render_clouds, sample_surface
+from mjx_preafford.banks import make_object_bank, make_scene_bank, sample_surface
+from mjx_preafford.pointcloud import CloudConfig, render_clouds
 from mjx_preafford.scene import SIGNATURES, ModelIndex, SceneFeatures, build_model, env_geom_count, signature_for
 from mjx_preafford.sim import Episodes, Simulator, SimulatorView
 

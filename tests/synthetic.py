@@ -20,7 +20,8 @@ from mjx_preafford.collect import columns
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.dataset import Column, DatasetWriter
 from mjx_preafford.placement import FEATURES
-from mjx_preafford.pointcloud import CloudConfig, make_object_bank, make_scene_bank, render_clouds
+from mjx_preafford.banks import make_object_bank, make_scene_bank
+from mjx_preafford.pointcloud import CloudConfig, render_clouds
 from mjx_preafford.world import load_objects
 
 TABLE_TOP = 0.75

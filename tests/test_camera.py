@@ -19,9 +19,9 @@ from mjx_preafford.camera import (Camera, CameraError, Intrinsics, PoseConfig, b
                                   pixel_footprint, quat_to_mat, sample_camera, sample_cameras, world_to_base)
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.objects import make_object
-from mjx_preafford.pointcloud import (DEPTH_TOL, CloudConfig, DepthNoise, _thin, check_clouds,
-                                      make_object_bank, make_scene_bank, render_clouds, render_view,
-                                      sample_surface, scene_boxes, split_counts)
+from mjx_preafford.banks import make_object_bank, make_scene_bank, sample_surface, scene_boxes
+from mjx_preafford.pointcloud import (DEPTH_TOL, CloudConfig, DepthNoise, _thin, check_clouds, render_clouds,
+                                      render_view, split_counts)
 from mjx_preafford.scene import ModelIndex, build_model, scene_path
 
 pytestmark = pytest.mark.timeout(300)

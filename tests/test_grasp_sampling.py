@@ -14,7 +14,7 @@ import pytest
 
 from mjx_preafford.actions import GRASP_CANDIDATES, gripper_is_clear, sample_grasp
 from mjx_preafford.objects import make_object
-from mjx_preafford.pointcloud import sample_surface
+from mjx_preafford.banks import sample_surface
 from mjx_preafford.scene import SceneFeatures, build_model
 from mjx_preafford.sim.kinematics import euler_zyx_to_mat, look_rotation
 from mjx_preafford.sim.primitives import GRIPPER_BOXES_OPEN

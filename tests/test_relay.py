@@ -15,7 +15,8 @@ from mjx_preafford.camera import Camera, Intrinsics
 from mjx_preafford.dataset import DatasetWriter, open_dataset
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.networks import ModuleNetConfig, init_params
-from mjx_preafford.pointcloud import CloudConfig, make_object_bank, make_scene_bank, render_clouds
+from mjx_preafford.banks import make_object_bank, make_scene_bank
+from mjx_preafford.pointcloud import CloudConfig, render_clouds
 from mjx_preafford.policy import PolicyConfig, grasp_score
 from mjx_preafford.world import load_objects
 from tests.synthetic import make_records, tiny_config, write_dataset
