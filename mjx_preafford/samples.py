@@ -32,12 +32,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_preafford import frames
+from mjx_preafford.banks import make_object_bank, make_scene_bank
 from mjx_preafford.camera import Camera, Intrinsics
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.dataset import Column, Dataset, open_dataset
 from mjx_preafford.errors import PreAffordError
-from mjx_preafford.objects.record import VISUAL_FINGERPRINT, table_mismatches
-from mjx_preafford.banks import make_object_bank, make_scene_bank
+from mjx_preafford.objects import VISUAL_FINGERPRINT, table_mismatches
 from mjx_preafford.pointcloud import CloudConfig, render_clouds
 
 __all__ = ["KINDS", "TRACES", "Records", "SampleConfig", "Sampler", "BatchMaker", "collect_config",

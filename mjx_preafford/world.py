@@ -16,6 +16,7 @@ import numpy as np
 
 from mjx_preafford import distributed
 from mjx_preafford.actions import sample_grasp, sample_push
+from mjx_preafford.banks import make_object_bank, make_scene_bank, sample_surface
 from mjx_preafford.batched import stack_models
 from mjx_preafford.cache import LRUCache
 from mjx_preafford.camera import CameraConfig, Intrinsics, sample_camera
@@ -23,7 +24,6 @@ from mjx_preafford.config import CollectConfig
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.objects import ObjectAsset, load_shapenet, make_object
 from mjx_preafford.placement import point_bank, sample_pose
-from mjx_preafford.banks import make_object_bank, make_scene_bank, sample_surface
 from mjx_preafford.pointcloud import CloudConfig, render_clouds
 from mjx_preafford.scene import SIGNATURES, ModelIndex, SceneFeatures, build_model, env_geom_count, signature_for
 from mjx_preafford.sim import Episodes, Simulator, SimulatorView
