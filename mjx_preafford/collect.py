@@ -303,7 +303,7 @@ def collect(cfg: CollectConfig) -> dict:
     if distributed.is_main():  # only process 0 touches the dataset; the others get its state
         try:
             writer = DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta)
-            if changed := table_mismatches((writer.manifest.get("meta") or {}).get("objects", []), objects):
+            if changed := table_mismatches((writer.manifest.get("meta") or {}).get("objects", []), meta["objects"]):
                 writer.close()
                 raise PreAffordError(f"{cfg.out} holds records of other objects than this version builds from the "
                                      "same config; resuming would mix them: " + "; ".join(changed))

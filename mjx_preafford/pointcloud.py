@@ -342,10 +342,11 @@ def render_clouds(object_bank: ObjectBank, scene_bank: SceneBank, object_ids, sc
     wxyz; cameras: Camera with (B, 3, 3), (B, 3); keys: (B,) keys (one per episode: an episode's
     cloud depends only on its own inputs). batch_size: at most this many episodes rendered at once
     per device (lax.map over chunks of min(batch_size, the device's part), bounding memory: about
-    40 bytes x (H W + M) per episode); None = all at once. mesh: a 1-D jax.sharding.Mesh with axis "batch" (distributed.data_parallel's) splits the
-    batch over its devices, each rendering its own part (shard_map: the chunked map's sequential
-    axis cannot be partitioned by XLA itself); the banks are replicated. B must divide by its
-    size. -> PointCloud with leading axis B.
+    40 bytes x (H W + M) per episode); None = all at once. mesh: a 1-D jax.sharding.Mesh with
+    axis "batch" (distributed.data_parallel's) splits the batch over its devices, each rendering
+    its own part (shard_map: the chunked map's sequential axis cannot be partitioned by XLA
+    itself); the banks are replicated. B must divide by its size. -> PointCloud with leading
+    axis B.
     """
     def part(obank, sbank, args):
         def one(a):

@@ -152,7 +152,8 @@ def load_records(data, relay=None, *, task: str | None = None, need_targets: boo
     cfg = collect_config(key)
     categories = tuple(meta.get("categories") or cfg.category_list())
     objects = load_objects(cfg, categories)
-    if changed := table_mismatches(meta.get("objects", []), objects, VISUAL_FINGERPRINT):  # else: wrong clouds
+    current = [o.table_entry() for o in objects]
+    if changed := table_mismatches(meta.get("objects", []), current, VISUAL_FINGERPRINT):  # else: wrong clouds
         raise PreAffordError(f"{ds.path}: the objects rebuilt from its config are not the ones it was collected "
                              "with: " + "; ".join(changed))
     scenes = tuple(meta.get("scenes") or cfg.scenes)

@@ -166,11 +166,12 @@ class World:
         seen by a resolution x resolution camera (fovy 35 deg) at the poses `cams`, in this
         world's scene, or with `scenes` and scene_ids (B,) (indices into it) in a mix of scenes.
         Episode e draws its points with key split(key, B)[e]."""
-        sid = np.zeros(len(ids), np.int32) if scene_ids is None else np.asarray(scene_ids, np.int32)
-        return self._render(jax.random.split(key, len(ids)), ids, sid, pos, quat, cams, n_points, resolution, scenes)
+        return self._render(jax.random.split(key, len(ids)), ids, scene_ids, pos, quat, cams, n_points, resolution,
+                            scenes)
 
-    def _render(self, keys, ids, sid, pos, quat, cams, n_points, resolution, scenes):
-        """`render` with the episodes' keys (B,) and scene indices sid (B,) given."""
+    def _render(self, keys, ids, scene_ids, pos, quat, cams, n_points, resolution, scenes):
+        """`render` with the episodes' keys (B,) given."""
+        sid = np.zeros(len(ids), np.int32) if scene_ids is None else np.asarray(scene_ids, np.int32)
         intrinsics = Intrinsics(resolution, resolution, 35.0)
         scenes = (self.scene,) if scenes is None else tuple(scenes)
         if resolution not in self._banks:  # surface samples dense enough for this resolution
@@ -199,12 +200,9 @@ class World:
         if jax.process_count() == 1:
             return np.asarray(self.render(key, ids, pos, quat, cams, n_points, resolution, scenes, scene_ids).points,
                               np.float16)
-        n = len(ids)
-        sid = np.zeros(n, np.int32) if scene_ids is None else np.asarray(scene_ids, np.int32)
-        part = distributed.local_slice(n)
-        mine = jax.tree_util.tree_map(lambda x: np.asarray(x)[part], (ids, sid, pos, quat, cams))
-        keys = jax.random.split(key, n)[part]
-        cloud = self._render(keys, *mine, n_points, resolution, scenes)
+        part = distributed.local_slice(len(ids))
+        mine = jax.tree_util.tree_map(lambda x: np.asarray(x)[part], (ids, scene_ids, pos, quat, cams))  # None stays
+        cloud = self._render(jax.random.split(key, len(ids))[part], *mine, n_points, resolution, scenes)
         return distributed.gather(np.asarray(cloud.points, np.float16))
 
 

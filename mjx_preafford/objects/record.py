@@ -119,25 +119,24 @@ class ObjectAsset:
 VISUAL_FINGERPRINT = ("vertices", "faces", "extents", "area")
 
 
-def table_mismatches(table: list[dict], objects: list[ObjectAsset], fields: tuple[str, ...] | None = None,
+def table_mismatches(table: list[dict], current: list[dict], fields: tuple[str, ...] | None = None,
                      most: int = 3) -> list[str]:
-    """How the objects rebuilt now differ from a dataset's object table (`table_entry` rows):
-    names in order, and the fingerprint `fields` (None: all) where the table has them (tables
-    written before 2026-12-18 hold names only). Counts must be equal; sizes, area, volume and
-    mass agree to 1e-6 relative (float noise of the same code across machines stays far
-    below). -> up to `most` lines."""
-    names = [row.get("name") for row in table]
-    if names != [o.name for o in objects]:
-        return [f"objects {[o.name for o in objects][:5]} ... are not {names[:5]} ..."]
+    """How the object table of the objects rebuilt now (`current`, `table_entry` rows) differs
+    from a dataset's `table`: names in order, and the fingerprint `fields` (None: all) where the
+    dataset's table has them (tables written before 2026-12-18 hold names only). Counts must be
+    equal; sizes, area, volume and mass agree to 1e-6 relative (float noise of the same code
+    across machines stays far below). -> up to `most` lines."""
+    names, now = [row.get("name") for row in table], [row["name"] for row in current]
+    if names != now:
+        return [f"objects {now[:5]} ... are not {names[:5]} ..."]
     out = []
-    for row, obj in zip(table, objects):
-        old = row.get("fingerprint")
+    for row, cur in zip(table, current):
+        old, new = row.get("fingerprint"), cur["fingerprint"]
         if old is None:
             continue
-        new = obj.fingerprint()
         bad = [k for k in (fields or new) if k not in old or not np.allclose(old[k], new[k], rtol=1e-6, atol=1e-12)]
         if bad:
-            out.append(f"{obj.name}: " + ", ".join(f"{k} {old.get(k)} then, {new[k]} now" for k in bad))
+            out.append(f"{cur['name']}: " + ", ".join(f"{k} {old.get(k)} then, {new[k]} now" for k in bad))
     return out[:most]
 
 
