@@ -33,6 +33,21 @@ _CACHE = LRUCache(maxsize=8)  # recent worlds (jitted samplers) for reuse
 _SIMULATORS = LRUCache(maxsize=8)  # recent compiled simulators, shared by grasp and pre-grasp worlds
 
 
+def check_ids(ids, count: int, what: str) -> None:
+    """A clear error for ids (B,) outside [0, count): jax's gathers clamp an index out of range,
+    which would silently give another object's (or scene's) data. Ids still being traced (a
+    caller's own jit) are left to that caller."""
+    try:
+        ids = np.asarray(ids)
+    except jax.errors.TracerArrayConversionError:
+        return
+    if ids.size and not np.issubdtype(ids.dtype, np.integer):
+        raise PreAffordError(f"{what} must be integers, got dtype {ids.dtype}")
+    bad = ids[(ids < 0) | (ids >= count)]
+    if bad.size:
+        raise PreAffordError(f"{what} {sorted(set(bad.tolist()))[:8]} out of range: there are {count} (ids 0..{count - 1})")
+
+
 def load_objects(cfg: CollectConfig, categories: tuple[str, ...]) -> list[ObjectAsset]:
     """Procedural instances, or the user's ShapeNet models of these categories."""
     if cfg.shapenet_root is not None:
@@ -71,7 +86,7 @@ class World:
         self.scenery = jnp.asarray(np.array(self.features.boxes, np.float32).reshape(-1, 10))
         self.camera_config = CameraConfig()  # poses only; intrinsics are chosen per render
         self._banks: dict = {}
-        self.sample = jax.jit(self._sample)
+        self._sampler = jax.jit(self._sample)
         self.cameras = jax.jit(self._cameras)
         # Compiled: op by op, evaluation's sampler grasper compiled ~270 one-op programs (27 s in
         # the test suite on a 2-core AMD EPYC, 2026-12-17).
@@ -86,8 +101,13 @@ class World:
         """The placement family of the task (placement.sample_pose)."""
         return "grasp" if self.task == "grasp" else "pregrasp"
 
+    def sample(self, key, ids):
+        """Placements and actions for object ids (B,) (jitted). -> (Episodes, feature (B,))."""
+        check_ids(ids, len(self.objects), "object ids")
+        return self._sampler(key, ids)
+
     def _sample(self, key, ids):
-        """Placements and actions for object ids (B,). -> (Episodes, feature (B,))."""
+        """`sample`, traced."""
         def one(k, i):
             k_pose, k_act = jax.random.split(k)
             pose = sample_pose(k_pose, self.features, self.collision[i], self.mode)
@@ -171,6 +191,9 @@ class World:
 
     def _render(self, keys, ids, scene_ids, pos, quat, cams, n_points, resolution, scenes):
         """`render` with the episodes' keys (B,) given."""
+        check_ids(ids, len(self.objects), "object ids")
+        if scene_ids is not None:
+            check_ids(scene_ids, 1 if scenes is None else len(scenes), "scene ids")
         sid = np.zeros(len(ids), np.int32) if scene_ids is None else np.asarray(scene_ids, np.int32)
         intrinsics = Intrinsics(resolution, resolution, 35.0)
         scenes = (self.scene,) if scenes is None else tuple(scenes)
@@ -261,6 +284,8 @@ class SceneMix:
     def sample(self, key, scene_ids: np.ndarray, ids: np.ndarray):
         """Placements and actions of objects ids (B,) in scenes scene_ids (B,) (indices into
         `scenes`). -> (Episodes with the objects' own ids, feature (B,)), host arrays."""
+        check_ids(ids, len(self.first.objects), "object ids")
+        check_ids(scene_ids, len(self.scenes), "scene ids")
         out = self._sampler(key, jnp.asarray(scene_ids, jnp.int32), jnp.asarray(ids, jnp.int32))
         return jax.tree_util.tree_map(np.asarray, out)
 
