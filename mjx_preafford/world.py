@@ -305,6 +305,8 @@ class SceneMix:
 
     def simulate(self, ep: Episodes, scene_ids: np.ndarray):
         """The task's primitive on episodes of several scenes (object ids the objects' own)."""
+        check_ids(ep.object_id, len(self.first.objects), "object ids")
+        check_ids(scene_ids, len(self.scenes), "scene ids")  # numpy would wrap -1 to the last scene
         shared_ids = np.asarray(ep.object_id, np.int32) + self.offsets[np.asarray(scene_ids)]
         return self.first.simulate_shared(ep._replace(object_id=jnp.asarray(shared_ids)))
 

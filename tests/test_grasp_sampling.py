@@ -229,9 +229,10 @@ def test_one_sampler_program_serves_every_scene(flat_worlds):
 
 def test_object_and_scene_ids_out_of_range_are_clear_errors(flat_worlds):
     """jax clamps a gather index out of range, so object id 6 of 6 objects would silently be
-    object 5's placement (and scene id 3 of 3 the slot's): the samplers and the renderer name
-    the bad ids instead, before anything is traced."""
+    object 5's placement (and scene id 3 of 3 the slot's): the samplers, the renderer and the
+    physics name the bad ids instead, before anything is traced."""
     from mjx_preafford.errors import PreAffordError
+    from mjx_preafford.sim import Episodes
     from mjx_preafford.world import SceneMix
 
     mix = SceneMix(flat_worlds[1.0])
@@ -243,6 +244,9 @@ def test_object_and_scene_ids_out_of_range_are_clear_errors(flat_worlds):
         mix.sample(key, np.array([0, 1, 2, 3]), np.zeros(4, np.int32))
     with pytest.raises(PreAffordError, match=r"object ids must be integers, got dtype float32"):
         mix.sample(key, np.zeros(4, np.int32), np.zeros(4, np.float32))
+    ep = Episodes(np.zeros(4, np.int32), np.zeros((4, 3)), np.tile([1.0, 0, 0, 0], (4, 1)), np.zeros((4, 6)))
+    with pytest.raises(PreAffordError, match=r"scene ids \[-1\] out of range: there are 3 "):
+        mix.simulate(ep, np.array([0, 0, -1, 0]))
     cams, pose = np.zeros((4, 7), np.float32), np.zeros((4, 3), np.float32)
     with pytest.raises(PreAffordError, match=rf"object ids \[-1, {n}\] out of range"):
         world.render(key, ids, pose, np.tile([1.0, 0, 0, 0], (4, 1)), cams, 256, 32)
