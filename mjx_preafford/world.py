@@ -45,7 +45,8 @@ def check_ids(ids, count: int, what: str) -> None:
         raise PreAffordError(f"{what} must be integers, got dtype {ids.dtype}")
     bad = ids[(ids < 0) | (ids >= count)]
     if bad.size:
-        raise PreAffordError(f"{what} {sorted(set(bad.tolist()))[:8]} out of range: there are {count} (ids 0..{count - 1})")
+        raise PreAffordError(f"{what} {sorted(set(bad.tolist()))[:8]} out of range: there are {count} "
+                             f"(ids 0..{count - 1})")
 
 
 def load_objects(cfg: CollectConfig, categories: tuple[str, ...]) -> list[ObjectAsset]:
