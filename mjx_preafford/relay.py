@@ -16,8 +16,12 @@ with the penalties, each in [0, 1] (RelayConfig):
 
 `python -m mjx_preafford.relay --pregrasp DIR --grasp CKPT --out DIR` writes a relay dataset
 (dataset.py format) with one record per usable push record: `record` (its row in the
-pre-grasp dataset), `target`, the two scores and three penalties, and `valid` (False where a
-cloud had no object point: never trained on). train.py reads it with `--relay DIR`.
+pre-grasp dataset), `target`, the two scores and three penalties, and `valid`. A push whose
+p_s is 0 has target 0 whatever the grasp module makes of the cloud after it: an object that fell
+off the table is usually out of the camera's view then, and such a record is valid as long as
+the cloud before the push saw the object (the push is chosen on that cloud). Otherwise a cloud
+without any object point leaves its score undefined (NaN in the score column) and the record
+invalid: never trained on. train.py reads it with `--relay DIR`.
 """
 
 from __future__ import annotations
@@ -60,9 +64,11 @@ def penalties(displacement, rotation, fell, unsafe, cfg: RelayConfig = RelayConf
 
 
 def relay_target(score_before, score_after, displacement, rotation, fell, unsafe, cfg: RelayConfig = RelayConfig()):
-    """The C1 target (...) and its factors: (target, p_d, p_r, p_s)."""
+    """The C1 target (...) and its factors: (target, p_d, p_r, p_s). Where p_s is 0 the target
+    is 0 even if score_after is NaN (no score: the fallen object out of view)."""
     p_d, p_r, p_s = penalties(displacement, rotation, fell, unsafe, cfg)
-    return p_d * p_r * p_s * (score_after - score_before), p_d, p_r, p_s
+    gain = jnp.where(p_s > 0, score_after - score_before, 0.0)
+    return p_d * p_r * p_s * gain, p_d, p_r, p_s
 
 
 # --------------------------------------------------------------------------- the relay run
@@ -101,6 +107,8 @@ class RelayRunConfig:
         return PolicyConfig(top_points=self.top_points, proposals=self.proposals)
 
 
+RELAY_VERSION = 2
+
 COLUMNS = {name: Column(dtype) for name, dtype in (
     ("record", "int64"), ("target", "float32"), ("score_before", "float32"), ("score_after", "float32"),
     ("p_d", "float32"), ("p_r", "float32"), ("p_s", "float32"), ("valid", "bool"))}
@@ -108,7 +116,7 @@ COLUMNS = {name: Column(dtype) for name, dtype in (
 
 @functools.partial(jax.jit, static_argnames=("net", "pcfg", "intrinsics", "cloud", "mesh"))
 def score_pair(params, object_bank, scene_bank, inputs, keys, *, net, pcfg, intrinsics, cloud, mesh=None):
-    """Graspability before and after each push (B,) x2, and whether both clouds saw the object.
+    """Graspability before and after each push (B,) x2, and whether each cloud saw the object (B,) x2.
 
     inputs (B leading): object, scene (B,) int32; pos_before/pos_after (B, 3) m,
     quat_before/quat_after (B, 4); cam_rotation (B, 3, 3), cam_position (B, 3). The same camera
@@ -124,7 +132,7 @@ def score_pair(params, object_bank, scene_bank, inputs, keys, *, net, pcfg, intr
                            batch_size=64, mesh=mesh)
         score, _ = grasp_score(net, params, pc.points, k_prop, pcfg)
         out += [score, pc.valid]
-    return out[0], out[2], out[1] & out[3]
+    return out[0], out[2], out[1], out[3]
 
 
 def relay(cfg: RelayRunConfig) -> dict:
@@ -150,7 +158,10 @@ def relay(cfg: RelayRunConfig) -> dict:
     key_json = {"pregrasp": str(Path(cfg.pregrasp).resolve()), "pregrasp_config": rec.dataset.manifest.get("config"),
                 "pregrasp_records": len(rec), "grasp": str(Path(cfg.grasp).resolve()), "grasp_step": meta.get("step"),
                 "points": points, "resolution": resolution, "batch": batch,
-                "top_points": cfg.top_points, "proposals": cfg.proposals, **dataclasses.asdict(cfg.penalty)}
+                "top_points": cfg.top_points, "proposals": cfg.proposals, **dataclasses.asdict(cfg.penalty),
+                # 2: a p_s = 0 push whose after cloud misses the object is valid with target 0 (was
+                # invalid); a relay written by version 1 is not resumed with these rows.
+                "relay_version": RELAY_VERSION}
     writer = DatasetWriter(cfg.out, key_json, COLUMNS, seed=cfg.seed, meta={"task": "relay"})
     try:  # the folder lock is released however the run ends
         ds, n = rec.dataset, len(rec)
@@ -173,15 +184,17 @@ def relay(cfg: RelayRunConfig) -> dict:
             keys = jax.random.split(jax.random.fold_in(root, b), batch)
             if shardings is not None:  # each device renders and scores its part of the batch
                 inputs, keys = jax.device_put((inputs, keys), shardings[0])
-            before, after, seen = score_pair(params, maker.object_bank, maker.scene_bank, inputs, keys, net=net,
-                                             pcfg=cfg.policy(), intrinsics=maker.intrinsics, cloud=maker.cloud,
-                                             mesh=None if shardings is None else shardings[0].mesh)
+            scored = score_pair(params, maker.object_bank, maker.scene_bank, inputs, keys, net=net,
+                                pcfg=cfg.policy(), intrinsics=maker.intrinsics, cloud=maker.cloud,
+                                mesh=None if shardings is None else shardings[0].mesh)
             k = len(idx)
-            before, after, seen = np.asarray(before)[:k], np.asarray(after)[:k], np.asarray(seen)[:k]
+            before, after, seen_before, seen_after = (np.asarray(x)[:k] for x in scored)
+            # A cloud without the object scores scenery: no score of the object.
+            before, after = np.where(seen_before, before, np.nan), np.where(seen_after, after, np.nan)
             target, p_d, p_r, p_s = (np.asarray(x) for x in relay_target(
                 before, after, cols["object_displacement"][idx], cols["rotation"][idx], cols["fell"][idx],
                 cols["unsafe"][idx], cfg.penalty))
-            valid = seen & np.isfinite(target)
+            valid = seen_before & np.isfinite(target)
             counts = {"records": counts["records"] + k, "valid": counts["valid"] + int(valid.sum()),
                       "target_sum": counts["target_sum"] + float(target[valid].sum())}
             writer.append(b, dict(record=idx.astype(np.int64), target=target.astype(np.float32),

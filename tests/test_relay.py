@@ -1,8 +1,8 @@
 """`python -m mjx_preafford.relay` on a tiny hand-made pre-grasp dataset with an untrained
 (smoke-sized) grasp module: targets follow p_d p_r p_s (c2_after - c2_before) with scores
-recomputed independently, an unmoved object gets exactly 0, a fallen one no credit, a cloud
-without the object is invalid, an interrupted relay resumes to the same records, and the
-pre-grasp module trains on the result."""
+recomputed independently, an unmoved object gets exactly 0, a fallen one no credit (also when
+it fell out of view), a cloud without the object is otherwise invalid, an interrupted relay
+resumes to the same records, and the pre-grasp module trains on the result."""
 
 import math
 
@@ -22,7 +22,7 @@ from mjx_preafford.world import load_objects
 from tests.synthetic import make_records, tiny_config, write_dataset
 
 N, RES, PTS = 10, 64, 256
-STILL, FELL, FAR, BLIND = 3, 4, 5, 7
+STILL, FELL, FAR, BLIND, FELL_AWAY, HIDDEN = 3, 4, 5, 7, 8, 9
 
 
 @pytest.fixture(scope="module")
@@ -34,6 +34,10 @@ def inputs(tmp_path_factory):
     rec["fell"][FELL] = True
     rec["object_displacement"][FAR] = [0.3, 0.4, 0.0]
     rec["rotation"][FAR] = math.pi / 2
+    # 3 m below the table: no camera sees the object after the push (fallen, or not).
+    rec["fell"][FELL_AWAY] = True
+    for i in (FELL_AWAY, HIDDEN):
+        rec["pos_after"][i] = rec["pos_before"][i] + [0.0, 0.0, -3.0]
     write_dataset(root / "pregrasp", cfg, rec)
     net = ModuleNetConfig.smoke("grasp")
     params = init_params(net, jax.random.key(4))
@@ -73,17 +77,25 @@ def test_targets_follow_the_relay_formula_with_independent_scores(inputs, tmp_pa
         for when in ("before", "after"):
             pc = render_clouds(obank, sbank, rec["object"][idx], np.zeros(4, np.int32), rec[f"pos_{when}"][idx],
                                rec[f"quat_{when}"][idx], cams, keys, intrinsics=intr, config=CloudConfig.for_points(PTS))
-            scores.append(np.asarray(score(net, params, pc.points, jax.random.fold_in(keys[0], 1), pcfg)[0]))
+            s = np.asarray(score(net, params, pc.points, jax.random.fold_in(keys[0], 1), pcfg)[0])
+            scores.append(np.where(np.asarray(pc.valid), s, np.nan))  # no object point: no score
         k = min(N, 4 * b + 4) - 4 * b
         np.testing.assert_allclose(got["score_before"][4 * b:4 * b + k], scores[0][:k], rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(got["score_after"][4 * b:4 * b + k], scores[1][:k], rtol=1e-5, atol=1e-6)
+    unseen = [i for i in range(N) if np.isnan(got["score_after"][i])]
+    assert unseen == [BLIND, FELL_AWAY, HIDDEN] and np.isnan(got["score_before"]).tolist() == [
+        i == BLIND for i in range(N)]
     ok = got["valid"]
     expect = got["p_d"] * got["p_r"] * got["p_s"] * (got["score_after"] - got["score_before"])
-    np.testing.assert_allclose(got["target"][ok], expect[ok], rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(got["target"][ok & ~np.isnan(expect)], expect[ok & ~np.isnan(expect)], rtol=1e-6,
+                               atol=1e-7)
     assert got["target"][STILL] == 0.0 and got["score_after"][STILL] == got["score_before"][STILL]
     assert got["p_s"][FELL] == 0.0 and got["target"][FELL] == 0.0
     np.testing.assert_allclose([got["p_d"][FAR], got["p_r"][FAR]], [math.exp(-1.0), math.exp(-1.0)], rtol=1e-5)
-    assert not ok[BLIND] and ok.sum() == N - 1
+    # Out of view after the push: a fallen object's push is still worth 0 (p_s), not dropped; an
+    # unfallen one's gain is unknown (invalid), as is every push whose cloud before missed it.
+    assert ok[FELL_AWAY] and got["p_s"][FELL_AWAY] == 0.0 and got["target"][FELL_AWAY] == 0.0
+    assert not ok[HIDDEN] and not ok[BLIND] and ok.sum() == N - 2
     assert abs(summary["mean_target"] - got["target"][ok].mean()) < 1e-6
 
 
