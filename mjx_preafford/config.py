@@ -11,7 +11,7 @@ import dataclasses
 import pathlib
 from typing import Literal
 
-from mjx_preafford.errors import PreAffordError, check_flags
+from mjx_preafford.errors import PreAffordError, check_flags, check_unique
 from mjx_preafford.scene import MAX_CONTACTS
 
 # Version of the collector's balancing (collect.cell_weights: how a batch is spread over the
@@ -106,6 +106,7 @@ class CollectConfig:
             raise PreAffordError("--scenes is empty")
         for c in self.categories:
             get_category(c)
+        check_unique(self, "scenes", "categories")
         if self.batch < 0:
             raise PreAffordError(f"--batch must be >= 0 (0 = automatic), got {self.batch}")
         if self.successes < 0 or self.failures < 0 or self.successes + self.failures == 0:

@@ -20,3 +20,15 @@ def check_flags(cfg, **minimums) -> None:
         value = getattr(cfg, name)
         if value < low:
             raise PreAffordError(f"--{name.replace('_', '-')} must be >= {low}, got {value}")
+
+
+def check_unique(cfg, *names: str) -> None:
+    """Raises a PreAffordError naming a value repeated in one of cfg's tuple fields (`scenes`:
+    "--scenes names 'edge' twice"): a repeat would weigh a cell twice, or split a quota over a
+    cell that counts once."""
+    for name in names:
+        values = tuple(getattr(cfg, name))
+        for v in dict.fromkeys(values):
+            if (k := values.count(v)) > 1:
+                times = "twice" if k == 2 else f"{k} times"
+                raise PreAffordError(f"--{name.replace('_', '-')} names {v!r} {times}: {' '.join(map(str, values))}")

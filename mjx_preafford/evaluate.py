@@ -44,7 +44,7 @@ import numpy as np
 
 from mjx_preafford import cli, distributed, frames, policy
 from mjx_preafford.config import CollectConfig
-from mjx_preafford.errors import PreAffordError, check_flags
+from mjx_preafford.errors import PreAffordError, check_flags, check_unique
 from mjx_preafford.objects import categories as list_categories
 from mjx_preafford.sim import Episodes
 from mjx_preafford.stats import wilson
@@ -104,6 +104,7 @@ class EvalConfig:
         bad = [c for c in self.categories if c not in list_categories()]
         if bad:
             raise PreAffordError(f"unknown categor(y/ies) {bad}; choose from {tuple(list_categories())}")
+        check_unique(self, "scenes", "methods", "categories", "splits", "tables")
         # Before any world is built or program compiled (the sizes reach the programs' shapes).
         check_flags(self, episodes=1, batch=0, seed=0, instances=1, signature=0, resolution=8, points=1, top_points=1,
                     proposals=1, max_pushes=0)

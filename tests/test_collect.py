@@ -319,6 +319,8 @@ def test_signature_zero_pads_objects_to_the_smallest_signature_that_fits_them_al
 @pytest.mark.parametrize("flags, message", [
     (["--categories", "spoon"], "unknown object category 'spoon'"),
     (["--scenes", "ramp"], "unknown scene 'ramp'"),
+    (["--scenes", "edge", "slot", "edge"], "--scenes names 'edge' twice: edge slot edge"),
+    (["--categories", "mug", "plate", "mug", "mug"], "--categories names 'mug' 3 times"),
     (["--shapenet-root", "/nonexistent/shapenet"], "does not exist"),
     (["--signature", "3"], "--signature must be 0 \\(automatic\\) or one of"),
     (["--max-contacts", "-1"], "--max-contacts must be >= 0"),

@@ -143,7 +143,9 @@ def test_config_errors(tmp_path):
                            (["--top-points", "0"], "--top-points must be >= 1, got 0"),
                            (["--points", "0"], "--points must be >= 1, got 0"),
                            (["--resolution", "4"], "--resolution must be >= 8, got 4"),
-                           (["--necessity-threshold", "1.5"], r"--necessity-threshold must lie in \[0, 1\], got 1.5")]:
+                           (["--necessity-threshold", "1.5"], r"--necessity-threshold must lie in \[0, 1\], got 1.5"),
+                           (["--methods", "preafford", "no_pregrasp", "preafford"], "--methods names 'preafford' twice"),
+                           (["--categories", "phone", "phone"], "--categories names 'phone' twice: phone phone")]:
         with pytest.raises(SystemExit, match=message):
             evaluate.main(["--random-init"] + flags)
     push = ModuleNetConfig.smoke("push")
