@@ -74,7 +74,9 @@ def columns(cfg: CollectConfig) -> dict:
 class Quotas:
     """Per-(category, scene) targets. grasp: successes and failures apart; pregrasp: records.
 
-    Each label starts at an even share of its total (`target`: ceil(total / cells)). A cell's
+    Each label starts at an even share of its total (`target`: ceil(total / cells)) and stops at
+    its total: when the cells do not divide it, the cells that fill first hold the share and the
+    last ones a record less (cells differ by one record at most, the totals are exact). A cell's
     label is *given up* when it cannot be filled within the cell's budget of `cfg.cell_budget` x
     its share's episodes: once even the upper end of the 95 % Wilson interval of that label's
     rate per episode tried says its missing records would take more than the budget (or the
@@ -157,8 +159,13 @@ class Quotas:
                     break
                 capped = new
             level[lab] = lev
+            # A label stops at its total: with a total the cells do not divide, the shares
+            # (rounded up) would store up to one record per cell more than was asked for.
+            reached = sum(counts["cells"][k][lab] for k in self.names) >= self.total[lab]
             for k in self.names:
                 targets[k][lab] = share if k in gone or k in capped else lev
+                if reached:
+                    targets[k][lab] = min(targets[k][lab], counts["cells"][k][lab])
                 if k in gone:
                     given_up[k].append(lab)
         return {"level": level, "targets": targets, "given_up": given_up}
@@ -217,6 +224,7 @@ def accept(out: dict, quotas: Quotas, counts: dict, groups: Groups, plan: dict |
     """Which episodes become records (in episode order), updating counts in place. The targets
     are the plan's at the batch's start (a function of the committed counts)."""
     targets = (plan or quotas.plan(counts))["targets"]
+    stored = {lab: sum(c[lab] for c in counts["cells"].values()) for lab in quotas.target}
     keep = np.zeros(len(out["invalid"]), bool)
     counts["episodes"] += len(keep)
     for e in range(len(keep)):
@@ -228,8 +236,9 @@ def accept(out: dict, quotas: Quotas, counts: dict, groups: Groups, plan: dict |
         cell = counts["cells"][name]
         label = ("success" if out["success"][e] else "failure") if quotas.labelled else "record"
         counts["seen"][name][label] += 1
-        if cell[label] < targets[name][label]:
+        if cell[label] < targets[name][label] and stored[label] < quotas.total[label]:
             cell[label] += 1
+            stored[label] += 1
             keep[e] = True
         else:
             counts["surplus"] += 1

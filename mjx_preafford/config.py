@@ -18,7 +18,7 @@ from mjx_preafford.scene import MAX_CONTACTS
 # cells; collect.Quotas: which records it keeps); part of the dataset key, so a run never
 # resumes into a dataset balanced by another rule.
 QUOTA_RULE = ("mixed-scene batches by episodes needed, each of one box-signature group; water-filling over "
-              "given-up cells (2026-12-15)")
+              "given-up cells (2026-12-15); each label stops at its total (2026-12-18)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,7 +36,8 @@ class CollectConfig:
     """Stop once this many successes are stored (pregrasp: successes + failures records in total,
     since pre-grasp labels come later from the relay)."""
     failures: int = 30_000
-    """... and this many failures. Both are split evenly over (category, scene) cells."""
+    """... and this many failures. Both are split evenly over (category, scene) cells (a total the
+    cells do not divide: some cells hold one record less; the totals are exact)."""
     scenes: tuple[str, ...] = ("edge", "wall", "slope", "slot")
     """Scenes to collect in (edge, wall, slope, slot, multi)."""
     categories: tuple[str, ...] = ()

@@ -15,7 +15,7 @@ import sys
 import numpy as np
 import pytest
 
-from mjx_preafford.collect import Quotas, cell_weights, collect, parse
+from mjx_preafford.collect import Quotas, accept, cell_weights, collect, parse
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.dataset import open_dataset
 from mjx_preafford.errors import PreAffordError
@@ -150,6 +150,28 @@ def test_the_level_is_the_smallest_that_makes_up_the_total():
     assert [q.remaining(counts, c, "edge") for c in cats] == [0, 0, 300]
     counts["cells"]["mug/edge"]["success"] = 400
     assert q.done(counts) and sum(c["success"] for c in counts["cells"].values()) == 900
+
+
+def test_totals_the_cells_do_not_divide_are_stored_exactly():
+    """4 successes and 5 failures over 3 cells (shares ceil(4/3) = ceil(5/3) = 2): the labels
+    stop at 4 and 5 records (the shares alone stored 6 and 6), the cells one record apart at
+    most; what comes after is surplus. Fed by hand-made episodes, every cell both labels."""
+    import types
+    cats = ("phone", "book", "mug")
+    q = Quotas(CollectConfig(task="grasp", categories=cats, scenes=("edge",), successes=4, failures=5), cats)
+    assert q.target == {"success": 2, "failure": 2}
+    groups = types.SimpleNamespace(category_of=list(cats), scenes=["edge"])
+    counts = q.empty()
+    for _ in range(3):  # each batch: every cell a success and a failure
+        out = dict(object=np.repeat(np.arange(3), 2), scene=np.zeros(6, int), invalid=np.zeros(6, bool),
+                   success=np.tile([True, False], 3))
+        keep = accept(out, q, counts, groups)
+        assert keep.sum() == 6 or q.done(counts)
+    cells = [counts["cells"][f"{c}/edge"] for c in cats]
+    assert sum(c["success"] for c in cells) == 4 and sum(c["failure"] for c in cells) == 5, cells
+    assert all(c["success"] in (1, 2) and c["failure"] in (1, 2) for c in cells), cells
+    assert q.done(counts) and counts["surplus"] == 18 - 9
+    assert all(q.remaining(counts, c, "edge") == 0 for c in cats)
 
 
 def test_a_run_makes_up_a_given_up_cell_from_the_others(grasp_run, tmp_path, monkeypatch):
