@@ -327,7 +327,11 @@ def collect(cfg: CollectConfig) -> dict:
     counts = state["counts"]
     if quotas.done(counts):
         if writer is not None:
-            writer.close()
+            try:  # a run killed after its last batch but before done(): the manifest is completed now
+                if not writer.complete:
+                    writer.done(summarize(counts, quotas))
+            finally:
+                writer.close()
         return counts
     try:  # the folder lock is released however the run ends (a notebook may retry)
         groups = Groups(cfg, objects, categories, program_groups)

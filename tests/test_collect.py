@@ -247,10 +247,26 @@ def test_cells_that_cannot_succeed_are_given_up_and_the_run_ends(grasp_run, tmp_
     assert collect(cfg) == counts and len(open_dataset(out)) == len(ds)
 
 
-def test_pregrasp_collection_finishes(tmp_path):
+def test_pregrasp_collection_finishes(tmp_path, monkeypatch):
     cfg = dataclasses.replace(TINY, task="pregrasp", out=tmp_path / "pg", successes=3, failures=3, max_batches=2)
-    counts = collect(cfg)
+    # Killed after the last batch's records were committed, before the manifest was marked
+    # complete: the rerun finds the quotas full, simulates nothing and completes it.
+    from mjx_preafford.dataset import DatasetWriter
+    real_done = DatasetWriter.done
+
+    def killed(self, summary):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(DatasetWriter, "done", killed)
+    with pytest.raises(KeyboardInterrupt):
+        collect(cfg)
+    assert not open_dataset(cfg.out).manifest["complete"]
+    monkeypatch.setattr(DatasetWriter, "done", real_done)
+    with backend_compiles() as compiled:
+        counts = collect(cfg)
+    assert not compiled, compiled
     ds = open_dataset(cfg.out)
+    assert ds.manifest["complete"] and ds.manifest["summary"]["episodes"] == counts["episodes"]
     assert len(ds) == sum(c["record"] for c in counts["cells"].values()) > 0
     assert all(c["record"] <= 3 for c in counts["cells"].values())  # ceil(6 / 2 cells)
     push = ds["action"][:, 3:5]
