@@ -172,9 +172,15 @@ def push_step(params, cloud, key, method_id, *, net, pcfg):
 
 
 def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str, key, ids) -> dict:
-    """One batch of one method. -> numpy (B,): success, invalid, pushes, fell, blocked_grasp (the
-    gripper started the grasp in contact: a failure), moved (m, the object's xy travel),
-    score_before / score_after (the grasp module's score at the first and last decision)."""
+    """One batch of one method. -> numpy (B,): success, invalid, pushes, fell, lost (a push
+    carried the object out of the camera's view, still on the table: a failure), blocked_grasp
+    (the gripper started the grasp in contact: a failure), moved (m, the object's xy travel),
+    score_before / score_after (the grasp module's score at the first and last decision).
+
+    Only the episode's own start can void it: unsound physics, or an object no camera point sees
+    before any push. What the policy's pushes do is its outcome: an object pushed off the table
+    (fell) or out of view (lost) is a failure, pushed no further, its grasp not counted; physics that
+    goes unsound after that no longer voids the episode."""
     world.batch_sharding(len(ids))  # a batch the devices do not divide fails here, before any compile
     (net_g, params_g), (net_p, params_p) = nets
     k_place, k_cam, k_loop = jax.random.split(key, 3)
@@ -188,26 +194,34 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     pcfg = cfg.policy
     step_cfg = pcfg.sampling_only()
     b = len(ids)
-    invalid, fell = np.zeros(b, bool), np.zeros(b, bool)
+    invalid, fell, lost = np.zeros(b, bool), np.zeros(b, bool), np.zeros(b, bool)
     pushes = np.zeros(b, np.int32)
     active = np.full(b, method != "no_pregrasp")
     steps = 1 if method == "open_loop" else pcfg.max_pushes
     push_id = np.int32(policy.push_method_id(method if method in policy.PUSH_METHODS else "preafford"))
-    score0 = None
+    moved_now = np.ones(b, bool)  # the episodes whose object a push just moved (all, before any)
+    score0 = score = grasp = None
     for t in range(steps + 1):
         k_t = jax.random.fold_in(k_loop, t)
         cloud = world.render(jax.random.fold_in(k_t, 0), ids, pos, quat, cams, cfg.points, cfg.resolution)
-        # No object point in view (occluded) leaves nothing to act on: dropped like unstable
-        # physics. An object that fell off the table is out of view too, but a failure.
-        invalid |= ~np.asarray(cloud.valid) & ~fell
+        seen = np.asarray(cloud.valid)
+        if t == 0:  # no object point in view leaves nothing to act on: dropped like unsound physics
+            invalid |= ~seen
+        else:  # a push carried it out of view (one off the table is out of view too: fell)
+            lost |= moved_now & ~seen & ~fell
         k_g, k_p = jax.random.split(jax.random.fold_in(k_t, 1))
-        score, grasp = grasp_step(params_g, cloud, k_g, net=net_g, pcfg=step_cfg)
-        score = np.asarray(score)
-        score0 = score if score0 is None else score0
+        score_t, grasp_t = grasp_step(params_g, cloud, k_g, net=net_g, pcfg=step_cfg)
+        if t == 0:
+            score0, score, grasp = np.asarray(score_t), np.asarray(score_t), grasp_t
+        else:  # a decision is taken again only where a push moved the object and it is still seen
+            fresh = moved_now & seen
+            score = np.where(fresh, np.asarray(score_t), score)
+            grasp = jnp.where(jnp.asarray(fresh)[:, None], grasp_t, grasp)
         # The necessity check (t = 0) and the closed loop's stop both read the grasp score;
         # the open loop checks only once.
         if t == 0 or method != "open_loop":
             active &= score < pcfg.necessity_threshold
+        active &= ~(invalid | fell | lost)
         if t == steps or not active.any():
             break  # the push module runs only where a push will be executed
         push = push_step(params_p, cloud, k_p, push_id, net=net_p, pcfg=step_cfg)
@@ -217,19 +231,20 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
         # the simulator's: it counts as executed. Only unsound physics drops the episode.
         invalid |= active & np.asarray(out.invalid & ~out.start_contact)
         pushes += active
+        moved_now = active.copy()
         pos = jnp.where(act[:, None], out.object_pos_after, pos)
         quat = jnp.where(act[:, None], out.object_quat_after, quat)
         fell |= active & (np.asarray(pos[:, 2]) < world.sim.index.table_top - world.sim.outcome_cfg.fell_drop)
     if grasper == "sampler":
         grasp = world.grasp_actions(jax.random.fold_in(k_loop, 10_000), ids, pos, quat)
     out = world.sim.grasp(world.shard(Episodes(jnp.asarray(ids, jnp.int32), pos, quat, grasp)))
+    failed = fell | lost  # decided before the grasp: its physics cannot void them
     # A grasp whose gripper starts in contact is a failed grasp (out.success is False then).
-    invalid |= np.asarray(out.invalid & ~out.start_contact)
-    # An object pushed off the table is a valid episode and a failed grasp.
-    success = np.asarray(out.success) & ~fell & ~invalid
+    invalid |= np.asarray(out.invalid & ~out.start_contact) & ~failed
+    success = np.asarray(out.success) & ~failed & ~invalid
     moved = np.linalg.norm(np.asarray(pos)[:, :2] - np.asarray(ep.object_pos)[:, :2], axis=1)
-    return dict(success=success, invalid=invalid, pushes=pushes, fell=fell, score_before=score0, score_after=score,
-                blocked_grasp=np.asarray(out.start_contact), moved=moved)
+    return dict(success=success, invalid=invalid, pushes=pushes, fell=fell, lost=lost, score_before=score0,
+                score_after=score, blocked_grasp=np.asarray(out.start_contact), moved=moved)
 
 
 def default_batch() -> int:
@@ -258,7 +273,7 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
             world = worlds[scene]
             for table, method, grasper in runs:
                 rng = np.random.default_rng([cfg.seed, s_i, len(split)])  # same objects for every method
-                acc = {k: [] for k in ("success", "invalid", "pushes", "fell", "blocked_grasp")}
+                acc = {k: [] for k in ("success", "invalid", "pushes", "fell", "lost", "blocked_grasp")}
                 for b in range(math.ceil(cfg.episodes / batch)):
                     ids = rng.choice(len(objects), size=batch).astype(np.int32)
                     key = jax.random.fold_in(jax.random.key(cfg.seed), 1000 * s_i + b)
@@ -275,7 +290,8 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
                                  episodes=int(len(valid)), valid=n, invalid=int((~valid).sum()), successes=k,
                                  success_rate=k / n if n else None, ci95=(lo, hi),
                                  mean_pushes=float(r["pushes"][valid].mean()) if n else None,
-                                 fell=int(r["fell"][valid].sum()), blocked_grasps=int(r["blocked_grasp"][valid].sum())))
+                                 fell=int(r["fell"][valid].sum()), lost=int(r["lost"][valid].sum()),
+                                 blocked_grasps=int(r["blocked_grasp"][valid].sum())))
     return rows
 
 

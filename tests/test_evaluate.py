@@ -51,17 +51,23 @@ def test_flat_phones_are_not_grasped_and_necessity_threshold_zero_skips_pushing(
 def test_closed_loop_pushes_until_max_and_open_loop_once(setup):
     world = setup[0]
     traces = dict(world.sim.traces), dict(evaluate.TRACES)
-    # Threshold 1: an untrained critic never reaches it, so the loop runs all its pushes.
+    # Threshold 1: an untrained critic never reaches it, so the loop runs all its pushes, but for
+    # objects it pushed off the table or out of view: they are failures, pushed no further.
+    def pushes_until_max_or_lost(out):
+        on = ~out["invalid"] & ~out["fell"] & ~out["lost"]
+        gone = ~out["invalid"] & (out["fell"] | out["lost"])
+        assert on.any() and (out["pushes"][on] == BASE.max_pushes).all(), out
+        assert (out["pushes"][gone] >= 1).all() and not out["success"][gone].any(), out
+
     closed = _run(setup, "preafford", necessity_threshold=1.0)
+    pushes_until_max_or_lost(closed)
     valid = ~closed["invalid"]
-    assert valid.any() and (closed["pushes"][valid] == BASE.max_pushes).all()
     assert np.any(closed["moved"][valid] > 0.01)  # the pushes moved objects
     assert np.all(closed["score_before"] < 1.0)
     once = _run(setup, "open_loop", necessity_threshold=1.0, seed=1)
     assert (once["pushes"][~once["invalid"]] == 1).all()
     for method in ("random_direction", "center_point"):
-        out = _run(setup, method, necessity_threshold=1.0, seed=2)
-        assert (out["pushes"][~out["invalid"]] == BASE.max_pushes).all()
+        pushes_until_max_or_lost(_run(setup, method, necessity_threshold=1.0, seed=2))
     # Same shapes, new keys and methods (open_loop pushed with PreAfford's decision again, under
     # another key): the rollouts compiled once, the grasp decision once for every method, and the
     # push decision once for all push methods (the method is data).
@@ -97,6 +103,34 @@ def test_networks_from_a_checkpoint_run_the_programs_of_fresh_ones(setup, tmp_pa
     np.testing.assert_array_equal(out["pushes"], again["pushes"])
     np.testing.assert_allclose(out["score_before"], again["score_before"], rtol=1e-6)
 
+
+def test_objects_pushed_out_of_view_or_off_the_table_are_failures(setup, monkeypatch):
+    """A push that carries the object out of every camera point's view (here 5 m sideways) or off
+    the table (1 m down) ends the episode as a failure: not voided (before, out of view was
+    invalid), pushed no further, never a success, whatever the physics of its grasp; every
+    other episode of the batch runs exactly as without them."""
+    world = setup[0]
+    plain = _run(setup, "preafford", necessity_threshold=1.0)
+    valid = ~plain["invalid"]
+    away = np.flatnonzero(valid & ~plain["fell"])[0]  # on the table after its first push
+    down = np.flatnonzero(valid & (np.arange(B) != away))[0]
+    assert valid.sum() >= 3, plain  # sideways, down, and one left alone at least
+    real = world.sim.push
+
+    def push(ep):  # the first push of `away` and `down` goes wrong (later ones are masked out)
+        out = real(ep)
+        return out._replace(object_pos_after=out.object_pos_after.at[away, 0].add(5.0).at[down, 2].add(-1.0))
+
+    monkeypatch.setattr(world.sim, "push", push)
+    res = _run(setup, "preafford", necessity_threshold=1.0)
+    assert res["lost"].tolist() == [i == away for i in range(B)], res["lost"]
+    assert res["fell"][down] and not res["fell"][away] and not res["lost"][down]
+    assert not res["invalid"][[away, down]].any() and not res["success"][[away, down]].any()
+    assert res["pushes"][away] == res["pushes"][down] == 1
+    rest = np.setdiff1d(np.arange(B), [away, down])
+    for k in ("success", "invalid", "pushes", "fell", "lost", "blocked_grasp"):
+        np.testing.assert_array_equal(res[k][rest], plain[k][rest], err_msg=k)
+    np.testing.assert_allclose(res["moved"][rest], plain["moved"][rest], rtol=1e-6)
 
 def test_sampler_grasper_runs_and_no_pregrasp_never_asks_the_push_module(setup, monkeypatch):
     def no_push(*args, **kwargs):
