@@ -134,7 +134,9 @@ def default_batch() -> int:
 
 def make_eval_fn(net: ModuleNetConfig, train: TrainConfig):
     """`eval_fn(params, batch, key) -> metrics`: the loss terms plus critic accuracy (grasp:
-    logit > 0 vs success) or critic L1 (push), weighted by `batch["weight"]`, and `weight` (its sum)."""
+    logit > 0 vs success) or critic L1 (push), weighted by `batch["weight"]`, and `weight` (its
+    sum) and `proposal_weight` (the sum of the cVAE terms' weights, `geometric` and `kl`: usable
+    samples with a positive target), by which a validation pass weighs each batch's terms."""
     loss_fn, model = make_loss_fn(net, train), ModuleNets(net)
 
     def eval_fn(params, batch, key):
@@ -147,9 +149,26 @@ def make_eval_fn(net: ModuleNetConfig, train: TrainConfig):
             m["accuracy"] = weighted_mean(((out > 0) == (batch["target"] > 0.5)).astype(jnp.float32), w)
         else:
             m["l1"] = weighted_mean(jnp.abs(out - batch["target"]), w)
-        return dict(m, weight=jnp.sum(w))
+        pw = batch.get("proposal_weight", jnp.ones_like(w)) * w  # as the loss weighs its cVAE terms
+        return dict(m, weight=jnp.sum(w), proposal_weight=jnp.sum(pw))
 
     return eval_fn
+
+
+def aggregate_validation(rows: list[dict]) -> dict:
+    """The validation pass's metrics from eval_fn's rows, one per batch: each row's value is a
+    mean over its own samples, so the cVAE terms (`geometric`, `kl`: samples with a positive
+    target; a batch without any reports 0 for them) are weighed by `proposal_weight` and the
+    others by `weight` (usable samples); `loss` is the batches' objective, weighed as they are.
+    NaN where no batch has a sample of the kind; `samples`: the usable samples in all."""
+    agg = {}
+    for k in rows[0]:
+        if k in ("weight", "proposal_weight"):
+            continue
+        wk = "proposal_weight" if k in ("geometric", "kl") else "weight"
+        n = sum(float(r[wk]) for r in rows)
+        agg[k] = sum(float(r[k]) * float(r[wk]) for r in rows) / n if n > 0 else float("nan")
+    return dict(agg, samples=sum(float(r["weight"]) for r in rows))
 
 
 def compiled(net: ModuleNetConfig, train: TrainConfig):
@@ -275,11 +294,7 @@ def train(cfg: TrainRunConfig) -> dict:
     def evaluate():
         rows = [eval_fn(params, maker(idx, jax.random.fold_in(k_val, j), real)[0], k_eval)
                 for j, (idx, real) in enumerate(samples.eval_batches(val_idx, batch, cfg.val_batches))]
-        rows = jax.device_get(rows)
-        total = sum(float(r["weight"]) for r in rows)
-        agg = {k: sum(float(r[k]) * float(r["weight"]) for r in rows) / max(total, 1e-9)
-               for k in rows[0] if k != "weight"}
-        return {"step": step, "split": "val", **agg, "samples": total}
+        return {"step": step, "split": "val", **aggregate_validation(jax.device_get(rows))}
 
     try:
         while step < cfg.steps:

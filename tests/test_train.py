@@ -20,7 +20,7 @@ import pytest
 from mjx_preafford import checkpoint, losses
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.networks import ModuleNetConfig, init_params, matrix_to_rotation_6d
-from mjx_preafford.train import PRESETS, TrainRunConfig, main, parse, train
+from mjx_preafford.train import PRESETS, TrainRunConfig, aggregate_validation, main, parse, train
 from tests.compiles import backend_compiles
 from tests.synthetic import make_records, tiny_config, write_dataset, write_relay
 
@@ -249,6 +249,22 @@ def test_cli_trains_the_pregrasp_module(data, tmp_path):
     net, params, meta = checkpoint.load_module(tmp_path / "push" / "final")
     assert net.action == "push" and meta["step"] == 4
     assert np.isfinite(meta["val"]["l1"]) and meta["relay"].endswith("relay")
+
+
+def test_validation_weighs_the_cvae_terms_by_their_own_samples():
+    """Two batches of 4 usable samples: one success with geometric error 2.0, and three with
+    1.0: the mean over the 4 proposal samples is (2 + 3) / 4 = 1.25 (weighing by usable samples
+    gave 1.5); a batch without a success (its cVAE terms 0) does not pull them down, while the
+    critic term averages all 12 usable samples."""
+    rows = [dict(loss=3.0, critic=0.3, geometric=2.0, kl=0.4, weight=4.0, proposal_weight=1.0),
+            dict(loss=2.0, critic=0.6, geometric=1.0, kl=0.2, weight=4.0, proposal_weight=3.0),
+            dict(loss=0.9, critic=0.9, geometric=0.0, kl=0.0, weight=4.0, proposal_weight=0.0)]
+    agg = aggregate_validation(rows)
+    assert agg["geometric"] == pytest.approx(1.25) and agg["kl"] == pytest.approx((0.4 + 0.6) / 4)
+    assert agg["critic"] == pytest.approx(0.6) and agg["loss"] == pytest.approx(5.9 / 3)
+    assert agg["samples"] == 12.0 and set(agg) == {"loss", "critic", "geometric", "kl", "samples"}
+    none = aggregate_validation([dict(rows[2])])
+    assert np.isnan(none["geometric"]) and np.isnan(none["kl"]) and none["critic"] == pytest.approx(0.9)
 
 
 def test_loss_weight_masks_samples_out():
