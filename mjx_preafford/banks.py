@@ -58,25 +58,59 @@ def surface_spacing(intrinsics: Intrinsics, min_depth: float = 1.5, oversample: 
     return pixel_footprint(intrinsics, min_depth) / oversample
 
 
-def _mesh_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """Per-face normals pointing outward (sign from the signed volume), or 0 for open meshes."""
+def _mesh_normals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Unit per-face normals, and whether they point outward: for a closed, consistently wound
+    mesh they do (sign from the signed volume); an open mesh's are as its faces are wound."""
     import trimesh
     mesh = trimesh.Trimesh(v, f, process=False)
     n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     if not (mesh.is_watertight and mesh.is_winding_consistent):
-        return np.zeros_like(n)  # no inside/outside: two-sided, the z-buffer alone decides
-    return n * np.sign(mesh.volume)
+        return n, False
+    return n * np.sign(mesh.volume), True
 
 
-def sample_surface(vertices, faces, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def orient_by_hulls(points: np.ndarray, normals: np.ndarray, hulls, centre: np.ndarray,
+                    softness: float = 2e-3) -> np.ndarray:
+    """Normals (M, 3) flipped to point where the signed distance to the union of the convex
+    `hulls` (each (V, 3) vertices) grows at each point (M, 3). A normal perpendicular to that
+    direction points away from `centre`.
+
+    The signed distance to a convex part is the largest of its face planes' distances, to the
+    union the smallest over the parts; both are smoothed over `softness` (m: log-sum-exp), so
+    that near a hull's edge the direction blends the faces there instead of taking the nearest
+    one alone (collision hulls only approximate the surface: a point on a phone's top near its
+    border lies closer to a side plane of the hull than to its top plane).
+    """
+    from scipy.spatial import ConvexHull
+    parts, grads = [], []
+    for h in hulls:
+        eq = ConvexHull(np.asarray(h, np.float64), qhull_options="QJ").equations  # a.x + b <= 0 inside
+        d = (points @ eq[:, :3].T + eq[:, 3]) / softness
+        top = d.max(axis=1, keepdims=True)
+        w = np.exp(d - top)
+        parts.append(softness * (top[:, 0] + np.log(w.sum(axis=1))))  # smooth max over the planes
+        grads.append((w @ eq[:, :3]) / w.sum(axis=1, keepdims=True))
+    sd, grad = np.stack(parts), np.stack(grads)  # (P, M), (P, M, 3)
+    w = np.exp(-(sd - sd.min(axis=0)) / softness)  # smooth min over the parts
+    g = np.einsum("pm,pmk->mk", w, grad) / w.sum(axis=0)[:, None]
+    dot = np.sum(normals * g, axis=1)
+    sign = np.where(np.abs(dot) > 1e-6, np.sign(dot), np.sign(np.sum(normals * (points - centre), axis=1)))
+    sign[sign == 0] = 1.0
+    return normals * sign[:, None]
+
+
+def sample_surface(vertices, faces, n: int, seed: int = 0, hulls=None) -> tuple[np.ndarray, np.ndarray]:
     """Exactly n stratified, area-uniform samples of a triangle mesh. -> points, normals (n, 3) float32.
 
     Each triangle gets a grid of spacing s = sqrt(area / n), aligned with its longest edge and
     randomly offset; grid points inside the triangle are kept (E[count] = area / s^2 in every
     region, and no two samples of a triangle are closer than s). The total is then trimmed to n
     at random or topped up with uniform random samples. Normals are the outward face normals of
-    a closed, consistently wound mesh; an open mesh gets zero normals (two-sided).
+    a closed, consistently wound mesh. An open mesh (most ShapeNet models) has no inside: its
+    normals are zero (two-sided: what the camera needs), or, given the object's closed convex
+    collision parts `hulls`, oriented away from them (`orient_by_hulls`: what sampling actions
+    on the surface needs, an approach side and a push direction).
     """
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
@@ -84,7 +118,9 @@ def sample_surface(vertices, faces, n: int, seed: int = 0) -> tuple[np.ndarray, 
         raise ObjectError(f"need vertices (V, 3) and faces (F, 3), got {v.shape} and {f.shape}")
     if n < 1:
         raise ObjectError(f"number of surface samples must be positive, got {n}")
-    normals = _mesh_normals(v, f)
+    normals, outward = _mesh_normals(v, f)
+    if not outward and hulls is None:
+        normals = np.zeros_like(normals)  # no inside/outside: two-sided, the z-buffer alone decides
     tri = v[f]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     keep = area > 1e-14
@@ -123,6 +159,8 @@ def sample_surface(vertices, faces, n: int, seed: int = 0) -> tuple[np.ndarray, 
         r1, r2 = np.sqrt(rng.random(len(extra)))[:, None], rng.random((len(extra), 1))
         q = (1 - r1) * tri[extra, 0] + r1 * (1 - r2) * tri[extra, 1] + r1 * r2 * tri[extra, 2]
         pts, nrm = np.concatenate([pts, q]), np.concatenate([nrm, normals[extra]])
+    if not outward and hulls is not None:
+        nrm = orient_by_hulls(pts, nrm, hulls, v.mean(axis=0))
     return pts.astype(np.float32), nrm.astype(np.float32)
 
 

@@ -73,7 +73,8 @@ class World:
 
     def __post_init__(self):
         self.collision = point_bank(self.objects, self.sim_representation)
-        surf = [sample_surface(o.visual_vertices, o.visual_faces, SURFACE_SAMPLES, seed=i)
+        # Actions need outward normals also on open meshes (ShapeNet): oriented by the hulls.
+        surf = [sample_surface(o.visual_vertices, o.visual_faces, SURFACE_SAMPLES, seed=i, hulls=o.hulls)
                 for i, o in enumerate(self.objects)]
         k = max(o.num_parts for o in self.objects)
         self.boxes = jnp.asarray(np.stack([o.padded_boxes(k) for o in self.objects]), jnp.float32)

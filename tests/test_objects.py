@@ -117,6 +117,46 @@ def test_shapenet_round_trip(tmp_path, tmp_cache):
     assert len(load_shapenet(root, ["mug"], params=FAST, cache_dir=tmp_cache)) == 1
 
 
+def _box_normals(points, centre, half):
+    """Hand-computed outward normals of an axis-aligned box at points of its faces."""
+    rel = (points - centre) / half
+    axis = np.argmax(np.abs(rel), axis=1)
+    out = np.zeros_like(points)
+    out[np.arange(len(points)), axis] = np.sign(rel[np.arange(len(points)), axis])
+    return out
+
+
+def test_open_meshes_get_outward_action_normals_from_their_hulls(tmp_path, tmp_cache):
+    """ShapeNet models are rarely closed. A 16 x 8 x 1 cm phone without its top face and with its
+    faces wound at random: its surface samples have zero normals for the camera (two-sided);
+    the world's samples for the action samplers are the box's outward normals, oriented by the
+    object's collision hulls (before, they were zero too: 70 % of pushes had no length and every
+    grasp one fixed approach)."""
+    from mjx_preafford.banks import sample_surface
+    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.world import build_world
+    box = trimesh.creation.box([0.16, 0.08, 0.01])
+    faces = box.faces[box.face_normals[:, 2] < 0.5].copy()
+    flip = np.random.default_rng(0).random(len(faces)) < 0.5
+    faces[flip] = faces[flip][:, ::-1]
+    half = np.array([0.08, 0.04, 0.005])
+    pts, nrm = sample_surface(box.vertices, faces, 300, seed=0)
+    assert not nrm.any()  # the camera's surface: no side is the outside
+    pts, nrm = sample_surface(box.vertices, faces, 300, seed=0, hulls=(box.vertices,))
+    np.testing.assert_allclose(nrm, _box_normals(pts, np.zeros(3), half), atol=1e-6)
+    path = tmp_path / "open_phone.obj"
+    trimesh.Trimesh(box.vertices, faces, process=False).export(path)
+    obj = load_mesh_object(path, "phone", size=0.16, params=FAST, cache_dir=tmp_cache)
+    assert not trimesh.Trimesh(obj.visual_vertices, obj.visual_faces).is_watertight
+    cfg = CollectConfig(task="pregrasp", categories=("phone",), scenes=("edge",), instances=1)
+    world = build_world("edge", [obj], cfg, ("phone",))
+    p, n = np.asarray(world.surface_points[0]), np.asarray(world.surface_normals[0])
+    lo, hi = obj.visual_vertices.min(0), obj.visual_vertices.max(0)
+    np.testing.assert_allclose(n, _box_normals(p, (lo + hi) / 2, (hi - lo) / 2), atol=1e-5)
+    top, bottom = (p[:, 2] > hi[2] - 1e-4).sum(), (p[:, 2] < lo[2] + 1e-4).sum()
+    assert min(top, bottom) == 0 < max(top, bottom)  # the loader may turn it over: one face is missing
+
+
 def test_load_any_mesh_file(tmp_path, tmp_cache):
     path = tmp_path / "plate.stl"
     trimesh.creation.cylinder(radius=0.12, height=0.02, sections=32).export(path)
