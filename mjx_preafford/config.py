@@ -17,6 +17,10 @@ from mjx_preafford.scene import MAX_CONTACTS
 # Version of the collector's balancing (collect.cell_weights: how a batch is spread over the
 # cells; collect.Quotas: which records it keeps); part of the dataset key, so a run never
 # resumes into a dataset balanced by another rule.
+# Version of the action samplers' inputs beyond the config (world.py: the surface samples and
+# normals actions start from); part of the dataset key too.
+SAMPLER_RULE = "open meshes' surface normals oriented by their convex parts (2026-12-18)"
+
 QUOTA_RULE = ("mixed-scene batches by episodes needed, each of one box-signature group; water-filling over "
               "given-up cells (2026-12-15); each label stops at its total (2026-12-18)")
 
@@ -154,6 +158,7 @@ class CollectConfig:
         from mjx_preafford.scene import physics_key
         d["physics"] = physics_key()  # a dataset never mixes episodes of two physics settings
         d["quota_rule"] = QUOTA_RULE  # nor batches chosen under two balancing rules
+        d["sampler_rule"] = SAMPLER_RULE  # nor actions sampled from two kinds of surface normals
         return d
 
 

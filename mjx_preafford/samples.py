@@ -88,7 +88,7 @@ class SampleConfig:
 def collect_config(key: dict) -> CollectConfig:
     """The CollectConfig back from its `dataset_key()` JSON (lists -> tuples, str -> Path)."""
     names = {f.name for f in dataclasses.fields(CollectConfig)}
-    key = {k: v for k, v in key.items() if k not in ("physics", "quota_rule")}  # provenance, not fields
+    key = {k: v for k, v in key.items() if k not in ("physics", "quota_rule", "sampler_rule")}  # provenance
     if unknown := sorted(set(key) - names):
         raise PreAffordError(f"dataset config has keys {unknown} unknown to this CollectConfig "
                              "(collected by another version of mjx_preafford?)")
