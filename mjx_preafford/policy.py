@@ -69,7 +69,8 @@ class PolicyConfig:
 class Proposals(NamedTuple):
     """Scored proposals of one module. idx (B, K) cloud rows of the candidate points;
     actions (B, K, P, A) cloud-frame actions; scores (B, K, P) critic scores (C2 in [0, 1] or
-    C1); affordance (B, N) the map (non-object rows -1)."""
+    C1; -inf where no candidate: a row off the object, when the cloud has fewer than K object
+    rows, or the centre-point baseline's repeats); affordance (B, N) the map (non-object rows -1)."""
 
     idx: jnp.ndarray
     actions: jnp.ndarray
@@ -117,6 +118,10 @@ def propose(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig, centre
     if centre is not False:
         idx = jnp.where(centre, centroid_row(points)[:, None], idx)  # (B, K)
     acts, scores = score_at(net, params, feats, points[..., :3], idx, key, cfg.proposals)
+    # A cloud with fewer object rows than top_points fills the top k with environment rows
+    # (affordance -1): they are no candidates, neither for the argmax nor for the mean.
+    off_object = jnp.take_along_axis(points[..., 3], idx, axis=1) <= 0.5
+    scores = jnp.where(off_object[..., None], -jnp.inf, scores)
     if centre is not False:
         repeated = (jnp.arange(cfg.top_points) > 0)[None, :, None]
         scores = jnp.where(centre & repeated, -jnp.inf, scores)
@@ -134,8 +139,11 @@ def best(points, prop: Proposals) -> Choice:
 
 
 def graspability(prop: Proposals):
-    """(B,) the mean C2 over the grasp module's scored proposals: the necessity check's score."""
-    return jnp.mean(prop.scores, axis=(1, 2))
+    """(B,) the mean C2 over the grasp module's scored proposals (those of object rows; 0 for a
+    cloud without any): the necessity check's score."""
+    real = ~jnp.isneginf(prop.scores)  # a NaN score stays in, and shows
+    total = jnp.sum(jnp.where(real, prop.scores, 0.0), axis=(1, 2))
+    return total / jnp.maximum(jnp.sum(real, axis=(1, 2)), 1)
 
 
 def grasp_score(net: ModuleNetConfig, params, points, key, cfg: PolicyConfig):

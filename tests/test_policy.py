@@ -67,6 +67,26 @@ def test_candidates_are_top_affordance_object_points(nets):
         assert np.all(np.asarray(prop.idx[b]) < N // 4)
 
 
+def test_clouds_with_fewer_object_rows_than_top_points_never_choose_the_environment(nets):
+    """3 object rows, 5 top points: the 2 environment rows that fill the top k are no candidates
+    (their scores -inf), the best grasp is on the object and the grasp score is the mean over the
+    object rows' 3 x 4 proposals alone (numpy); a cloud without object rows scores 0."""
+    (g, pg), _ = nets
+    pts = np.array(_clouds(3))
+    pts[:, :, 3] = 0.0
+    pts[:, :3, 3] = 1.0
+    pts[-1, :, 3] = 0.0  # the last cloud: no object row at all
+    both = jax.jit(lambda pg, pts, key: (policy.grasp_score(g, pg, pts, key, CFG), policy.propose(g, pg, pts, key, CFG)))
+    (score, choice), prop = host(both(pg, jnp.asarray(pts), jax.random.key(2)))
+    on = pts[np.arange(B)[:, None], prop.idx, 3] > 0.5
+    assert on[:-1].sum(axis=1).tolist() == [3] * (B - 1) and not on[-1].any()
+    assert np.isneginf(prop.scores[~on]).all() and np.isfinite(prop.scores[on]).all()
+    assert (pts[np.arange(B - 1), choice.idx[:-1], 3] == 1.0).all()
+    expect = [prop.scores[b][on[b]].mean() for b in range(B - 1)]
+    np.testing.assert_allclose(score[:-1], expect, rtol=1e-6)
+    assert score[-1] == 0.0
+
+
 def test_grasp_score_is_mean_c2_and_in_unit_interval(nets):
     (g, pg), _ = nets
     pts, key = _clouds(2), jax.random.key(5)
