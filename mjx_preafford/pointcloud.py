@@ -71,7 +71,7 @@ class CloudConfig:
 
     n_points: N. min_object, max_object, ratio: n_obj = min(#obj, max(ratio N #obj/#total,
     min_object), max_object). crop: edge of the cube kept around the object (m).
-    presample: FPS candidates per part = presample x that part's FPS length (>= 1).
+    presample: FPS candidates per part = presample x that part's FPS length (>= 2).
     """
 
     n_points: int = 8192
@@ -90,8 +90,12 @@ class CloudConfig:
                               f"({self.max_object}) <= n_points ({n})")
         if not (self.crop > 0 and math.isfinite(self.crop)):
             raise CameraError(f"CloudConfig.crop must be a positive size in m, got {self.crop!r}")
-        if not self.presample >= 1.0:
-            raise CameraError(f"CloudConfig.presample must be >= 1, got {self.presample!r}")
+        if not self.presample >= 2.0:
+            # The random thinning keeps ~0.97 x its cap (a binomial count): at a presample near 1
+            # it leaves fewer candidates than FPS needs, and the cloud repeats points while others
+            # were dropped (1.0: 112 distinct of 128 object rows); at 2 the shortfall is > 3.8
+            # sigma away even for 32-point clouds.
+            raise CameraError(f"CloudConfig.presample must be >= 2, got {self.presample!r}")
         if not self.ratio > 0:
             raise CameraError(f"CloudConfig.ratio must be positive, got {self.ratio!r}")
 
@@ -312,7 +316,7 @@ def cloud_from_pixels(points, valid, is_object, rotation, origin, key: jax.Array
     flag = jnp.where(ok, flag, flag[0])
     return PointCloud(
         points=jnp.concatenate([xyz, flag[:, None]], -1),
-        valid=n_o > 0,
+        valid=n_obj > 0,  # object rows in the cloud (n_o > 0 alone: min_object 0 can round them to none)
         n_object=jnp.sum(flag).astype(jnp.int32),
         counts=jnp.stack([n_o, n_t]),
         rotation=rotation,

@@ -180,6 +180,8 @@ def test_bad_configs_raise():
         CloudConfig(n_points=512, max_object=4096)
     with pytest.raises(CameraError, match="dropout"):
         DepthNoise(dropout=1.0)
+    with pytest.raises(CameraError, match="presample must be >= 2, got 1.0"):
+        CloudConfig(n_points=256, min_object=10, max_object=128, presample=1.0)
     k = Intrinsics.from_matrix([[500, 0, 320], [0, 500, 240], [0, 0, 1]], 640, 480)
     assert (k.f_x, k.f_y, k.c_x, k.c_y) == (500, 500, 320, 240)
     assert Intrinsics(640, 480, k.fovy).f_y == pytest.approx(500)
@@ -541,3 +543,17 @@ def test_depth_path_errors():
     assert bool(cloud.valid) and cloud.points.shape == (16, 4)
     rb = np.asarray(base_rotation(jnp.array([0.0, -1.0, 0.0])))  # camera level: up = -y
     np.testing.assert_allclose(rb, [[0, 0, 1], [-1, 0, 0], [0, -1, 0]], atol=1e-6)
+
+
+def test_a_cloud_without_object_rows_is_not_valid():
+    """min_object 0 and an object of 1 pixel among 400: its share floor(2 x 64 x 1 / 400) is 0
+    rows, so no object point is in the cloud, and the cloud is not valid (it was: 1 pixel seen);
+    with 40 object pixels it has 12 rows and is."""
+    from mjx_preafford.pointcloud import cloud_from_pixels
+    cfg = CloudConfig(n_points=64, min_object=0, max_object=32, crop=10.0)
+    pts = np.random.default_rng(0).uniform(-1, 1, (400, 3)).astype(np.float32)
+    for n_obj_px, rows in ((1, 0), (40, 12)):
+        is_obj = np.arange(400) < n_obj_px
+        c = cloud_from_pixels(jnp.asarray(pts), jnp.ones(400, bool), jnp.asarray(is_obj), jnp.eye(3), jnp.zeros(3),
+                              jax.random.key(0), config=cfg)
+        assert int(c.n_object) == rows and bool(c.valid) == (rows > 0), (n_obj_px, c.n_object, c.valid)
