@@ -70,7 +70,7 @@ class CloudConfig:
     """Cloud size and the object / environment split (defaults: the original PreAfford code).
 
     n_points: N. min_object, max_object, ratio: n_obj = min(#obj, max(ratio N #obj/#total,
-    min_object), max_object). crop: edge of the cube kept around the object (m).
+    min_object, 1 if #obj), max_object). crop: edge of the cube kept around the object (m).
     presample: FPS candidates per part = presample x that part's FPS length (>= 2).
     """
 
@@ -273,7 +273,10 @@ def split_counts(n_obj_visible, n_total, config: CloudConfig):
     """PreAfford's split: (n_obj, n_env) from the object and total pixel counts in the crop."""
     n = config.n_points
     share = jnp.floor(config.ratio * n * n_obj_visible.astype(jnp.float32) / jnp.maximum(n_total, 1).astype(jnp.float32))
-    n_obj = jnp.minimum(jnp.minimum(n_obj_visible, jnp.maximum(share.astype(jnp.int32), config.min_object)),
+    # At least one row for a visible object: min_object 0 could round a small one's share to none,
+    # and a cloud that saw the object (valid) would have no point of it.
+    least = jnp.maximum(config.min_object, jnp.minimum(n_obj_visible, 1))
+    n_obj = jnp.minimum(jnp.minimum(n_obj_visible, jnp.maximum(share.astype(jnp.int32), least)),
                         config.max_object).astype(jnp.int32)
     return n_obj, n - n_obj
 
@@ -316,7 +319,7 @@ def cloud_from_pixels(points, valid, is_object, rotation, origin, key: jax.Array
     flag = jnp.where(ok, flag, flag[0])
     return PointCloud(
         points=jnp.concatenate([xyz, flag[:, None]], -1),
-        valid=n_obj > 0,  # object rows in the cloud (n_o > 0 alone: min_object 0 can round them to none)
+        valid=n_o > 0,  # object pixels seen: then the cloud has object rows, unless max_object is 0
         n_object=jnp.sum(flag).astype(jnp.int32),
         counts=jnp.stack([n_o, n_t]),
         rotation=rotation,

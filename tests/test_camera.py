@@ -545,14 +545,14 @@ def test_depth_path_errors():
     np.testing.assert_allclose(rb, [[0, 0, 1], [-1, 0, 0], [0, -1, 0]], atol=1e-6)
 
 
-def test_a_cloud_without_object_rows_is_not_valid():
+def test_a_valid_cloud_has_object_rows():
     """min_object 0 and an object of 1 pixel among 400: its share floor(2 x 64 x 1 / 400) is 0
-    rows, so no object point is in the cloud, and the cloud is not valid (it was: 1 pixel seen);
-    with 40 object pixels it has 12 rows and is."""
+    rows, but a cloud that saw the object (valid) gets at least 1 (it had none); with 40 object
+    pixels the share, 12 rows; with none, no row and not valid."""
     from mjx_preafford.pointcloud import cloud_from_pixels
     cfg = CloudConfig(n_points=64, min_object=0, max_object=32, crop=10.0)
     pts = np.random.default_rng(0).uniform(-1, 1, (400, 3)).astype(np.float32)
-    for n_obj_px, rows in ((1, 0), (40, 12)):
+    for n_obj_px, rows in ((1, 1), (40, 12), (0, 0)):
         is_obj = np.arange(400) < n_obj_px
         c = cloud_from_pixels(jnp.asarray(pts), jnp.ones(400, bool), jnp.asarray(is_obj), jnp.eye(3), jnp.zeros(3),
                               jax.random.key(0), config=cfg)
