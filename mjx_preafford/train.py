@@ -160,14 +160,14 @@ def aggregate_validation(rows: list[dict]) -> dict:
     mean over its own samples, so the cVAE terms (`geometric`, `kl`: samples with a positive
     target; a batch without any reports 0 for them) are weighed by `proposal_weight` and the
     others by `weight` (usable samples); `loss` is the batches' objective, weighed as they are.
-    NaN where no batch has a sample of the kind; `samples`: the usable samples in all."""
+    None (JSON null) where no batch has a sample of the kind; `samples`: the usable samples in all."""
     agg = {}
     for k in rows[0]:
         if k in ("weight", "proposal_weight"):
             continue
         wk = "proposal_weight" if k in ("geometric", "kl") else "weight"
         n = sum(float(r[wk]) for r in rows)
-        agg[k] = sum(float(r[k]) * float(r[wk]) for r in rows) / n if n > 0 else float("nan")
+        agg[k] = sum(float(r[k]) * float(r[wk]) for r in rows) / n if n > 0 else None
     return dict(agg, samples=sum(float(r["weight"]) for r in rows))
 
 

@@ -264,7 +264,8 @@ def test_validation_weighs_the_cvae_terms_by_their_own_samples():
     assert agg["critic"] == pytest.approx(0.6) and agg["loss"] == pytest.approx(5.9 / 3)
     assert agg["samples"] == 12.0 and set(agg) == {"loss", "critic", "geometric", "kl", "samples"}
     none = aggregate_validation([dict(rows[2])])
-    assert np.isnan(none["geometric"]) and np.isnan(none["kl"]) and none["critic"] == pytest.approx(0.9)
+    assert none["geometric"] is None and none["kl"] is None and none["critic"] == pytest.approx(0.9)
+    json.dumps(none, allow_nan=False)  # what the checkpoint's meta and metrics.jsonl need
 
 
 def test_loss_weight_masks_samples_out():
