@@ -551,7 +551,9 @@ def test_each_signature_group_compiles_once_and_simulates_whole_batches_of_its_o
     from mjx_preafford.world import load_objects
 
     cats = ("phone", "book", "cap")
-    cfg = dataclasses.replace(TINY, categories=cats, signature=0, instances=2, max_batches=4, out=tmp_path / "ds")
+    # 3 cells: 1 success and 2 failures each (with TINY's 2 and 4 the 1-box cells alone could fill them).
+    cfg = dataclasses.replace(TINY, categories=cats, signature=0, instances=2, max_batches=4, successes=3,
+                              failures=6, out=tmp_path / "ds")
     groups = Groups(cfg, load_objects(cfg, cfg.categories), cfg.categories)
     assert [g.boxes for g in groups.groups] == [1, 8]
     assert [groups.category_of[g.ids].tolist() for g in groups.groups] == [["phone", "phone", "book", "book"],
