@@ -161,7 +161,7 @@ class Quotas:
             level[lab] = lev
             # A label stops at its total: with a total the cells do not divide, the shares
             # (rounded up) would store up to one record per cell more than was asked for.
-            reached = sum(counts["cells"][k][lab] for k in self.names) >= self.total[lab]
+            reached = _label_totals(counts, (lab,))[lab] >= self.total[lab]
             for k in self.names:
                 targets[k][lab] = share if k in gone or k in capped else lev
                 if reached:
@@ -224,7 +224,7 @@ def accept(out: dict, quotas: Quotas, counts: dict, groups: Groups, plan: dict |
     """Which episodes become records (in episode order), updating counts in place. The targets
     are the plan's at the batch's start (a function of the committed counts)."""
     targets = (plan or quotas.plan(counts))["targets"]
-    stored = {lab: sum(c[lab] for c in counts["cells"].values()) for lab in quotas.target}
+    stored = _label_totals(counts, quotas.target)
     keep = np.zeros(len(out["invalid"]), bool)
     counts["episodes"] += len(keep)
     for e in range(len(keep)):
@@ -371,6 +371,11 @@ def collect(cfg: CollectConfig) -> dict:
     return counts
 
 
+def _label_totals(counts: dict, labels) -> dict[str, int]:
+    """Stored records of each label, over all cells."""
+    return {lab: sum(c[lab] for c in counts["cells"].values()) for lab in labels}
+
+
 def _stored(counts: dict) -> int:
     return sum(sum(v.values()) for v in counts["cells"].values())
 
@@ -386,7 +391,7 @@ def _progress(cfg: CollectConfig, quotas: Quotas, counts: dict):
 def summarize(counts: dict, quotas: Quotas) -> dict:
     """The manifest's summary: stored records per label ("labels", against "totals"), the even
     share per cell ("targets") and the cells short of it ("given_up")."""
-    labels = {lab: sum(c[lab] for c in counts["cells"].values()) for lab in quotas.target}
+    labels = _label_totals(counts, quotas.target)
     return {"stored": _stored(counts), "invalid": counts["invalid"], "surplus": counts["surplus"],
             "episodes": counts["episodes"], "labels": labels, "totals": quotas.total, "targets": quotas.target,
             "given_up": quotas.short_cells(counts)}

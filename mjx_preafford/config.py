@@ -14,13 +14,13 @@ from typing import Literal
 from mjx_preafford.errors import PreAffordError, check_flags, check_unique
 from mjx_preafford.scene import MAX_CONTACTS
 
-# Version of the collector's balancing (collect.cell_weights: how a batch is spread over the
-# cells; collect.Quotas: which records it keeps); part of the dataset key, so a run never
-# resumes into a dataset balanced by another rule.
 # Version of the action samplers' inputs beyond the config (world.py: the surface samples and
 # normals actions start from); part of the dataset key too.
 SAMPLER_RULE = "open meshes' surface normals oriented by their convex parts (2026-12-18)"
 
+# Version of the collector's balancing (collect.cell_weights: how a batch is spread over the
+# cells; collect.Quotas: which records it keeps); part of the dataset key, so a run never
+# resumes into a dataset balanced by another rule.
 QUOTA_RULE = ("mixed-scene batches by episodes needed, each of one box-signature group; water-filling over "
               "given-up cells (2026-12-15); each label stops at its total (2026-12-18)")
 

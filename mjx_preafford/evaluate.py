@@ -212,7 +212,8 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
         k_g, k_p = jax.random.split(jax.random.fold_in(k_t, 1))
         score_t, grasp_t = grasp_step(params_g, cloud, k_g, net=net_g, pcfg=step_cfg)
         if t == 0:
-            score0, score, grasp = np.asarray(score_t), np.asarray(score_t), grasp_t
+            score = score0 = np.asarray(score_t)  # score is rebound, never written in place
+            grasp = grasp_t
         else:  # a decision is taken again only where a push moved the object and it is still seen
             fresh = moved_now & seen
             score = np.where(fresh, np.asarray(score_t), score)
