@@ -52,10 +52,10 @@ HOME_GRIPPER = (0.0, 0.0, 1.25, 0.0, 0.0, 0.0, 0.035, 0.035)
 # MuJoCo takes the larger friction of a pair, so the pads' 1.2 rules pad contacts.
 OBJECT_FRICTION = (0.5, 0.005, 0.0001)
 OBJECT_CONTYPE, OBJECT_CONAFFINITY = 2, 1 | 4 | 8
-# Stiffer than MuJoCo's default contact (time constant 0.02 s): a light object squeezed by the
-# 25 N pads would otherwise sink ~1.6 mm into them, letting a 70 mm stroke close on a 73 mm
-# phone. 0.008 s (2 steps of 4 ms: MuJoCo's and MJX's stability floor, below which both raise
-# it anyway) cuts that to ~0.3 mm.
+# Stiffer than MuJoCo's default contact (time constant 0.02 s): a 190 g phone squeezed by the
+# 25 N pads sinks 3.0 mm into them (both pads together) at 0.02 s, letting a 70 mm stroke close
+# on a 73 mm phone; 0.008 s (2 steps of 4 ms: MuJoCo's and MJX's stability floor, below which
+# both raise it anyway) cuts that to 1.3 mm (MuJoCo C, zero gravity; tests/test_scenes.py).
 OBJECT_SOLREF = (0.008, 1.0)
 
 
@@ -63,15 +63,18 @@ def physics_key() -> dict:
     """What the simulated physics depends on besides a collection's config: the scene XMLs
     (timestep, solver, gains, geometry: a SHA-256 of their text without comments, runs of
     whitespace as one space and none beside a tag's brackets, so editing a comment or the
-    layout keeps the key), the object contact constants and the primitives' configs. Stored in
-    every dataset's config and compared on resume."""
+    layout keeps the key), the object contact constants, the primitives' configs and their
+    finger targets. Stored in every dataset's config and compared on resume."""
+    from mjx_preafford.sim import primitives as prim
     from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig
     digest = hashlib.sha256()
     for path in sorted(scenes_dir().glob("*.xml")):
         digest.update(path.name.encode() + b"\0" + _xml_content(path.read_text()).encode())
     return {"scenes_xml_sha256": digest.hexdigest(), "object_friction": list(OBJECT_FRICTION),
             "object_solref": list(OBJECT_SOLREF), "push": dataclasses.asdict(PushConfig()),
-            "grasp": dataclasses.asdict(GraspConfig()), "outcome": dataclasses.asdict(OutcomeConfig())}
+            "grasp": dataclasses.asdict(GraspConfig()), "outcome": dataclasses.asdict(OutcomeConfig()),
+            "fingers": {"open": prim.FINGER_OPEN, "closed": prim.FINGER_CLOSED, "squeeze": prim.FINGER_SQUEEZE,
+                        "squeeze_by": prim.SQUEEZE_BY}}
 
 
 def _xml_content(text: str) -> str:

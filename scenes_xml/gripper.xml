@@ -20,7 +20,9 @@
             damping*dt/m = 0.56; a 1 kg load sags 5 mm. Force capped at 100 N.
     hinges: kp 30 N m/rad, damping 1 N m s/rad, armature 0.005 kg m^2 (damping*dt/armature 0.8).
     fingers: kp 600 N/m, damping 8 N s/m, armature 0.01 kg; force capped at 25 N per finger,
-            about the EG2-4C's rated grip.
+            about the EG2-4C's rated grip. Targets go below 0 (ctrlrange -0.045): a grasp
+            drives them to -0.045 (sim/primitives.py FINGER_SQUEEZE), so held objects of any
+            thickness are pressed with the full 25 N; the joint range stops the pads at 0.
   Dimensions (metres):
     pads 20 mm wide (x) x 12 mm thick (y) x 75 mm long (z): long enough that the fingertips reach
     the table around an object 60 mm tall while the palm stays clear of it;
@@ -46,7 +48,7 @@
       </default>
       <default class="gripper_finger">
         <joint type="slide" range="0 0.035" damping="8" armature="0.01"/>
-        <position kp="600" ctrlrange="0 0.035" forcerange="-25 25"/>
+        <position kp="600" ctrlrange="-0.045 0.035" forcerange="-25 25"/>
       </default>
     </default>
   </default>

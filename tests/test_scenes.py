@@ -102,6 +102,45 @@ def test_gripper_geometry_constants_match_the_compiled_model(opening):
         assert outer == pytest.approx(P.TIP_HALF_CLOSED, abs=1e-7)
     finger = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "finger_left")
     np.testing.assert_allclose(m.jnt_range[finger], [P.FINGER_CLOSED, P.FINGER_OPEN])
+    act = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "finger_left")
+    np.testing.assert_allclose(m.actuator_ctrlrange[act], [P.FINGER_SQUEEZE, P.FINGER_OPEN])
+
+
+@pytest.mark.parametrize("category", ["phone", "book"])
+def test_closing_pads_press_what_they_hold_with_their_rated_25_newtons(category):
+    """Without gravity, the pads close on the object held upright between them (thinnest axis
+    across the pads) with the grasp's squeezing target: each presses with its force cap, 25 N
+    (gripper.xml's forcerange), whether it holds an 8 mm phone or a 2.9 cm book; a target of 0
+    pressed with 600 N/m x half the thickness (2.4 N on the phone). The pads rest on the object's
+    faces: their gap is its thickness less the soft contacts' give (measured: 1.3 mm on the
+    phone, 1.1 mm on the book, both pads together)."""
+    from mjx_preafford.sim import primitives as P
+    obj = make_object(category, 1)
+    assert len(obj.boxes) == 1
+    half = obj.boxes[0, 7:10]
+    order = np.argsort(half)  # thinnest, middle, longest object axis -> world y, z, x
+    rot = np.zeros((3, 3))
+    rot[[1, 2, 0], order] = 1.0
+    rot[:, order[2]] *= np.linalg.det(rot)  # a proper rotation
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.ravel())
+    m = build_model("edge", obj)
+    m.opt.gravity[:] = 0.0
+    idx = ModelIndex.from_model(m, "edge")
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    tcp = d.qpos[idx.gripper_qpos[:3]].copy()
+    # Between the open pads, its top 5 mm below the palm (palm bottom 65 mm above the TCP).
+    centre = tcp + [0.0, 0.0, 0.06 - half[order[1]]] - rot @ obj.boxes[0, :3]
+    d.qpos[idx.object_qpos:idx.object_qpos + 7] = np.r_[centre, quat]
+    d.ctrl[idx.gripper_act] = d.qpos[idx.gripper_qpos]
+    d.ctrl[idx.finger_act] = P.FINGER_SQUEEZE
+    mujoco.mj_step(m, d, round(0.5 / m.opt.timestep))
+    force = d.actuator_force[idx.finger_act]
+    np.testing.assert_allclose(force, [-25.0, -25.0], atol=0.01)
+    gap = d.qpos[idx.finger_qpos].sum()
+    assert 2 * half[order[0]] - 2e-3 < gap <= 2 * half[order[0]], (gap, half)
+    assert category != "book" or gap > 0.02
 
 @pytest.mark.parametrize("representation", ["boxes", "hulls"])
 def test_phone_lying_flat_stays_within_1mm_for_2s(representation):

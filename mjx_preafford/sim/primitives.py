@@ -25,6 +25,14 @@ PALM_BOX = np.array([0.0, 0.0, 0.085, 0.03, 0.05, 0.02])
 PAD_BOX = np.array([0.0, 0.006, 0.0275, 0.01, 0.006, 0.0375])  # left pad, fingers closed
 FINGER_OPEN = 0.035  # m per finger (slide along +-y): 70 mm stroke
 FINGER_CLOSED = 0.0
+# A grasp drives the finger targets past closed, to this (m; gripper.xml's ctrlrange allows it),
+# so that whatever the pads hold they press with their force cap (25 N): a position target of 0
+# pressed with kp x half the object's thickness, 2.4 N on an 8 mm phone and 5.4 N on a 1.8 cm
+# laptop, not the gripper's rated grip. 600 N/m x 0.045 m = 27 N > 25 N even with the pads shut.
+FINGER_SQUEEZE = -0.045
+# The share of the grasp's closing time over which the finger targets move from open to
+# FINGER_SQUEEZE (0.33 m/s); the rest lets the grip force settle before the lift.
+SQUEEZE_BY = 0.8
 TIP_OFFSET = float(PAD_BOX[5] - PAD_BOX[2])  # m, TCP to fingertip along the approach axis (10 mm)
 TIP_HALF_WIDTH = float(PAD_BOX[3])  # m, half the pad width (local x)
 TIP_HALF_CLOSED = float(PAD_BOX[1] + PAD_BOX[4])  # m, half the closed pair's thickness (local y: two 12 mm pads)
@@ -109,8 +117,8 @@ def grasp_plan(action: jnp.ndarray, cfg: GraspConfig) -> Plan:
     t2 = t1 + cfg.close_time
     t3 = t2 + cfg.lift_time
     return Plan(waypoints=jnp.stack([start, grasp, grasp, lifted]), times=jnp.array([0.0, t1, t2, t3]),
-                euler=euler, finger_start=jnp.full((), FINGER_OPEN), finger_end=jnp.full((), FINGER_CLOSED),
-                finger_times=jnp.array([t1, t1 + 0.5 * cfg.close_time]))
+                euler=euler, finger_start=jnp.full((), FINGER_OPEN), finger_end=jnp.full((), FINGER_SQUEEZE),
+                finger_times=jnp.array([t1, t1 + SQUEEZE_BY * cfg.close_time]))
 
 
 def grasp_duration(cfg: GraspConfig) -> float:
