@@ -22,7 +22,9 @@
     fingers: kp 600 N/m, damping 8 N s/m, armature 0.01 kg; force capped at 25 N per finger,
             about the EG2-4C's rated grip. Targets go below 0 (ctrlrange -0.045): a grasp
             drives them to -0.045 (sim/primitives.py FINGER_SQUEEZE), so held objects of any
-            thickness are pressed with the full 25 N; the joint range stops the pads at 0.
+            thickness are pressed with the full 25 N. The joint range stops pads that close on
+            nothing at 0, up to its stiffened soft limit (solreflimit 0.008 s, solimplimit
+            0.95-0.99): 0.7 mm past it under 25 N (MuJoCo's default limit let them 9.4 mm past).
   Dimensions (metres):
     pads 20 mm wide (x) x 12 mm thick (y) x 75 mm long (z): long enough that the fingertips reach
     the table around an object 60 mm tall while the palm stays clear of it;
@@ -47,7 +49,7 @@
         <position kp="30" forcerange="-10 10"/>
       </default>
       <default class="gripper_finger">
-        <joint type="slide" range="0 0.035" damping="8" armature="0.01"/>
+        <joint type="slide" range="0 0.035" damping="8" armature="0.01" solreflimit="0.008 1" solimplimit="0.95 0.99 0.001"/>
         <position kp="600" ctrlrange="-0.045 0.035" forcerange="-25 25"/>
       </default>
     </default>

@@ -106,41 +106,61 @@ def test_gripper_geometry_constants_match_the_compiled_model(opening):
     np.testing.assert_allclose(m.actuator_ctrlrange[act], [P.FINGER_SQUEEZE, P.FINGER_OPEN])
 
 
-@pytest.mark.parametrize("category", ["phone", "book"])
+@pytest.mark.parametrize("category", ["phone", "book", None])
 def test_closing_pads_press_what_they_hold_with_their_rated_25_newtons(category):
-    """Without gravity, the pads close on the object held upright between them (thinnest axis
-    across the pads) with the grasp's squeezing target: each presses with its force cap, 25 N
-    (gripper.xml's forcerange), whether it holds an 8 mm phone or a 2.9 cm book; a target of 0
-    pressed with 600 N/m x half the thickness (2.4 N on the phone). The pads rest on the object's
-    faces: their gap is its thickness less the soft contacts' give (measured: 1.3 mm on the
-    phone, 1.1 mm on the book, both pads together)."""
+    """Without gravity, the grasp plan's finger targets close the pads on an object held upright
+    between them (its thinnest box axis across the pads, no contact at the start): by the end of
+    the closing time each pad presses with its force cap, 25 N (gripper.xml's forcerange),
+    whether it holds an 8 mm phone or a 2.9 cm book; closing on a target of 0 pressed with
+    600 N/m x half the thickness (2.3 N on the phone). The pads rest on the object's faces: their
+    gap is its thickness less the soft contacts' give (measured: 1.3 mm on the phone, 1.1 mm on
+    the book, both pads together). Closing on nothing (None), the joint limit stops each pad
+    within 1.5 mm past closed."""
+    import jax.numpy as jnp
     from mjx_preafford.sim import primitives as P
-    obj = make_object(category, 1)
-    assert len(obj.boxes) == 1
-    half = obj.boxes[0, 7:10]
-    order = np.argsort(half)  # thinnest, middle, longest object axis -> world y, z, x
-    rot = np.zeros((3, 3))
-    rot[[1, 2, 0], order] = 1.0
-    rot[:, order[2]] *= np.linalg.det(rot)  # a proper rotation
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, rot.ravel())
+    from mjx_preafford.sim.config import GraspConfig
+    obj = make_object(category or "phone", 1)
     m = build_model("edge", obj)
     m.opt.gravity[:] = 0.0
     idx = ModelIndex.from_model(m, "edge")
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)
-    tcp = d.qpos[idx.gripper_qpos[:3]].copy()
-    # Between the open pads, its top 5 mm below the palm (palm bottom 65 mm above the TCP).
-    centre = tcp + [0.0, 0.0, 0.06 - half[order[1]]] - rot @ obj.boxes[0, :3]
-    d.qpos[idx.object_qpos:idx.object_qpos + 7] = np.r_[centre, quat]
+    half = obj.boxes[0, 7:10]
+    if category is not None:
+        assert len(obj.boxes) == 1
+        order = np.argsort(half)  # the box's thinnest, middle and longest axes -> world y, z, x
+        world_box = np.zeros((3, 3))
+        world_box[[1, 2, 0], order] = 1.0
+        world_box[:, order[2]] *= np.linalg.det(world_box)  # a proper rotation
+        obj_box = np.zeros(9)
+        mujoco.mju_quat2Mat(obj_box, obj.boxes[0, 3:7])
+        world_obj = world_box @ obj_box.reshape(3, 3).T
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, world_obj.ravel())
+        # Between the open pads, the box's top 5 mm below the palm (65 mm above the TCP).
+        centre = d.qpos[idx.gripper_qpos[:3]] + [0.0, 0.0, 0.06 - half[order[1]]]
+        d.qpos[idx.object_qpos:idx.object_qpos + 7] = np.r_[centre - world_obj @ obj.boxes[0, :3], quat]
     d.ctrl[idx.gripper_act] = d.qpos[idx.gripper_qpos]
-    d.ctrl[idx.finger_act] = P.FINGER_SQUEEZE
-    mujoco.mj_step(m, d, round(0.5 / m.opt.timestep))
-    force = d.actuator_force[idx.finger_act]
-    np.testing.assert_allclose(force, [-25.0, -25.0], atol=0.01)
-    gap = d.qpos[idx.finger_qpos].sum()
-    assert 2 * half[order[0]] - 2e-3 < gap <= 2 * half[order[0]], (gap, half)
-    assert category != "book" or gap > 0.02
+    d.ctrl[idx.finger_act] = P.FINGER_OPEN
+    mujoco.mj_forward(m, d)
+    gripper = set(idx.gripper_geoms.tolist())
+    assert not any({c.geom1, c.geom2} & gripper for c in d.contact[:d.ncon])
+    cfg = GraspConfig()
+    plan = P.grasp_plan(jnp.zeros(6), cfg)
+    t = cfg.approach_time
+    while t < cfg.approach_time + cfg.close_time - 1e-9:  # the closing phase, step by step
+        d.ctrl[idx.finger_act] = float(P.targets(plan, jnp.float32(t))[1])
+        mujoco.mj_step(m, d)
+        t += m.opt.timestep
+    np.testing.assert_allclose(d.actuator_force[idx.finger_act], [-25.0, -25.0], atol=0.01)
+    q = d.qpos[idx.finger_qpos]
+    if category is None:
+        assert (q > -1.5e-3).all() and (q < 0).all(), q
+    else:
+        thickness = 2 * half[order[0]]
+        assert thickness - 2e-3 < q.sum() <= thickness, (q, half)
+        assert category != "book" or q.sum() > 0.02
+
 
 @pytest.mark.parametrize("representation", ["boxes", "hulls"])
 def test_phone_lying_flat_stays_within_1mm_for_2s(representation):

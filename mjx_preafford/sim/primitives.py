@@ -28,7 +28,8 @@ FINGER_CLOSED = 0.0
 # A grasp drives the finger targets past closed, to this (m; gripper.xml's ctrlrange allows it),
 # so that whatever the pads hold they press with their force cap (25 N): a position target of 0
 # pressed with kp x half the object's thickness, 2.4 N on an 8 mm phone and 5.4 N on a 1.8 cm
-# laptop, not the gripper's rated grip. 600 N/m x 0.045 m = 27 N > 25 N even with the pads shut.
+# laptop, not the gripper's rated grip. 600 N/m x 0.045 m = 27 N > 25 N even with the pads shut
+# (pads that close on nothing stop at the joint limit, <= 1 mm past closed: gripper.xml).
 FINGER_SQUEEZE = -0.045
 # The share of the grasp's closing time over which the finger targets move from open to
 # FINGER_SQUEEZE (0.33 m/s); the rest lets the grip force settle before the lift.
