@@ -43,11 +43,12 @@ class GraspConfig:
 
     Euler angles are the gripper's intrinsic z-y-x angles (yaw, pitch, roll), the hinge order
     of gripper.xml; at zero the fingers point down. The gripper starts `standoff` back along its
-    approach axis (local -z), moves the TCP to `depth` past p2, closes, lifts `lift_height`
-    and holds. The original code lifted 0.45 m and held 2 s; 0.20 m and 0.3 s tell the same
-    story (a slipping grasp drops the object within the first few centimetres) in a fraction of
-    the steps (1.3 s of phases; against 1.8 s at a 2 ms step, 98.6 % of the labels agree:
-    `bench/bench_physics.py`). Success: the object rose at least `min_lift_fraction` of the lift, turned less
+    approach axis (local -z), moves the TCP to `depth` past p2, closes (each pad pressing with
+    its 25 N force cap: `primitives.FINGER_SQUEEZE`), lifts `lift_height` and holds. The
+    original code lifted 0.45 m and held 2 s; 0.20 m and 0.3 s tell the same story (a slipping
+    grasp drops the object within the first few centimetres) in a fraction of the steps (1.3 s
+    of phases; against 1.8 s at a 2 ms step, 98.6 % of the labels agreed, measured before the
+    full grip: `bench/bench_physics.py`). Success: the object rose at least `min_lift_fraction` of the lift, turned less
     than `max_rotation_deg` and drifted less than `max_drift` in the gripper frame between the
     end of closing and the end of the hold (the original: >= 0.40 of 0.45 m, < 45 deg, < 0.08 m).
     """
