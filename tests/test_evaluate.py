@@ -53,21 +53,25 @@ def test_closed_loop_pushes_until_max_and_open_loop_once(setup):
     traces = dict(world.sim.traces), dict(evaluate.TRACES)
     # Threshold 1: an untrained critic never reaches it, so the loop runs all its pushes, but for
     # objects it pushed off the table or out of view: they are failures, pushed no further.
-    def pushes_until_max_or_lost(out):
+    def pushes_until_max_or_lost(out) -> int:
         on = ~out["invalid"] & ~out["fell"] & ~out["lost"]
         gone = ~out["invalid"] & (out["fell"] | out["lost"])
-        assert on.any() and (out["pushes"][on] == BASE.max_pushes).all(), out
+        assert (out["pushes"][on] == BASE.max_pushes).all(), out
         assert (out["pushes"][gone] >= 1).all() and not out["success"][gone].any(), out
+        return int(on.sum())
 
     closed = _run(setup, "preafford", necessity_threshold=1.0)
-    pushes_until_max_or_lost(closed)
+    kept = pushes_until_max_or_lost(closed)
     valid = ~closed["invalid"]
     assert np.any(closed["moved"][valid] > 0.01)  # the pushes moved objects
     assert np.all(closed["score_before"] < 1.0)
     once = _run(setup, "open_loop", necessity_threshold=1.0, seed=1)
     assert (once["pushes"][~once["invalid"]] == 1).all()
     for method in ("random_direction", "center_point"):
-        pushes_until_max_or_lost(_run(setup, method, necessity_threshold=1.0, seed=2))
+        kept += pushes_until_max_or_lost(_run(setup, method, necessity_threshold=1.0, seed=2))
+    # Untrained networks' pushes drop most phones off the edge (5-8 of 8 in a run, measured over
+    # seeds 0-5 and the three methods): some of these 24 stayed on and were pushed every time.
+    assert kept > 0
     # Same shapes, new keys and methods (open_loop pushed with PreAfford's decision again, under
     # another key): the rollouts compiled once, the grasp decision once for every method, and the
     # push decision once for all push methods (the method is data).
