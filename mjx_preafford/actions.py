@@ -11,7 +11,7 @@ grasp (6,): a surface point p2 whose normal is not facing down into the table (n
   returned as (p2, yaw, pitch, roll).
   Rim pinches: a flat (hard-to-grasp) object can only be held by closing the fingers across
   its thickness where it sticks out over an edge, out of a slot or off a wall, and uniform
-  grasps almost never do that (0-2 successes in 256 per cell, BENCHMARKS.md). So a share
+  grasps almost never do that (0-2 successes in 256 per cell; phones 6-13: BENCHMARKS.md). So a share
   `pinch` of such an object's grasps (as the original collection code biased grasps of thin
   categories toward edge points and a fixed finger axis) is drawn as a pinch: p2 on a rim face
   (normal across the object's thin axis t), approach along the inward normal and fingers

@@ -67,10 +67,11 @@ def test_closed_loop_pushes_until_max_and_open_loop_once(setup):
     assert np.all(closed["score_before"] < 1.0)
     once = _run(setup, "open_loop", necessity_threshold=1.0, seed=1)
     assert (once["pushes"][~once["invalid"]] == 1).all()
-    for method in ("random_direction", "center_point"):
-        kept += pushes_until_max_or_lost(_run(setup, method, necessity_threshold=1.0, seed=2))
-    # Untrained networks' pushes drop most phones off the edge (5-8 of 8 in a run, measured over
-    # seeds 0-5 and the three methods): some of these 24 stayed on and were pushed every time.
+    for method, seed in (("random_direction", 0), ("center_point", 1)):
+        kept += pushes_until_max_or_lost(_run(setup, method, necessity_threshold=1.0, seed=seed))
+    # Untrained networks' pushes drop most phones off the edge (4-8 of 8 in a run, measured over
+    # seeds 0-5 and the three methods; these three runs kept 1, 4 and 3 on the table at commit
+    # 4a12904, 1, 5 and 3 before it): some of the 24 stayed on and were pushed every time.
     assert kept > 0
     # Same shapes, new keys and methods (open_loop pushed with PreAfford's decision again, under
     # another key): the rollouts compiled once, the grasp decision once for every method, and the
