@@ -117,6 +117,21 @@ def test_shapenet_round_trip(tmp_path, tmp_cache):
     assert len(load_shapenet(root, ["mug"], params=FAST, cache_dir=tmp_cache)) == 1
 
 
+def test_shapenet_models_of_one_category_draw_their_own_sizes(tmp_path, tmp_cache):
+    # Every ShapeNet file is models/model_normalized.obj: the size must be drawn per model id.
+    root = tmp_path / "ShapeNetCore.v2"
+    mesh = trimesh.creation.box([0.45, 0.9, 0.05])
+    ids = [f"m{i}" for i in range(4)]
+    for model_id in ids:
+        _write_shapenet(root, "04401088", model_id, mesh)
+    sizes = [o.extents.max() for o in load_shapenet(root, ["phone"], params=FAST, cache_dir=tmp_cache)]
+    lo, hi = get_category("phone").extent_range
+    assert all(lo <= s <= hi + 1e-9 for s in sizes)
+    assert len(set(np.round(sizes, 9))) == len(ids)
+    again = [o.extents.max() for o in load_shapenet(root, ["phone"], params=FAST, cache_dir=tmp_cache)]
+    assert again == sizes  # the same folder loads the same objects
+
+
 def _box_normals(points, centre, half):
     """Hand-computed outward normals of an axis-aligned box at points of its faces."""
     rel = (points - centre) / half

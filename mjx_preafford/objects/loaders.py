@@ -74,7 +74,8 @@ def load_mesh_object(path, category: str, *, name: str | None = None, size: floa
     """An object from a mesh file.
 
     size: the largest dimension after scaling (m); by default drawn (seeded by `seed` and the
-      file name) from the category's real size range.
+      object's name, which for ShapeNet holds the model id: every ShapeNet file is called
+      model_normalized.obj) from the category's real size range.
     up_axis: the file's up axis, used by "upright" and "inverted" categories.
     """
     cat = get_category(category)
@@ -84,13 +85,13 @@ def load_mesh_object(path, category: str, *, name: str | None = None, size: floa
     v = np.asarray(mesh.vertices, dtype=np.float64)
     v = trimesh.transform_points(v, rest_transform(v, cat.rest, up_axis))
     extent = float(np.ptp(v, axis=0).max())
+    name = name or f"{category}_{path.stem}"
     if size is None:
-        digest = int(hashlib.sha256(f"{path.name}:{seed}".encode()).hexdigest()[:8], 16)
+        digest = int(hashlib.sha256(f"{name}:{seed}".encode()).hexdigest()[:8], 16)
         size = float(np.random.default_rng(digest).uniform(*cat.extent_range))
     if not np.isfinite(size) or size <= 0:
         raise ObjectError(f"size must be a positive length in metres, got {size!r}")
     v = v * (size / extent)
-    name = name or f"{category}_{path.stem}"
     hulls, _ = decompose(v, mesh.faces, params, cache_dir, what=str(path))
     visual = trimesh.Trimesh(v, mesh.faces, process=False)
     return make_asset(name=name, category=category, split=cat.split, difficulty=cat.difficulty, visual=visual,
