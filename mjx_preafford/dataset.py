@@ -180,6 +180,7 @@ class DatasetWriter:
             raise DatasetError(f"{self.path} exists but is not a dataset (no {MANIFEST}) and is not empty")
         self._lock()
         try:
+            fresh = not (self.path / MANIFEST).exists()  # again under the lock: a writer may just have made it
             if fresh:
                 self.manifest = {
                     "format": FORMAT, "format_version": FORMAT_VERSION, **spec,
@@ -328,13 +329,25 @@ class DatasetWriter:
                     arr[lo:hi] = data[name]  # ...the manifest below commits them
                     self._sync_rows(arr, lo, hi)
             self._commit(committed=hi, next_batch=int(batch_index) + 1, counts=counts)
-        except BaseException as exc:  # disk full, Ctrl-C: drop the torn rows now (a resume would too)
-            with contextlib.suppress(Exception):
-                for name, arr in self._arrays.items():
-                    self._truncate(name, arr, lo)
+        except BaseException as exc:  # disk full, Ctrl-C: drop the torn rows now (a resume would too)...
+            if n and self._committed_on_disk() == hi:
+                # ...unless the manifest committing them already replaced the old one (an interrupt
+                # or a failed folder fsync after os.replace): the rows are records now, keep them.
+                self.manifest = _read_manifest(self.path)
+            else:
+                with contextlib.suppress(Exception):
+                    for name, arr in self._arrays.items():
+                        self._truncate(name, arr, lo)
             if isinstance(exc, OSError):
                 raise DatasetError(f"cannot write records to {self.path / RECORDS}: {exc}") from exc
             raise
+
+    def _committed_on_disk(self) -> int | None:
+        """The record count of the manifest file now on disk (None if unreadable)."""
+        try:
+            return int(_read_manifest(self.path)["committed"])
+        except Exception:
+            return None
 
     def done(self, summary: dict) -> None:
         """Mark the dataset complete (`complete: true`) with a JSON `summary` in the manifest."""

@@ -281,6 +281,33 @@ def test_failed_commit_keeps_the_writer_consistent(tmp_path):
     assert store_files(tmp_path / "ds") == store_files(tmp_path / "clean")
 
 
+def test_interrupt_after_the_manifest_was_replaced_keeps_the_batch(tmp_path, monkeypatch):
+    """Ctrl-C between os.replace of the manifest and the folder fsync: the batch is committed on
+    disk, so its rows must stay (cutting them would leave a manifest no array can satisfy)."""
+    import mjx_preafford.dataset as dataset_module
+
+    w = write(tmp_path / "ds", [0])
+    real = dataset_module._fsync
+
+    def interrupted(path, directory=False):
+        if Path(path) == tmp_path / "ds":  # the folder fsync right after the manifest's os.replace
+            raise KeyboardInterrupt
+        real(path, directory)
+
+    monkeypatch.setattr(dataset_module, "_fsync", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        w.append(1, make_batch(1), counts_after(1))
+    monkeypatch.setattr(dataset_module, "_fsync", real)
+    assert (w.committed, w.next_batch, w.counts) == (500, 2, counts_after(1))
+    w.close()
+    w = write(tmp_path / "ds", [])  # resumes at batch 2
+    for i in (2, 3):
+        w.append(i, make_batch(i), counts_after(i))
+    w.close()
+    write(tmp_path / "clean", range(4)).close()
+    assert store_files(tmp_path / "ds") == store_files(tmp_path / "clean")
+
+
 def test_all_fill_records_and_empty_batches_append(tmp_path):
     """Zarr writes no file for an all-fill chunk: committing zeros must still work."""
     from mjx_preafford.dataset import Column, DatasetWriter, open_dataset
