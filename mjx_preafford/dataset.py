@@ -11,7 +11,7 @@ grows every array and writes the batch's rows, then replaces `manifest.json` ato
 (temp file + fsync + os.replace) with the new `committed` count and `next_batch`. The manifest
 is the only source of truth: rows beyond `committed` belong to a torn batch, `Dataset` never
 shows them and a resuming writer cuts them off before the collector re-collects that batch.
-Zarr itself writes every chunk / shard file by temp file + rename, so a killed write leaves the
+Zarr (>= 3.1.3, pinned) writes every chunk / shard file by temp file + rename, so a killed write leaves the
 old file or the new one, never half of one; both hold the committed rows intact.
 """
 
