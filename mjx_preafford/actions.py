@@ -23,8 +23,9 @@ push (5,): a surface point p1 on a side (|n_z| < 0.7) and a displacement whose l
   |N(0.12, 0.05)| clipped to [0.02, 0.30] m. 70 % of pushes go into the surface at p1 (the
   inward normal turned by up to +-45 deg); 30 % go toward the episode's feature with a Gaussian
   angle (sd 20 deg), from a point whose normal faces away from it. Of 16 such pushes (same
-  mode) the first whose closed-gripper start pose is clear of the object is kept: on a cap's
-  concave brim a third of the pushes otherwise start in contact (invalid episodes).
+  mode) the first whose closed-gripper start pose is clear of the object and the scenery is
+  kept: on a cap's concave brim a third of the pushes otherwise start in contact, and pushes
+  away from a wall or slope close to it start inside it (invalid episodes).
 """
 
 from __future__ import annotations
@@ -120,12 +121,12 @@ def start_is_clear(p2, rot, boxes_world, table_top: float, back: float = START_B
     return gripper_is_clear(p2 + rot[:, 2] * back, rot, GRIPPER_BOXES_OPEN, boxes_world, table_top, scenery, margin)
 
 
-def push_start_is_clear(action, boxes_world, table_top: float, cfg: PushConfig = PushConfig()):
+def push_start_is_clear(action, boxes_world, table_top: float, cfg: PushConfig = PushConfig(), scenery=None):
     """Whether the closed gripper at the push primitive's start pose for action (5,) is clear of
-    the object's boxes (K, 10, world frame) and the table."""
+    the object's boxes (K, 10, world frame) and the scenery (boxes (E, 10), else the table top)."""
     plan = push_plan(action, table_top, cfg)
     return gripper_is_clear(plan.waypoints[0], euler_zyx_to_mat(plan.euler), GRIPPER_BOXES_CLOSED, boxes_world,
-                            table_top)
+                            table_top, scenery)
 
 
 def boxes_in_world(boxes, pos, quat):
@@ -228,11 +229,14 @@ def _turn(u, angle):
 
 def sample_push(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: jnp.ndarray, quat: jnp.ndarray,
                 feature: jnp.ndarray, boxes: jnp.ndarray | None = None, table_top: float = 0.75,
-                candidates: int = 16) -> jnp.ndarray:
+                candidates: int = 16, scenery: jnp.ndarray | None = None) -> jnp.ndarray:
     """A push (5,) on an object at a pose; feature: index into FEATURE_DIRECTIONS (or -1: none).
     boxes: (K, 10) its collision boxes (object frame): then `candidates` pushes of the same mode
     (toward the feature or not) are drawn and the first whose start pose is clear of the object
-    and the table is kept (the first one if none is), so fewer episodes start in contact."""
+    and the scenery (boxes (E, 10), world frame; None: the table-top plane) is kept (the first
+    one if none is), so fewer episodes start in contact. The mode is drawn once, before the
+    candidates: a push away from a wall that has no clear start stays in its mode, so the
+    share of pushes toward the feature keeps TOWARD_FEATURE."""
     k_mode, k_rest = jax.random.split(key)
     toward = (jax.random.uniform(k_mode) < TOWARD_FEATURE) & (feature >= 0)
     # What every candidate shares: the surface in the world frame and the point weights of the mode.
@@ -250,7 +254,7 @@ def sample_push(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: 
         return one(k_rest)
     acts = jax.vmap(one)(jax.random.split(k_rest, candidates))
     world_boxes = boxes_in_world(boxes, pos, quat)
-    clear = jax.vmap(lambda a: push_start_is_clear(a, world_boxes, table_top))(acts)
+    clear = jax.vmap(lambda a: push_start_is_clear(a, world_boxes, table_top, scenery=scenery))(acts)
     return acts[jnp.argmax(clear)]
 
 

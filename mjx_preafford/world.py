@@ -124,7 +124,7 @@ class World:
         if self.task == "grasp":
             return self._grasp(key, i, pose.pos, pose.quat, scenery, table_top)
         return sample_push(key, self.surface_points[i], self.surface_normals[i], pose.pos, pose.quat, pose.feature,
-                           self.boxes[i], table_top)
+                           self.boxes[i], table_top, scenery=scenery)
 
     def _grasp(self, key, i, pos, quat, scenery, table_top):
         """One collector grasp (6,) of object i at pose (pos (3,), quat (4,)), clear of scenery

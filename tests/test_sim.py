@@ -311,3 +311,27 @@ def test_collector_pushes_start_clear_of_a_caps_brim():
         e = jax.tree_util.tree_map(np.asarray, ep._replace(action=action))
         touching[name] = c_traces(world.sim, world.models, e, "push")[0].gripper_contact.mean()
     assert touching["plain"] >= 0.15 and touching["checked"] <= 0.05, touching
+
+
+def test_collector_pushes_start_clear_of_the_wall():
+    """Pushes away from a wall close by start with the gripper inside it unless the start pose is
+    checked against the scenery: in MuJoCo C, of 192 wall-scene pushes on phones and books, those
+    checked against the table top only start in contact ~5 % of the time, the collector's none."""
+    from mjx_preafford.actions import sample_push
+    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.sim.reference import c_traces
+    from mjx_preafford.world import build_worlds, load_objects
+
+    cats = ("phone", "book")
+    cfg = CollectConfig(task="pregrasp", categories=cats, instances=2, signature=1, scenes=("wall",))
+    world = build_worlds(cfg, load_objects(cfg, cats), cats)["wall"]
+    ids = jnp.arange(192, dtype=jnp.int32) % 4
+    ep, feature = world.sample(jax.random.key(1), ids)
+    table_only = jax.jit(jax.vmap(lambda k, i, p, q, f: sample_push(
+        k, world.surface_points[i], world.surface_normals[i], p, q, f, world.boxes[i], world.features.table_top)))(
+        jax.random.split(jax.random.key(2), 192), ids, ep.object_pos, ep.object_quat, feature)
+    touching = {}
+    for name, action in (("collector", ep.action), ("table only", table_only)):
+        e = jax.tree_util.tree_map(np.asarray, ep._replace(action=action))
+        touching[name] = c_traces(world.sim, world.models, e, "push")[0].gripper_contact.mean()
+    assert touching["table only"] >= 0.025 and touching["collector"] == 0.0, touching
