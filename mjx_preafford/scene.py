@@ -64,8 +64,10 @@ def physics_key() -> dict:
     (timestep, solver, gains, geometry: a SHA-256 of their text without comments, runs of
     whitespace as one space and none beside a tag's brackets, so editing a comment or the
     layout keeps the key), the object contact constants, the primitives' configs and their
-    finger targets. Stored in every dataset's config and compared on resume."""
+    finger targets, and the speed above which an episode is invalid. Stored in every dataset's
+    config and compared on resume."""
     from mjx_preafford.sim import primitives as prim
+    from mjx_preafford.sim.rollout import MAX_SPEED
     from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig
     digest = hashlib.sha256()
     for path in sorted(scenes_dir().glob("*.xml")):
@@ -74,7 +76,7 @@ def physics_key() -> dict:
             "object_solref": list(OBJECT_SOLREF), "push": dataclasses.asdict(PushConfig()),
             "grasp": dataclasses.asdict(GraspConfig()), "outcome": dataclasses.asdict(OutcomeConfig()),
             "fingers": {"open": prim.FINGER_OPEN, "closed": prim.FINGER_CLOSED, "squeeze": prim.FINGER_SQUEEZE,
-                        "squeeze_by": prim.SQUEEZE_BY}}
+                        "squeeze_by": prim.SQUEEZE_BY}, "max_speed": MAX_SPEED}
 
 
 def _xml_content(text: str) -> str:

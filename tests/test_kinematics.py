@@ -56,3 +56,17 @@ def test_box_overlap_matches_sampling():
             assert got  # a point of b inside a: they intersect
         agree += got == sampled
     assert agree >= 57  # sampling can miss a thin overlap sliver; SAT is exact
+
+
+def test_push_plan_shortens_pushes_longer_than_max_push():
+    """A push of 0.6 m along (3, 4)/5 ends max_push (0.35 m) past its contact, same direction;
+    one of 0.2 m is kept as it is (hand-computed)."""
+    from mjx_preafford.sim.config import PushConfig
+    from mjx_preafford.sim.primitives import push_plan
+
+    cfg = PushConfig()
+    for length, expect in ((0.6, cfg.max_push), (0.2, 0.2)):
+        d = np.array([0.6, 0.8]) * length
+        plan = push_plan(jnp.asarray([0.1, 0.2, 0.8, *d], jnp.float32), 0.75, cfg)
+        moved = np.asarray(plan.waypoints[2] - plan.waypoints[1])
+        np.testing.assert_allclose(moved, [0.6 * expect, 0.8 * expect, 0.0], atol=1e-6)

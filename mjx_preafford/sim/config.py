@@ -33,7 +33,8 @@ class PushConfig:
     # The fingertip's lowest point stays this far above the table top while pushing, so the
     # tilted fingertip does not plough into the table.
     tip_clearance: float = 0.001
-    # Largest horizontal push (m); longer (dx, dy) are an input error.
+    # Largest horizontal push (m): push_plan shortens longer (dx, dy) to it, so a proposal of
+    # any length keeps the push's speed within max_push / push_time (0.5 m/s).
     max_push: float = 0.35
 
 

@@ -77,9 +77,12 @@ def _lowest_tip_offset(rot: jnp.ndarray) -> jnp.ndarray:
 
 
 def push_plan(action: jnp.ndarray, table_top: float, cfg: PushConfig) -> Plan:
-    """The push P = (p1, dx, dy): action (5,) = contact point p1 (3,) world m, then dx, dy (m)."""
+    """The push P = (p1, dx, dy): action (5,) = contact point p1 (3,) world m, then dx, dy (m).
+    A displacement longer than cfg.max_push is shortened to it, direction kept (a cVAE
+    proposal is unbounded; the collector's pushes stay below it)."""
     p1, d = action[:3], action[3:5]
     norm = jnp.linalg.norm(d)
+    d = d * jnp.minimum(1.0, cfg.max_push / jnp.maximum(norm, 1e-9))
     u = jnp.where(norm > 1e-6, d / jnp.maximum(norm, 1e-9), jnp.array([1.0, 0.0]))
     theta = jnp.deg2rad(cfg.approach_angle_deg)
     yaw = jnp.arctan2(u[1], u[0])

@@ -136,7 +136,7 @@ def c_outcomes(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind:
 def _primitive_inputs(sim: Simulator, kind: str, action, pos0, quat0, pos1, quat1):
     """Actions (B, A) carried from the placed pose (pos0, quat0) to the settled one (pos1,
     quat1) as in MJX, and their primitive's controls (B, T, nu), gripper start (B, 6) and
-    finger start (B, 2)."""
+    finger start (B,) (m, each finger's slide)."""
     action = jax.vmap(lambda a, p0, q0, p1, q1: carry_action(a, p0, q0, p1, q1, kind))(action, pos0, quat0, pos1,
                                                                                        quat1)
     plans = jax.vmap(sim.push_plan if kind == "push" else sim.grasp_plan)(action)

@@ -249,8 +249,9 @@ class Simulator:
             k = i - n_settle  # primitive step, negative while settling
             ctrl = jnp.where(k >= 0, self.ctrl(plan, k * self.dt), self.home_ctrl())
             d = mjx.step(model, d.replace(ctrl=ctrl))
-            # MJX allocates contact slots statically: each step's contact geoms are constants of
-            # the program (one slot per candidate pair, same order every step), so these masks fold.
+            # MJX allocates contact slots statically, but under a contact cap (max_contact_points)
+            # the slots are the nearest candidates of this step, gathered: the geoms change from
+            # step to step, so the masks are looked up per step (a gather on small tables).
             geom, dist = d._impl.contact.geom, d._impl.contact.dist
             placed_slots = _pair_mask(geom, obj, scenery)
             start_slots = _pair_mask(geom, gripper, np.concatenate([scenery, obj]))
