@@ -22,8 +22,9 @@
     <geom name="wall" class="env" pos="-0.315 -0.015 0.85" size="0.015 0.155 0.10"/>
     <!-- Slope: a ramp rising at 20 degrees toward +y, from the table surface at y = 0.15 to a ridge
          0.07 m high at y = 0.342 (incline 0.205 m long), x in [-0.25, 0.30]. A box rotated 20 degrees
-         about x whose top face is the incline; its lower part is buried in the table. -->
-    <geom name="slope" class="env" pos="0.025 0.25642 0.75681" euler="0.349066 0 0"
-          size="0.275 0.102333 0.03"/>
+         about x whose top face is the incline, 80 mm thick so that its back face (leaning 20 degrees)
+         reaches into the table: no gap under the back of the ramp for a pad or a thin object. -->
+    <geom name="slope" class="env" pos="0.025 0.25984 0.74741" euler="0.349066 0 0"
+          size="0.275 0.102333 0.04"/>
   </worldbody>
 </mujoco>

@@ -7,7 +7,8 @@
   Mechanism: a flat object pushed toward +y rides up the 20-degree ramp; once its leading end
   passes the ridge it overhangs 0.07 m above the table, high enough for the lower finger (12 mm
   thick) to pass beneath it. 20 degrees (tan = 0.36) is below the object-ramp friction of 0.5,
-  so an object on the ramp does not slide back; the ridge leaves 0.11 m of table behind it.
+  so an object on the ramp does not slide back; the ridge leaves 0.108 m of table behind it
+  (0.082 m beyond the foot of the ramp's back face).
   Open it: python -m mujoco.viewer --mjcf=scenes_xml/slope.xml
 -->
 <mujoco model="slope">
@@ -18,8 +19,9 @@
     <geom name="table" class="env" pos="0 0 0.375" size="0.45 0.45 0.375" material="table_mat"/>
     <!-- Slope: a ramp rising at 20 degrees toward +y, from the table surface at y = 0.15 to a ridge
          0.07 m high at y = 0.342 (incline 0.205 m long), x in [-0.25, 0.30]. A box rotated 20 degrees
-         about x whose top face is the incline; its lower part is buried in the table. -->
-    <geom name="slope" class="env" pos="0.025 0.25642 0.75681" euler="0.349066 0 0"
-          size="0.275 0.102333 0.03"/>
+         about x whose top face is the incline, 80 mm thick so that its back face (leaning 20 degrees)
+         reaches into the table: no gap under the back of the ramp for a pad or a thin object. -->
+    <geom name="slope" class="env" pos="0.025 0.25984 0.74741" euler="0.349066 0 0"
+          size="0.275 0.102333 0.04"/>
   </worldbody>
 </mujoco>

@@ -52,6 +52,24 @@ def test_scene_features_are_where_the_docs_say():
     assert 0.75 - (bottom.pos[2] + bottom.size[2]) == pytest.approx(0.08)
 
 
+@pytest.mark.parametrize("scene", ["slope", "multi"])
+def test_nothing_slips_under_the_back_of_the_ramp(scene):
+    """MuJoCo C rays cast from behind the ramp (+y) toward it, 1-15 mm above the table top,
+    hit its back face beyond y = 0.36 (the face leans 20 degrees from the ridge at y = 0.342:
+    hand-computed, at most 0.368 at the table), never a gap under the ramp's bottom face."""
+    m = build_model(scene, make_object("phone", 0))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    slope = m.geom("slope").id
+    geomid = np.zeros(1, np.int32)
+    for z in (0.751, 0.755, 0.76, 0.765):
+        start = np.array([0.025, 0.449, z])
+        dist = mujoco.mj_ray(m, d, start, np.array([0.0, -1.0, 0.0]), None, 1, -1, geomid)
+        assert geomid[0] == slope, (z, geomid[0])
+        hit_y = start[1] - dist
+        assert 0.36 < hit_y < 0.37, (z, hit_y)
+
+
 def test_gripper_follows_position_targets_and_opens_70mm():
     m = build_model("edge", make_object("phone", 0))
     idx = ModelIndex.from_model(m, "edge")
