@@ -228,6 +228,13 @@ def load_module(path) -> tuple[ModuleNetConfig, Any, dict]:
     return config, params, doc["meta"]
 
 
+def load_module_meta(path) -> dict:
+    """The meta of the module saved at `path` (train config, trained objects, ...), without its
+    parameters."""
+    path = Path(path)
+    return _read_json(path / MODULE_JSON, MODULE_FORMAT, "module checkpoint")["meta"]
+
+
 def load_module_opt_state(path, like):
     """The optimiser state saved with a module (`like`: a tree of the same structure)."""
     path = Path(path)

@@ -48,7 +48,10 @@ class CollectConfig:
     """Object categories; empty = the task's default (grasp: all 10 training categories;
     pregrasp: the 5 hard-to-grasp training categories)."""
     instances: int = 10
-    """Procedural instances per category (seeds 0 .. instances-1)."""
+    """Procedural instances per category (seeds first_instance .. first_instance + instances - 1)."""
+    first_instance: int = 0
+    """First procedural seed; with --shapenet-root, each category's models (sorted by id) are
+    taken from this one on. Evaluation starts past a collection's objects the same way."""
     shapenet_root: pathlib.Path | None = None
     """A ShapeNetCore.v2 folder: its models of the chosen categories are used instead of procedural ones."""
     shapenet_limit: int = 20
@@ -116,7 +119,8 @@ class CollectConfig:
             raise PreAffordError(f"--batch must be >= 0 (0 = automatic), got {self.batch}")
         if self.successes < 0 or self.failures < 0 or self.successes + self.failures == 0:
             raise PreAffordError(f"--successes ({self.successes}) and --failures ({self.failures}) must be >= 0, not both 0")
-        check_flags(self, instances=1, seed=0, max_batches=0)  # numpy seeds the host rng: no negatives
+        check_flags(self, instances=1, first_instance=0, shapenet_limit=1, seed=0,
+                    max_batches=0)  # numpy seeds the host rng: no negatives
         if self.representation == "boxes" and self.signature not in (0, *SIGNATURES):
             raise PreAffordError(f"--signature must be 0 (automatic) or one of {SIGNATURES}, got {self.signature}")
         if self.num_processes < 1 or not 0 <= self.process_id < self.num_processes:

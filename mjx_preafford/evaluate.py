@@ -78,12 +78,23 @@ class EvalConfig:
     batch: int = 0
     """Episodes simulated at once (0: 1024 on a GPU, 8 on a CPU)."""
     instances: int = 5
-    """Procedural instances per category."""
+    """Objects per category: procedural seeds, or ShapeNet models in id order, from --first-instance on."""
+    first_instance: int = 10
+    """First procedural seed (ShapeNet: model index) per category. The default starts past the
+    collector's default --instances 10, so the seen categories are scored on shapes the modules
+    were not trained on; objects a module's checkpoint lists as trained on are an error."""
+    allow_trained_objects: bool = False
+    """Score objects the modules were trained on anyway (a fit check, not a generalisation result)."""
+    shapenet_root: pathlib.Path | None = None
+    """Evaluate on the models of a ShapeNetCore.v2 folder instead of procedural objects (then
+    --first-instance past the collection's --shapenet-limit)."""
     representation: Literal["boxes", "hulls"] = "boxes"
     signature: int = 0
     """Collision boxes per object program (as collect --signature; 0 = the smallest that fits)."""
-    resolution: int = 448
-    points: int = 8192
+    resolution: int = 0
+    """Camera image size (px); 0 = what the modules were trained with (448 with --random-init)."""
+    points: int = 0
+    """Points per cloud; 0 = what the modules were trained with (8192 with --random-init)."""
     top_points: int = 10
     proposals: int = 10
     necessity_threshold: float = 0.8
@@ -106,8 +117,12 @@ class EvalConfig:
             raise PreAffordError(f"unknown categor(y/ies) {bad}; choose from {tuple(list_categories())}")
         check_unique(self, "scenes", "methods", "categories", "splits", "tables")
         # Before any world is built or program compiled (the sizes reach the programs' shapes).
-        check_flags(self, episodes=1, batch=0, seed=0, instances=1, signature=0, resolution=8, points=1, top_points=1,
-                    proposals=1, max_pushes=0)
+        check_flags(self, episodes=1, batch=0, seed=0, instances=1, first_instance=0, signature=0, resolution=0,
+                    points=0, top_points=1, proposals=1, max_pushes=0)
+        if 0 < self.resolution < 8:
+            raise PreAffordError(f"--resolution must be 0 (the modules' own) or >= 8, got {self.resolution}")
+        if self.shapenet_root is not None and not pathlib.Path(self.shapenet_root).is_dir():
+            raise PreAffordError(f"--shapenet-root {self.shapenet_root} does not exist or is not a folder")
         if not 0.0 <= self.necessity_threshold <= 1.0:
             raise PreAffordError(f"--necessity-threshold must lie in [0, 1], got {self.necessity_threshold}")
         if paths and not self.random_init:
@@ -134,6 +149,41 @@ PRESETS = {
 
 def split_categories(split: str) -> tuple[str, ...]:
     return tuple(list_categories("train" if split == "seen" else "test", "hard"))
+
+
+def module_metas(cfg: EvalConfig) -> dict[str, dict]:
+    """The checkpoints' metas by module name ({} with --random-init)."""
+    if cfg.random_init:
+        return {}
+    from mjx_preafford.checkpoint import load_module_meta
+    return {name: load_module_meta(getattr(cfg, name)) for name in ("grasp", "push")}
+
+
+def cloud_settings(cfg: EvalConfig, metas: dict[str, dict]) -> EvalConfig:
+    """cfg with --points / --resolution 0 replaced by what the modules were trained with
+    (8192 / 448 with --random-init); modules trained on other clouds need them set."""
+    trained = {name: (int(m.get("train_config", {}).get("points", 8192)),
+                      int(m.get("train_config", {}).get("resolution", 448))) for name, m in metas.items()}
+    points, resolution = next(iter(trained.values()), (8192, 448))
+    for i, (flag, own) in enumerate((("points", cfg.points), ("resolution", cfg.resolution))):
+        if not own and len({v[i] for v in trained.values()}) > 1:
+            raise PreAffordError(f"the modules were trained on clouds of other --{flag} "
+                                 f"({', '.join(f'{n}: {v[i]}' for n, v in trained.items())}): pass --{flag}")
+    return dataclasses.replace(cfg, points=cfg.points or points, resolution=cfg.resolution or resolution)
+
+
+def check_unseen_objects(cfg: EvalConfig, metas: dict[str, dict], split: str, objects) -> None:
+    """A PreAffordError naming the objects of `split` that a module was trained on (the
+    checkpoints' `trained_objects`), unless --allow-trained-objects."""
+    if cfg.allow_trained_objects:
+        return
+    names = {o.name for o in objects}
+    for module, meta in metas.items():
+        if overlap := sorted(names & set(meta.get("trained_objects", ()))):
+            raise PreAffordError(
+                f"the {module} module was trained on {len(overlap)} of the {split} split's {len(names)} objects "
+                f"({', '.join(overlap[:4])}{', ...' if len(overlap) > 4 else ''}): pass --first-instance past the "
+                f"collection's instances (it is {cfg.first_instance}), or --allow-trained-objects")
 
 
 def load_nets(cfg: EvalConfig):
@@ -177,10 +227,13 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     (the gripper started the grasp in contact: a failure), moved (m, the object's xy travel),
     score_before / score_after (the grasp module's score at the first and last decision).
 
-    Only the episode's own start can void it: unsound physics, or an object no camera point sees
-    before any push. What the policy's pushes do is its outcome: an object pushed off the table
-    (fell) or out of view (lost) is a failure, pushed no further, its grasp not counted; physics that
-    goes unsound after that no longer voids the episode."""
+    Unsound physics (non-finite or runaway) in a push or the grasp voids the episode, as does an
+    object no camera point sees before any push: NaN is never a label. So a method that pushes
+    more can lose more episodes; the sweep also scores every method on the episodes valid for all
+    of them (`paired_*`). What the policy's pushes do is its outcome: an object pushed off the
+    table (fell) or out of view (lost) is a failure, pushed no further, its grasp not counted;
+    physics that goes unsound after that no longer voids the episode. A push or grasp that starts
+    with the gripper touching something is executed (the policy chose it), not voided."""
     world.batch_sharding(len(ids))  # a batch the devices do not divide fails here, before any compile
     (net_g, params_g), (net_p, params_p) = nets
     k_place, k_cam, k_loop = jax.random.split(key, 3)
@@ -245,7 +298,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     success = np.asarray(out.success) & ~failed & ~invalid
     moved = np.linalg.norm(np.asarray(pos)[:, :2] - np.asarray(ep.object_pos)[:, :2], axis=1)
     return dict(success=success, invalid=invalid, pushes=pushes, fell=fell, lost=lost, score_before=score0,
-                score_after=score, blocked_grasp=np.asarray(out.start_contact), moved=moved)
+                score_after=score, blocked_grasp=np.asarray(out.start_contact) & ~failed, moved=moved)
 
 
 def default_batch() -> int:
@@ -253,27 +306,38 @@ def default_batch() -> int:
 
 
 def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
-    """Every (table row) cell: one dict per (table, split, scene, method, grasper)."""
+    """Every (table row) cell: one dict per (table, split, scene, method, grasper), with the
+    success rate over the method's valid episodes and `paired_*` over the episodes valid for
+    every method of its table (the methods meet the same objects, poses and cameras)."""
     cfg = cfg.validate()
     batch = cfg.batch or default_batch()
     distributed.data_parallel(batch)  # the rollouts split every batch over the local devices
-    nets = load_nets(cfg)
+    metas = module_metas(cfg)
+    cfg = cloud_settings(cfg, metas)
     runs = []
     if "2" in cfg.tables:
         runs += [("2", m, "module") for m in cfg.methods]
     if "4" in cfg.tables:
         runs += [("4", m, "sampler") for m in ("no_pregrasp", "preafford")]
-    rows = []
     groups = [("custom", tuple(cfg.categories))] if cfg.categories else [(s, split_categories(s)) for s in cfg.splits]
-    for split, cats in groups:
-        ccfg = CollectConfig(task="pregrasp", categories=cats, instances=cfg.instances, scenes=cfg.scenes,
-                             seed=cfg.seed, representation=cfg.representation, signature=cfg.signature)
+    splits = []
+    for split_i, (split, cats) in enumerate(groups):  # every split's objects checked before any compile
+        ccfg = CollectConfig(task="pregrasp", categories=cats, instances=cfg.instances,
+                             first_instance=cfg.first_instance, shapenet_root=cfg.shapenet_root,
+                             shapenet_limit=cfg.instances, scenes=cfg.scenes, seed=cfg.seed,
+                             representation=cfg.representation, signature=cfg.signature)
         objects = load_objects(ccfg, cats)
+        check_unseen_objects(cfg, metas, split, objects)
+        splits.append((split_i, split, cats, ccfg, objects))
+    nets = load_nets(cfg)
+    rows = []
+    for split_i, split, cats, ccfg, objects in splits:
         worlds = build_worlds(ccfg, objects, cats)  # one rollout program for all scenes
         for s_i, scene in enumerate(cfg.scenes):
             world = worlds[scene]
+            valid_of, success_of = {}, {}
             for table, method, grasper in runs:
-                rng = np.random.default_rng([cfg.seed, s_i, len(split)])  # same objects for every method
+                rng = np.random.default_rng([cfg.seed, s_i, split_i])  # same objects for every method
                 acc = {k: [] for k in ("success", "invalid", "pushes", "fell", "lost", "blocked_grasp")}
                 for b in range(math.ceil(cfg.episodes / batch)):
                     ids = rng.choice(len(objects), size=batch).astype(np.int32)
@@ -285,14 +349,21 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
                         progress(f"table {table} {split} {scene} {method}/{grasper} batch {b}")
                 r = {k: np.concatenate(v)[:cfg.episodes] for k, v in acc.items()}
                 valid = ~r["invalid"]
+                valid_of[table, method], success_of[table, method] = valid, r["success"]
                 n, k = int(valid.sum()), int(r["success"][valid].sum())
-                lo, hi = wilson(k, n)
                 rows.append(dict(table=table, split=split, scene=scene, method=method, grasper=grasper,
                                  episodes=int(len(valid)), valid=n, invalid=int((~valid).sum()), successes=k,
-                                 success_rate=k / n if n else None, ci95=(lo, hi),
+                                 success_rate=k / n if n else None, ci95=wilson(k, n),
                                  mean_pushes=float(r["pushes"][valid].mean()) if n else None,
                                  fell=int(r["fell"][valid].sum()), lost=int(r["lost"][valid].sum()),
-                                 blocked_grasps=int(r["blocked_grasp"][valid].sum())))
+                                 blocked_grasps=int(r["blocked_grasp"][valid].sum()),
+                                 points=cfg.points, resolution=cfg.resolution, first_instance=cfg.first_instance))
+            for row in rows[len(rows) - len(runs):]:  # this scene's rows
+                common = np.logical_and.reduce([v for (tb, _), v in valid_of.items() if tb == row["table"]])
+                n = int(common.sum())
+                k = int(success_of[row["table"], row["method"]][common].sum())
+                row.update(paired_valid=n, paired_successes=k, paired_success_rate=k / n if n else None,
+                           paired_ci95=wilson(k, n))
     return rows
 
 
@@ -314,6 +385,9 @@ def format_tables(rows: list[dict]) -> str:
                     rate = "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f}"
                     cells.append(f"{rate} (n={r['valid']}{', ' + str(r['invalid']) + ' invalid' if r['invalid'] else ''})")
                 out.append(f"| {key[0]}{'' if key[1] == 'module' else ' + sampler'} | " + " | ".join(cells) + " |")
+            if any(r.get("paired_valid", r["valid"]) != r["valid"] for r in sub):
+                out.append("\nThe methods lost different episodes to unsound physics: results.json's "
+                           "`paired_success_rate` scores each on the episodes valid for all of them.")
             out.append("")
     return "\n".join(out)
 

@@ -87,7 +87,8 @@ def _smoke() -> PipelineConfig:
         push_data=CollectConfig(task="pregrasp", **data),
         relay=RelayRunConfig(batch=8, top_points=4, proposals=4),
         push_model=TrainRunConfig(task="pregrasp", **nets),
-        evaluate=dataclasses.replace(evaluation.PRESETS["smoke"], scenes=("edge", "wall"), instances=2))
+        evaluate=dataclasses.replace(evaluation.PRESETS["smoke"], scenes=("edge", "wall"), instances=2,
+                                     points=0, resolution=0))  # the clouds the modules were trained on
 
 
 PRESETS = {"default": PipelineConfig(), "smoke": _smoke()}
@@ -127,6 +128,25 @@ def check(cfg: PipelineConfig) -> None:
             sub.validate(paths=False) if stage == "evaluate" else sub.validate()
         except PreAffordError as exc:
             raise PreAffordError(f"{stage} stage (--{stage.replace('_', '-')}.*): {exc}") from None
+    if "evaluate" in cfg.stages and not cfg.evaluate.allow_trained_objects:
+        check_evaluation_objects(cfg)
+
+
+def check_evaluation_objects(cfg: PipelineConfig) -> None:
+    """The evaluation's instances must not be the collections' (evaluate.check_unseen_objects
+    would say so only after both trainings): same source, overlapping index ranges."""
+    e = cfg.evaluate
+    for name in ("grasp_data", "push_data"):
+        d = getattr(cfg, name)
+        if (d.shapenet_root is None) != (e.shapenet_root is None):
+            continue  # procedural against ShapeNet objects: no object in common
+        count = d.shapenet_limit if d.shapenet_root is not None else d.instances
+        if max(d.first_instance, e.first_instance) < min(d.first_instance + count, e.first_instance + e.instances):
+            raise PreAffordError(
+                f"evaluate stage: instances {e.first_instance} .. {e.first_instance + e.instances - 1} overlap the "
+                f"{name} stage's {d.first_instance} .. {d.first_instance + count - 1}, so the seen split would be "
+                f"scored on training objects: set --evaluate.first-instance {d.first_instance + count} "
+                "(or --evaluate.allow-trained-objects)")
 
 
 def parse(argv=None) -> PipelineConfig:

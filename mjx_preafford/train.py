@@ -324,7 +324,8 @@ def train(cfg: TrainRunConfig) -> dict:
         last_val = evaluate()
     meta = {"task": cfg.task, "train_config": json.loads(json.dumps(dataclasses.asdict(cfg), default=str)),
             "optimiser": dataclasses.asdict(tcfg), "data": key["data"], "relay": key["relay"],
-            "held_out_objects": held, "masked": masked, "val": last_val}
+            "held_out_objects": held, "trained_objects": sorted({o.name for o in rec.objects} - set(held)),
+            "masked": masked, "val": last_val}
     final = checkpoint.save_module(out / "final", params, net, step=step, meta=meta)
     print(f"step {step}: masked {masked['invalid_cloud']} (no object in cloud) + {masked['far_contact']} (contact > "
           f"{cfg.contact_tolerance} m off the cloud) of {masked['samples']} samples; validation {last_val}; -> {final}")

@@ -51,13 +51,16 @@ def check_ids(ids, count: int, what: str) -> None:
 
 def load_objects(cfg: CollectConfig, categories: tuple[str, ...]) -> list[ObjectAsset]:
     """Procedural instances, or the user's ShapeNet models of these categories."""
+    first = getattr(cfg, "first_instance", 0)
     if cfg.shapenet_root is not None:
-        objs = load_shapenet(cfg.shapenet_root, list(categories), limit_per_category=cfg.shapenet_limit)
+        objs = load_shapenet(cfg.shapenet_root, list(categories), limit_per_category=cfg.shapenet_limit,
+                             skip_per_category=first)
         missing = sorted(set(categories) - {o.category for o in objs})
         if missing:
-            raise PreAffordError(f"--shapenet-root {cfg.shapenet_root} has no models of {missing}")
+            raise PreAffordError(f"--shapenet-root {cfg.shapenet_root} has no models of {missing}"
+                                 + (f" past the first {first} (--first-instance)" if first else ""))
         return objs
-    return [make_object(c, s) for c in categories for s in range(cfg.instances)]
+    return [make_object(c, s) for c in categories for s in range(first, first + cfg.instances)]
 
 
 @dataclasses.dataclass(eq=False)

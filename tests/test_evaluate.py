@@ -154,6 +154,54 @@ def test_wilson_interval_hand_computed():
     assert evaluate.wilson(0, 0) == (0.0, 1.0)
 
 
+def _save_modules(tmp_path, grasp_meta, push_meta):
+    paths = []
+    for name, meta in (("grasp", grasp_meta), ("push", push_meta)):
+        net = ModuleNetConfig.smoke(name)
+        checkpoint.save_module(tmp_path / name, init_params(net, jax.random.key(0)), net, step=1, meta=meta)
+        paths.append(tmp_path / name)
+    return paths
+
+
+def test_objects_a_module_was_trained_on_are_an_error_before_any_compile(tmp_path, monkeypatch):
+    """The seen split must be scored on shapes the modules did not train on: the checkpoints list
+    their trained objects, and evaluation instances among them stop the sweep, naming them,
+    before a world is built (--first-instance moves past them; --allow-trained-objects lets them)."""
+    g, p = _save_modules(tmp_path, {"trained_objects": ["phone_000", "phone_001"]},
+                         {"trained_objects": ["book_000", "phone_011"]})
+    monkeypatch.setattr(evaluate, "build_worlds", lambda *a: pytest.fail("a world was built"))
+    cfg = evaluate.EvalConfig(grasp=g, push=p, categories=("phone",), instances=2, scenes=("edge",))
+    with pytest.raises(evaluate.PreAffordError, match=r"push module was trained on 1 of the custom split's 2 "
+                                                      r"objects \(phone_011\).*--first-instance"):
+        evaluate.sweep(cfg)  # instances 10 and 11 by default
+    with pytest.raises(evaluate.PreAffordError, match=r"grasp module was trained on 2 .*phone_000, phone_001"):
+        evaluate.sweep(dataclasses.replace(cfg, first_instance=0))
+    metas = evaluate.module_metas(cfg)
+    objects = load_objects(CollectConfig(categories=("phone",), instances=2, first_instance=12), ("phone",))
+    assert [o.name for o in objects] == ["phone_012", "phone_013"]
+    evaluate.check_unseen_objects(cfg, metas, "seen", objects)  # past both modules' objects: fine
+    evaluate.check_unseen_objects(dataclasses.replace(cfg, allow_trained_objects=True), metas, "seen",
+                                  load_objects(CollectConfig(categories=("phone",), instances=2), ("phone",)))
+
+
+def test_clouds_follow_what_the_modules_were_trained_on(tmp_path):
+    """--points / --resolution 0 take the modules' training settings; modules trained on other
+    clouds need them given; given ones win; --random-init falls back to 8192 points at 448 px."""
+    clouds = lambda points, res: {"train_config": {"points": points, "resolution": res}}  # noqa: E731
+    g, p = _save_modules(tmp_path, clouds(512, 96), clouds(512, 96))
+    cfg = evaluate.EvalConfig(grasp=g, push=p)
+    got = evaluate.cloud_settings(cfg, evaluate.module_metas(cfg))
+    assert (got.points, got.resolution) == (512, 96)
+    got = evaluate.cloud_settings(dataclasses.replace(cfg, resolution=64), evaluate.module_metas(cfg))
+    assert (got.points, got.resolution) == (512, 64)
+    metas = {"grasp": clouds(512, 96), "push": clouds(256, 96)}
+    with pytest.raises(evaluate.PreAffordError, match=r"other --points \(grasp: 512, push: 256\): pass --points"):
+        evaluate.cloud_settings(cfg, metas)
+    assert evaluate.cloud_settings(dataclasses.replace(cfg, points=300), metas).points == 300
+    got = evaluate.cloud_settings(evaluate.EvalConfig(random_init=True), {})
+    assert (got.points, got.resolution) == (8192, 448)
+
+
 def test_tables_format():
     rows = [dict(table="2", split="seen", scene=s, method=m, grasper="module", valid=10, invalid=i,
                  success_rate=r) for s in ("edge", "wall") for m, i, r in (("no_pregrasp", 0, 0.0), ("preafford", 2, 0.5))]
@@ -164,6 +212,10 @@ def test_tables_format():
     assert "| preafford | 50.0 (n=10, 2 invalid) | 50.0 (n=10, 2 invalid) |" in text
     assert "| no_pregrasp | 0.0 (n=10) | 0.0 (n=10) |" in text
     assert "preafford + sampler | - (n=4)" in text
+    assert "paired_success_rate" not in text  # no paired counts given: nothing to say
+    for r in rows[:4]:
+        r["paired_valid"] = 8  # preafford lost 2 episodes no_pregrasp kept
+    assert "results.json's `paired_success_rate`" in evaluate.format_tables(rows)
 
 
 def test_config_errors(tmp_path):
@@ -180,8 +232,10 @@ def test_config_errors(tmp_path):
     for flags, message in [(["--instances", "0"], "--instances must be >= 1, got 0"),
                            (["--max-pushes", "-1"], "--max-pushes must be >= 0, got -1"),
                            (["--top-points", "0"], "--top-points must be >= 1, got 0"),
-                           (["--points", "0"], "--points must be >= 1, got 0"),
-                           (["--resolution", "4"], "--resolution must be >= 8, got 4"),
+                           (["--points", "-1"], "--points must be >= 0, got -1"),
+                           (["--resolution", "4"], r"--resolution must be 0 \(the modules' own\) or >= 8, got 4"),
+                           (["--first-instance", "-1"], "--first-instance must be >= 0, got -1"),
+                           (["--shapenet-root", str(tmp_path / "nowhere")], "does not exist or is not a folder"),
                            (["--necessity-threshold", "1.5"], r"--necessity-threshold must lie in \[0, 1\], got 1.5"),
                            (["--methods", "preafford", "no_pregrasp", "preafford"], "--methods names 'preafford' twice"),
                            (["--categories", "phone", "phone"], "--categories names 'phone' twice: phone phone")]:

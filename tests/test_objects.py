@@ -130,6 +130,11 @@ def test_shapenet_models_of_one_category_draw_their_own_sizes(tmp_path, tmp_cach
     assert len(set(np.round(sizes, 9))) == len(ids)
     again = [o.extents.max() for o in load_shapenet(root, ["phone"], params=FAST, cache_dir=tmp_cache)]
     assert again == sizes  # the same folder loads the same objects
+    # Evaluation skips the models a collection took: --first-instance 1 with 2 models each.
+    later = load_shapenet(root, ["phone"], params=FAST, cache_dir=tmp_cache, limit_per_category=2, skip_per_category=1)
+    assert [o.name for o in later] == ["phone_m1", "phone_m2"]
+    with pytest.raises(ObjectError, match=r"has \{'phone': 4\} models .* none past the first 4"):
+        load_shapenet(root, ["phone"], params=FAST, cache_dir=tmp_cache, skip_per_category=4)
 
 
 def _box_normals(points, centre, half):

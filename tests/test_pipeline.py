@@ -45,6 +45,10 @@ def test_toy_pipeline_runs_every_stage_and_resumes(tmp_path):
                                                                      ("preafford", "edge", "custom")}
     saved = json.loads((tmp_path / "evaluate" / "results.json").read_text())
     assert [r["successes"] for r in saved] == [r["successes"] for r in rows]
+    # Both methods met the same 8 phones (instances 10, 11: not the collections' 0, 1); the paired
+    # rates count the episodes valid for both.
+    assert len({r["paired_valid"] for r in rows}) == 1 and all(r["paired_valid"] <= r["valid"] for r in rows)
+    assert all(r["first_instance"] == 10 for r in rows)
     assert "| preafford |" in (tmp_path / "evaluate" / "tables.md").read_text()
     relay_n = len(open_dataset(tmp_path / "relay"))
     assert relay_n == len(open_dataset(tmp_path / "push_data"))  # one relay row per push record
@@ -52,6 +56,16 @@ def test_toy_pipeline_runs_every_stage_and_resumes(tmp_path):
     before = {s: len(open_dataset(tmp_path / s)) for s in ("grasp_data", "push_data", "relay")}
     pipeline.run(dataclasses.replace(cfg, stages=("grasp_data", "push_data", "relay")), log=log.append)
     assert before == {s: len(open_dataset(tmp_path / s)) for s in before}
+
+
+def test_an_evaluation_on_the_collected_instances_is_refused_before_any_stage(tmp_path):
+    cfg = _toy(tmp_path)
+    cfg = dataclasses.replace(cfg, evaluate=dataclasses.replace(cfg.evaluate, first_instance=1))
+    with pytest.raises(pipeline.PreAffordError, match=r"instances 1 \.\. 2 overlap the grasp_data stage's 0 \.\. 1.*"
+                                                      r"--evaluate.first-instance 2"):
+        pipeline.run(cfg)
+    assert not any(tmp_path.iterdir())  # nothing collected
+    pipeline.check(dataclasses.replace(cfg, evaluate=dataclasses.replace(cfg.evaluate, first_instance=2)).resolved())
 
 
 def test_linking_folders_come_from_out(tmp_path):

@@ -104,8 +104,11 @@ def default_synset_map() -> dict[str, str]:
 
 
 def shapenet_models(root, categories: list[str] | None = None, synset_map: dict[str, str] | None = None,
-                    limit_per_category: int | None = None) -> list[tuple[str, str, pathlib.Path]]:
-    """(category, model id, path) of every model under `root` that maps to a wanted category.
+                    limit_per_category: int | None = None,
+                    skip_per_category: int = 0) -> list[tuple[str, str, pathlib.Path]]:
+    """(category, model id, path) of every model under `root` that maps to a wanted category:
+    per category, in model-id order, the first `skip_per_category` are passed over and at most
+    `limit_per_category` follow.
 
     Expects `<root>/<synset>/<model_id>/models/model_normalized.obj`. A root that does not
     exist, or holds no model of a mapped synset in that layout, is an ObjectError that says
@@ -119,6 +122,7 @@ def shapenet_models(root, categories: list[str] | None = None, synset_map: dict[
         get_category(c)
     found = []
     counts: dict[str, int] = {}
+    seen: dict[str, int] = {}
     for synset in sorted(p.name for p in root.iterdir() if p.is_dir()):
         category = synset_map.get(synset)
         if category is None or (categories and category not in categories):
@@ -127,10 +131,16 @@ def shapenet_models(root, categories: list[str] | None = None, synset_map: dict[
             mesh_path = model_dir / SHAPENET_MODEL
             if not mesh_path.exists():
                 continue
+            seen[category] = seen.get(category, 0) + 1
+            if seen[category] <= skip_per_category:
+                continue
             if limit_per_category is not None and counts.get(category, 0) >= limit_per_category:
                 break
             counts[category] = counts.get(category, 0) + 1
             found.append((category, model_dir.name, mesh_path))
+    if not found and seen:
+        raise ObjectError(f"ShapeNet root {root} has {dict(sorted(seen.items()))} models of the wanted categories, "
+                          f"none past the first {skip_per_category} of each (skipped)")
     if not found:
         present = sorted(p.name for p in root.iterdir())[:10]
         wanted = sorted(s for s, c in synset_map.items() if not categories or c in categories)
@@ -142,8 +152,10 @@ def shapenet_models(root, categories: list[str] | None = None, synset_map: dict[
 
 def load_shapenet(root, categories: list[str] | None = None, *, synset_map: dict[str, str] | None = None,
                   limit_per_category: int | None = None, params: DecompositionParams = DecompositionParams(),
-                  cache_dir=None) -> list[ObjectAsset]:
-    """ObjectAssets for the ShapeNetCore.v2 models under `root` (ShapeNet is y-up)."""
+                  cache_dir=None, skip_per_category: int = 0) -> list[ObjectAsset]:
+    """ObjectAssets for the ShapeNetCore.v2 models under `root` (ShapeNet is y-up); which ones:
+    `shapenet_models`."""
     return [load_mesh_object(path, category, name=f"{category}_{model_id}", up_axis="y", params=params,
                              cache_dir=cache_dir)
-            for category, model_id, path in shapenet_models(root, categories, synset_map, limit_per_category)]
+            for category, model_id, path in shapenet_models(root, categories, synset_map, limit_per_category,
+                                                            skip_per_category)]
