@@ -33,6 +33,7 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from mjx_preafford import checkpoint, samples
 from mjx_preafford.cache import LRUCache
@@ -324,13 +325,18 @@ def train(cfg: TrainRunConfig) -> dict:
         last_val = evaluate()
     meta = {"task": cfg.task, "train_config": json.loads(json.dumps(dataclasses.asdict(cfg), default=str)),
             "optimiser": dataclasses.asdict(tcfg), "data": key["data"], "relay": key["relay"],
-            "held_out_objects": held, "trained_objects": sorted({o.name for o in rec.objects} - set(held)),
+            "held_out_objects": held, "trained_objects": trained_objects(rec, train_idx),
             "masked": masked, "val": last_val}
     final = checkpoint.save_module(out / "final", params, net, step=step, meta=meta)
     print(f"step {step}: masked {masked['invalid_cloud']} (no object in cloud) + {masked['far_contact']} (contact > "
           f"{cfg.contact_tolerance} m off the cloud) of {masked['samples']} samples; validation {last_val}; -> {final}")
     return dict(params=params, opt_state=opt_state, step=step, net_config=net, final=final, val=last_val,
                 history=history, masked=masked)
+
+
+def trained_objects(rec, train_idx) -> list[str]:
+    """Names of the objects with records among the training indices (evaluation refuses them)."""
+    return sorted({rec.objects[i].name for i in np.unique(rec.columns["object"][train_idx])})
 
 
 def _progress(cfg: TrainRunConfig, step: int):

@@ -71,7 +71,7 @@ def test_smoke_training_lowers_the_loss_and_saves_the_trained_module(data, tmp_p
     assert res["masked"] == {"samples": 480, "invalid_cloud": 0, "far_contact": 60}
     net, params, meta = checkpoint.load_module(res["final"])
     assert net == ModuleNetConfig.smoke("grasp") and meta["step"] == 60 and meta["task"] == "grasp"
-    assert meta["held_out_objects"] == ["phone_001"] and meta["trained_objects"] == ["phone_000"]
+    assert meta["held_out_objects"] == ["phone_001"] and meta["trained_objects"] == ["phone_000", "phone_002"]
     _assert_trees_close(params, res["params"], atol=0)
 
 
