@@ -207,7 +207,10 @@ def split_by_object(rec: Records, val_fraction: float, seed: int = 0) -> tuple[n
     """Held-out object instances: -> (train record indices, validation indices, held-out names).
 
     Per category, round(val_fraction x instances) instances (at least 1, at most all but one)
-    go to validation when the category has 2 or more; the choice depends on `seed` only.
+    go to validation when the category has 2 or more; the choice depends on `seed` only. The
+    validation indices come in a seeded random order: records are stored batch by batch (one
+    signature group, few cells each), so a validation capped at its first batches
+    (--val-batches) would otherwise see only the first groups collected.
     """
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5EED]))
     held = []
@@ -216,7 +219,7 @@ def split_by_object(rec: Records, val_fraction: float, seed: int = 0) -> tuple[n
         k = 0 if len(ids) < 2 or val_fraction == 0 else min(len(ids) - 1, max(1, round(val_fraction * len(ids))))
         held += rng.permutation(ids)[:k].tolist()
     is_val = np.isin(rec.columns["object"][rec.usable], held)
-    return rec.usable[~is_val], rec.usable[is_val], [rec.objects[i].name for i in sorted(held)]
+    return rec.usable[~is_val], rng.permutation(rec.usable[is_val]), [rec.objects[i].name for i in sorted(held)]
 
 
 class Sampler:

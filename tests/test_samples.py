@@ -149,6 +149,8 @@ def test_split_holds_out_whole_objects(grasp):
     np.testing.assert_array_equal(np.sort(np.concatenate([train, val])), rec.usable)
     again = samples.split_by_object(rec, 0.2, 0)
     np.testing.assert_array_equal(again[1], val)
+    # Shuffled (seeded): a validation capped at its first batches is not the first records stored.
+    assert len(val) >= 4 and not (np.diff(val) > 0).all()
     assert len(samples.split_by_object(rec, 0.0, 0)[1]) == 0
 
 
