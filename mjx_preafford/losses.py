@@ -134,11 +134,15 @@ def kl_divergence(mu: jax.Array, logvar: jax.Array) -> jax.Array:
     return 0.5 * jnp.sum(mu * mu + jnp.exp(logvar) - 1.0 - logvar, axis=-1)
 
 
-def affordance_target(critic_scores: jax.Array) -> jax.Array:
-    """Eq. 10 target: mean critic score over proposals, stop-gradient.
+def affordance_target(critic_scores: jax.Array, topk: int = 0) -> jax.Array:
+    """Eq. 10 target: mean critic score over proposals, stop-gradient; ``topk > 0``: over the
+    ``topk`` best only (the authors' released training code's ``--topk``: a point is as good
+    as its good proposals, not dragged down by a multimodal cVAE's poor ones).
 
     ``critic_scores (B, n)`` -> ``(B,)``.
     """
+    if topk:
+        critic_scores = jax.lax.top_k(critic_scores, topk)[0]
     return jax.lax.stop_gradient(jnp.mean(critic_scores, axis=-1))
 
 
@@ -173,12 +177,15 @@ class TrainConfig:
       learning_rate, weight_decay: Adam with L2 weight decay added to the
         gradient, as ``torch.optim.Adam(weight_decay=...)`` in the original.
       n_affordance_samples: proposals per contact point for the eq. 10 target.
+      affordance_topk: 0 = the target is the mean critic score of all of them
+        (eq. 10); k in 1 .. n_affordance_samples = the mean of the k best.
       terms: which of ``("critic", "proposal", "affordance")`` are trained.
     """
 
     learning_rate: float = 1e-3
     weight_decay: float = 1e-5
     n_affordance_samples: int = 100
+    affordance_topk: int = 0
     weights: LossWeights = dataclasses.field(default_factory=LossWeights)
     terms: tuple[str, ...] = TERMS
 
@@ -186,6 +193,9 @@ class TrainConfig:
         bad = set(self.terms) - set(TERMS)
         if bad or not self.terms:
             raise ValueError(f"terms must be a non-empty subset of {TERMS}, got {self.terms}")
+        if not 0 <= self.affordance_topk <= self.n_affordance_samples:
+            raise ValueError(f"affordance_topk must lie in 0 .. n_affordance_samples ({self.n_affordance_samples}), "
+                             f"got {self.affordance_topk}")
 
     @classmethod
     def smoke(cls, **kw) -> "TrainConfig":
@@ -266,7 +276,7 @@ def make_loss_fn(config: ModuleNetConfig, train: TrainConfig = TrainConfig()) ->
                 acts = apply(params, ModuleNets.sample, sg(f_s), p, k_aff, n)  # (B, n, A)
                 scores = apply(params, ModuleNets.critic_score,
                                sg(f_s)[:, None, :].repeat(n, 1), p[:, None].repeat(n, 1), acts)
-                tgt = affordance_target(scores)
+                tgt = affordance_target(scores, train.affordance_topk)
             pred = apply(params, ModuleNets.affordance, f_s, p)
             metrics["affordance"] = affordance_loss(pred, tgt, sw)
             total = total + w.affordance * metrics["affordance"]

@@ -74,6 +74,10 @@ class TrainRunConfig:
     """Same seed, same initial parameters, batches and keys."""
     learning_rate: float = 1e-3
     """Adam step size."""
+    affordance_topk: int = 0
+    """Affordance target: 0 = mean critic score over all proposals at the point (eq. 10);
+    k > 0 = over the k best of them (the authors' code's --topk; at most the 100 proposals
+    drawn, 8 with --smoke-sized-nets)."""
     contact_tolerance: float = 0.02
     """m: samples whose contact point is farther from every object point are masked out."""
     val_fraction: float = 0.2
@@ -100,6 +104,10 @@ class TrainRunConfig:
                     split_seed=0)
         if not self.learning_rate > 0:
             raise PreAffordError(f"--learning-rate must be > 0, got {self.learning_rate}")
+        n = (TrainConfig.smoke() if self.smoke_sized_nets else TrainConfig()).n_affordance_samples
+        if not 0 <= self.affordance_topk <= n:
+            raise PreAffordError(f"--affordance-topk must lie in 0 .. {n} (the proposals drawn per point), "
+                                 f"got {self.affordance_topk}")
         if self.task == "grasp" and self.relay is not None:
             raise PreAffordError("--relay is only for --task pregrasp")
         if self.task == "pregrasp" and self.relay is None:
@@ -115,9 +123,10 @@ class TrainRunConfig:
 
     def nets(self) -> tuple[ModuleNetConfig, TrainConfig]:
         action = samples.KINDS[self.task]
+        opt = dict(learning_rate=self.learning_rate, affordance_topk=self.affordance_topk)
         if self.smoke_sized_nets:
-            return ModuleNetConfig.smoke(action), TrainConfig.smoke(learning_rate=self.learning_rate)
-        return ModuleNetConfig(action=action), TrainConfig(learning_rate=self.learning_rate)
+            return ModuleNetConfig.smoke(action), TrainConfig.smoke(**opt)
+        return ModuleNetConfig(action=action), TrainConfig(**opt)
 
 
 PRESETS = {

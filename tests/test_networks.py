@@ -213,6 +213,10 @@ def test_kl_and_affordance_target_values():
                                [0.5 + 0.5 * (1.0 - math.log(2.0)), 0.0], rtol=1e-6)
     scores = jnp.array([[0.2, 0.4, 0.9], [1.0, 0.0, 0.5]])
     np.testing.assert_allclose(L.affordance_target(scores), [0.5, 0.5], rtol=1e-6)
+    np.testing.assert_allclose(L.affordance_target(scores, topk=2), [0.65, 0.75], rtol=1e-6)  # best two
+    np.testing.assert_allclose(L.affordance_target(scores, topk=3), [0.5, 0.5], rtol=1e-6)
+    with pytest.raises(ValueError, match="affordance_topk must lie in 0 .. n_affordance_samples"):
+        L.TrainConfig(n_affordance_samples=8, affordance_topk=9)
     g = jax.grad(lambda s: L.affordance_loss(jnp.array([0.1, 0.8]), L.affordance_target(s)))(scores)
     np.testing.assert_array_equal(g, 0.0)  # the target is stop-gradient
     np.testing.assert_allclose(L.affordance_loss(jnp.array([0.1, 0.8]), jnp.array([0.5, 0.5])), 0.35)
