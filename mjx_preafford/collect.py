@@ -17,9 +17,15 @@ needs, and commits them to a resumable zarr dataset (`dataset`).
 
 Determinism: batch b uses the key fold_in(key(seed), b) and host choices seeded by (seed, b);
 the quotas that steer them are part of each commit, so a resumed run continues exactly where
-an uninterrupted one would be. On another number of devices (or processes) the records are the same
-episodes with the same labels; states after gripper contact then agree to physical tolerance only
-(XLA rounds differently once the batch is split, and contact dynamics amplify it).
+an uninterrupted one would be. On another number of devices (or processes) a batch holds the same
+episodes (objects, placements, actions, cameras); states after gripper contact agree to physical
+tolerance only (XLA rounds differently once the batch is split, and contact dynamics amplify it),
+so a label at its threshold can flip, and as the quotas steer the later batches the two datasets
+part from there. tests/test_collect.py finds the records of 1 and 4 (fake CPU) devices equal.
+
+A record re-runs exactly from its placed pose (`placed_pos`, `placed_quat`) and its sampled action
+(`action_sampled`, the world-frame action before the object settled); `action` is that action
+carried along with the settling object, the one the primitive executed.
 """
 
 from __future__ import annotations
@@ -57,7 +63,8 @@ def columns(cfg: CollectConfig) -> dict:
         "placed_pos": Column("float32", (3,)), "placed_quat": Column("float32", (4,)),
         "pos_before": Column("float32", (3,)), "quat_before": Column("float32", (4,)),
         "pos_after": Column("float32", (3,)), "quat_after": Column("float32", (4,)),
-        "action": Column("float32", (a,)), "rotation": Column("float32"), "fell": Column("bool"),
+        "action": Column("float32", (a,)), "action_sampled": Column("float32", (a,)),
+        "rotation": Column("float32"), "fell": Column("bool"),
         "unsafe": Column("bool"), "camera_rotation": Column("float32", (3, 3)), "camera_position": Column("float32", (3,)),
     }
     if cfg.task == "grasp":
@@ -259,6 +266,7 @@ def run_batch(group: Group, cfg: CollectConfig, key: jax.Array, scene_ids: np.nd
            "placed_quat": np.asarray(ep.object_quat), "pos_before": np.asarray(out.object_pos_before),
            "quat_before": np.asarray(out.object_quat_before), "pos_after": np.asarray(out.object_pos_after),
            "quat_after": np.asarray(out.object_quat_after), "action": np.asarray(out.action),
+           "action_sampled": np.asarray(ep.action),
            "rotation": np.asarray(out.rotation), "fell": np.asarray(out.fell), "unsafe": np.asarray(out.unsafe),
            "invalid": np.asarray(out.invalid), "camera_rotation": np.asarray(cams.rotation),
            "camera_position": np.asarray(cams.position)}

@@ -67,7 +67,8 @@ def make_records(cfg: CollectConfig, n: int, *, seed: int = 0, off_object=(), lo
             action = np.concatenate([contact, rng.uniform(-0.2, 0.2, 2)])
         row = dict(batch=0, episode=i, scene=0, object=oid, category=0, feature=0, placed_pos=pos, placed_quat=quat,
                    pos_before=pos, quat_before=quat,  # "after" differs: a cloud of the wrong pose would show
-                   pos_after=pos + [0.05, 0.02, 0.0], quat_after=_yaw_quat(theta + 0.4), action=action, rotation=0.0,
+                   pos_after=pos + [0.05, 0.02, 0.0], quat_after=_yaw_quat(theta + 0.4), action=action,
+                   action_sampled=action, rotation=0.0,
                    fell=False, unsafe=False, camera_rotation=np.asarray(cam.rotation),
                    camera_position=np.asarray(cam.position))
         if cfg.task == "grasp":

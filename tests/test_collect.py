@@ -59,6 +59,22 @@ def test_grasp_collection_finishes_balanced(grasp_run):
     assert len(np.unique(rows)) == len(rows)  # no duplicates
 
 
+def test_the_executed_action_is_the_sampled_one_carried_with_the_settling_object(grasp_run):
+    """Records store the sampled action (placed pose) and the executed one (settled pose): the
+    contact point moves rigidly and the gripper turns with the object (scipy, hand-written)."""
+    from scipy.spatial.transform import Rotation
+
+    ds = open_dataset(grasp_run[0])
+    rot = lambda q: Rotation.from_quat(np.asarray(q, np.float64)[:, [1, 2, 3, 0]])  # noqa: E731 (wxyz)
+    rel = rot(ds["quat_before"]) * rot(ds["placed_quat"]).inv()
+    sampled, done = ds["action_sampled"].astype(np.float64), ds["action"].astype(np.float64)
+    point = rel.apply(sampled[:, :3] - ds["placed_pos"]) + ds["pos_before"]
+    np.testing.assert_allclose(done[:, :3], point, atol=2e-5)
+    turned = (rel * Rotation.from_euler("ZYX", sampled[:, 3:6])).as_matrix()
+    np.testing.assert_allclose(Rotation.from_euler("ZYX", done[:, 3:6]).as_matrix(), turned, atol=2e-4)
+    assert np.abs(ds["pos_before"] - ds["placed_pos"]).max() > 1e-4  # the objects did settle
+
+
 def test_resumed_run_equals_uninterrupted(grasp_run, tmp_path):
     out_full, _ = grasp_run
     part = tmp_path / "ds"
