@@ -307,6 +307,14 @@ def collect(cfg: CollectConfig) -> dict:
         raise PreAffordError(f"--batch {cfg.batch} is not divisible by the {where}; "
                              f"use a multiple of {n_dev}")
     categories = cfg.category_list()
+    cols = columns(cfg)
+    if distributed.is_main():  # another config in --out: said now, not after the objects are built
+        from mjx_preafford.dataset import check_resumable
+        try:
+            check_resumable(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed)
+        except PreAffordError as exc:
+            distributed.broadcast_json({"error": str(exc)})
+            raise
     objects = load_objects(cfg, categories)
     quotas = Quotas(cfg, categories)
     program_groups = signature_groups(cfg, objects)
@@ -315,7 +323,6 @@ def collect(cfg: CollectConfig) -> dict:
             "program_groups": [ids.tolist() for ids in program_groups],
             "scenes": list(cfg.scenes), "categories": list(categories), "features": list(FEATURES),
             "device": str(jax.devices()[0]), "devices": n_dev, "processes": jax.process_count()}
-    cols = columns(cfg)
     writer, state = None, None
     if distributed.is_main():  # only process 0 touches the dataset; the others get its state
         try:

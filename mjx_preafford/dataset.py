@@ -146,6 +146,27 @@ def _read_manifest(path: Path) -> dict:
     return manifest
 
 
+def _spec(config: dict, columns: dict[str, "Column"], seed: int) -> dict:
+    """What a resumed dataset must hold as it is (manifest keys -> values)."""
+    return {"config": _jsonable(config, "config"), "seed": int(seed),
+            "columns": {str(k): c.to_json() for k, c in columns.items()}}
+
+
+def _check_spec(path: Path, manifest: dict, spec: dict) -> None:
+    old = {k: manifest.get(k) for k in spec}
+    if diffs := _diff(old, spec):
+        raise DatasetError(f"{path} holds a dataset of another config; differing keys: " + "; ".join(diffs))
+
+
+def check_resumable(path, config: dict, columns: dict[str, "Column"], *, seed: int) -> None:
+    """The DatasetError a DatasetWriter would raise for a dataset at `path` of another config,
+    from its manifest alone: a caller checks this before slow setup (objects, compiles). A path
+    without a manifest passes (the writer decides on it)."""
+    path = Path(path)
+    if (path / MANIFEST).is_file():
+        _check_spec(path, _read_manifest(path), _spec(config, columns, seed))
+
+
 class DatasetWriter:
     """Creates the dataset at `path` or resumes the one there; appends batches of records.
 
@@ -164,11 +185,7 @@ class DatasetWriter:
             raise DatasetError("columns must be a non-empty dict of name -> Column")
         if bad := [k for k in self.columns if not k or "/" in k or k.startswith(".")]:
             raise DatasetError(f"column names {bad}: need non-empty names without '/' or a leading '.'")
-        spec = {
-            "config": _jsonable(config, "config"),
-            "seed": int(seed),
-            "columns": {k: c.to_json() for k, c in self.columns.items()},
-        }
+        spec = _spec(config, self.columns, seed)
         if self.path.exists() and not self.path.is_dir():
             raise DatasetError(f"{self.path} is a file, not a dataset folder")
         try:
@@ -176,7 +193,11 @@ class DatasetWriter:
         except OSError as exc:  # permission denied, a file on the way, read-only file system
             raise DatasetError(f"cannot create the dataset folder {self.path}: {exc.strerror or exc}") from exc
         fresh = not (self.path / MANIFEST).exists()
-        if fresh and any(p.name not in (LOCK, f"{MANIFEST}.tmp") for p in self.path.iterdir()):
+        try:
+            foreign = fresh and any(p.name not in (LOCK, f"{MANIFEST}.tmp") for p in self.path.iterdir())
+        except OSError as exc:  # a folder we may create but not list
+            raise DatasetError(f"cannot read the dataset folder {self.path}: {exc.strerror or exc}") from exc
+        if foreign:
             raise DatasetError(f"{self.path} exists but is not a dataset (no {MANIFEST}) and is not empty")
         self._lock()
         try:
@@ -190,10 +211,7 @@ class DatasetWriter:
                 }
             else:
                 self.manifest = _read_manifest(self.path)
-                old = {k: self.manifest.get(k) for k in spec}
-                if diffs := _diff(old, spec):
-                    raise DatasetError(f"{self.path} holds a dataset of another config; differing keys: "
-                                       + "; ".join(diffs))
+                _check_spec(self.path, self.manifest, spec)
             session = {"started": _now(), "committed": self.manifest["committed"], "versions": _versions()}
             self.manifest.setdefault("sessions", []).append(session)
             self._commit()  # manifest first: a kill before the arrays exist still leaves a dataset

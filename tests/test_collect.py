@@ -290,8 +290,10 @@ def test_pregrasp_collection_finishes(tmp_path, monkeypatch):
     assert np.isfinite(ds["object_displacement"]).all()
 
 
-def test_another_config_in_the_same_out_is_a_clear_error(grasp_run):
+def test_another_config_in_the_same_out_is_a_clear_error(grasp_run, monkeypatch):
     out, _ = grasp_run
+    # Said before any object is built (ShapeNet models would first take minutes of coacd).
+    monkeypatch.setattr("mjx_preafford.collect.load_objects", lambda *a: pytest.fail("objects were built"))
     with pytest.raises(PreAffordError, match="successes"):
         collect(dataclasses.replace(TINY, out=out, successes=5))
 

@@ -185,6 +185,18 @@ def test_other_config_names_the_keys(tmp_path):
     assert len(Dataset(tmp_path / "ds")) == 300  # the failed opens changed nothing
 
 
+def test_check_resumable_reads_only_the_manifest(tmp_path):
+    from mjx_preafford.dataset import check_resumable
+
+    write(tmp_path / "ds", [0]).close()
+    check_resumable(tmp_path / "ds", CONFIG, COLUMNS, seed=7)
+    check_resumable(tmp_path / "none", CONFIG, COLUMNS, seed=7)  # nothing there yet: the writer decides
+    with pytest.raises(DatasetError, match=r"another config; differing keys: config.cells: old 4, new 5"):
+        check_resumable(tmp_path / "ds", {**CONFIG, "cells": 5}, COLUMNS, seed=7)
+    with pytest.raises(DatasetError, match="seed: old 7, new 8"):
+        check_resumable(tmp_path / "ds", CONFIG, COLUMNS, seed=8)
+
+
 def test_batch_index_must_be_next(tmp_path):
     with write(tmp_path / "ds", []) as w:
         with pytest.raises(DatasetError, match="batch 1 .* expects batch 0"):

@@ -207,6 +207,18 @@ def test_empty_and_non_finite_meshes_are_clear_errors(tmp_cache):
         decompose(v, trimesh.creation.box().faces, cache_dir=tmp_cache, what="bad.obj")
 
 
+def test_a_decomposition_without_any_solid_hull_is_a_clear_error(tmp_path, monkeypatch):
+    """coacd can return only degenerate pieces (< 4 vertices): an ObjectError naming the mesh,
+    not numpy's "need at least one array to concatenate"; nothing is cached."""
+    import coacd
+
+    monkeypatch.setattr(coacd, "run_coacd", lambda *a, **k: [(np.eye(3), np.array([[0, 1, 2]]))])
+    box = trimesh.creation.box()
+    with pytest.raises(ObjectError, match="decomposition of sliver.obj gave no hull of 4 or more vertices"):
+        decompose(box.vertices, box.faces, FAST, tmp_path, what="sliver.obj")
+    assert not list(tmp_path.glob("*.npz"))
+
+
 def test_unknown_category_is_a_clear_error(tmp_path):
     with pytest.raises(ObjectError, match="unknown object category 'spoon'; known: phone"):
         make_object("spoon", 0)

@@ -18,6 +18,7 @@ import tempfile
 import numpy as np
 
 from mjx_preafford.cache import cache_root
+from mjx_preafford.errors import ObjectError
 from mjx_preafford.objects.record import validate_mesh
 
 
@@ -89,6 +90,9 @@ def decompose(vertices, faces, params: DecompositionParams = DecompositionParams
                              max_ch_vertex=params.max_hull_vertices, resolution=params.resolution,
                              preprocess_resolution=params.preprocess_resolution, seed=params.seed)
     hulls = [cap_vertices(np.asarray(hv, dtype=np.float64), params.max_hull_vertices) for hv, _ in result if len(hv) >= 4]
+    if not hulls:  # a degenerate (flat, sliver) mesh: nothing to collide with, and nothing to cache
+        raise ObjectError(f"convex decomposition of {what} gave no hull of 4 or more vertices "
+                          f"(a flat or degenerate mesh?)")
     folder.mkdir(parents=True, exist_ok=True)
     # Write to a temporary file and rename, so a killed process never leaves a torn cache entry.
     with tempfile.NamedTemporaryFile(dir=folder, suffix=".npz", delete=False) as tmp:
