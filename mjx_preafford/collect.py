@@ -332,8 +332,8 @@ def collect(cfg: CollectConfig) -> dict:
                 raise PreAffordError(f"{cfg.out} holds records of other objects than this version builds from the "
                                      "same config; resuming would mix them: " + "; ".join(changed))
             state = {"counts": writer.counts or quotas.empty(), "next_batch": writer.next_batch}
-        except PreAffordError as exc:
-            state = {"error": str(exc)}
+        except Exception as exc:  # any failure: the other processes are told, not left waiting
+            state = {"error": str(exc) if isinstance(exc, PreAffordError) else f"{type(exc).__name__}: {exc}"}
             distributed.broadcast_json(state)
             raise
     state = distributed.broadcast_json(state)
