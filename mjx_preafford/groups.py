@@ -74,7 +74,8 @@ class Groups:
     def objects_of(self, g: int, category: str) -> np.ndarray:
         """Collection ids (n,) of the category's objects in group g (empty where it has none)."""
         grp = self.groups[g]
-        return grp.ids[grp.mix.first.objects_of[category]]
+        local = grp.mix.first.objects_of.get(category)  # a group's worlds name only its own categories
+        return grp.ids[local] if local is not None else np.zeros(0, grp.ids.dtype)
 
     def shares(self, cells: list[tuple[str, str]]) -> np.ndarray:
         """(G, n_cells): the share of each cell's category's objects that group g holds."""
