@@ -9,7 +9,7 @@ ONE definition, :class:`ModuleNets`, serves both modules; the static
 * ``"grasp"`` (module 2): action ``M`` = gripper orientation in the 6-D
   rotation representation of Zhou et al. (CVPR 2019), as in the original code:
   ``M = concat(R[:, 0], R[:, 1])`` (the first two columns of the rotation
-  matrix ``R``, world frame), 6-d.  Arbitrary 6-vectors are mapped to a
+  matrix ``R`` in the cloud frame, ``frames.grasp_to_cloud``), 6-d.  Arbitrary 6-vectors are mapped to a
   rotation by Gram-Schmidt (:func:`rotation_6d_to_matrix`).  We chose 6-D over
   the paper's Euler angles because it is continuous (no gimbal lock / wrap
   around), which matters for regression by the cVAE decoder and for the
