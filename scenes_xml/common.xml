@@ -22,7 +22,7 @@
     1 = environment (table, wall, slope, slot)    contype 1, conaffinity 0
     2 = object                                    contype 2, conaffinity 1|4|8 = 13
     4 = gripper fingers                           contype 4, conaffinity 1
-        gripper palm                              contype 4, conaffinity 0 (touches the object only)
+        gripper palm                              contype 4, conaffinity 1 (object and scenery)
     8 = floor                                     contype 8, conaffinity 0 (touches the object only)
   The environment never collides with itself, the gripper never with the floor.
 -->

@@ -66,9 +66,10 @@
       <joint name="gripper_roll" class="gripper_hinge" axis="1 0 0"/>
       <inertial pos="0 0 0.085" mass="0.35" diaginertia="4e-4 2e-4 4e-4"/>
       <site name="tcp" pos="0 0 0" size="0.004" rgba="1 0.2 0.2 1" group="3"/>
-      <!-- The palm touches the object only (conaffinity 0): it never reaches the table before
-           the fingertips do, and the filter saves contact slots. -->
-      <geom name="palm" pos="0 0 0.085" size="0.03 0.05 0.02" conaffinity="0"/>
+      <!-- The palm (contype 4) touches the object and, being wider than the pads, the scenery
+           too (conaffinity 1): lowered beside a wall or tilted toward the table it would
+           otherwise pass through them where the pads do not. -->
+      <geom name="palm" pos="0 0 0.085" size="0.03 0.05 0.02" conaffinity="1"/>
       <body name="finger_left" gravcomp="1">
         <joint name="finger_left" class="gripper_finger" axis="0 1 0"/>
         <inertial pos="0 0.006 0.0275" mass="0.04" diaginertia="2e-5 2e-5 3e-6"/>

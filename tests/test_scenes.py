@@ -218,6 +218,24 @@ def test_gripper_driven_into_the_wall_touches_it_and_stays_stable():
     assert np.abs(d.qvel[idx.gripper_dof]).max() < 1e-2
 
 
+def test_the_palm_lands_on_the_wall_top_it_overhangs():
+    """The palm (60 mm long in x) overhangs the pads (20 mm): lowered beside the wall with the
+    pads 2 mm clear of its face, the palm sits on the wall top (z 0.95) in MuJoCo C, TCP
+    0.065 m below the palm's underside (hand-computed), instead of passing through the wall."""
+    m = build_model("wall", make_object("phone", 0), object_pos=(0.2, 0.0))
+    idx = ModelIndex.from_model(m, "wall")
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    d.ctrl[idx.gripper_act] = [-0.288, 0.0, 1.10, 0.0, 0.0, 0.0]
+    per_second = round(1.0 / m.opt.timestep)
+    mujoco.mj_step(m, d, 2 * per_second)
+    d.ctrl[idx.gripper_act[2]] = 0.80  # down to 5 cm above the table
+    mujoco.mj_step(m, d, 3 * per_second)
+    z = d.qpos[idx.gripper_qpos[2]]
+    assert np.isfinite(d.qpos).all()
+    assert 0.95 - 0.065 - 0.003 < z < 0.95 - 0.065 + 0.003, z
+
+
 def test_unknown_scene_is_a_clear_error():
     with pytest.raises(SceneError, match="unknown scene 'ramp'"):
         scene_path("ramp")
