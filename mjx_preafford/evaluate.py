@@ -14,7 +14,9 @@ camera, then runs one METHOD:
   center_point      as preafford, but the push contact is the object's centre point.
 
 Table II: grasp success rate of each method per scene, for seen (training) and unseen (test)
-hard categories. Table IV (compatibility): the pre-grasp module in front of another grasp
+hard categories; the objects are instances from --first-instance on (10: past a default
+collection's), and any a module's checkpoint lists as trained on is an error, so "seen" means
+seen categories, unseen shapes. Table IV (compatibility): the pre-grasp module in front of another grasp
 method, a geometric grasp sampler that knows nothing of the networks (actions.sample_grasp on
 the object's surface, as in data collection: rim pinches of flat objects where one is clear of
 the scenery), with and without pre-grasping.
@@ -234,6 +236,9 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     table (fell) or out of view (lost) is a failure, pushed no further, its grasp not counted;
     physics that goes unsound after that no longer voids the episode. A push or grasp that starts
     with the gripper touching something is executed (the policy chose it), not voided."""
+    if not (cfg.points and cfg.resolution):  # 0 = "the modules' own": sweep fills them in (cloud_settings)
+        raise PreAffordError(f"run_episodes needs the cloud size: points {cfg.points}, resolution {cfg.resolution} "
+                             "(0 means the modules' own, resolved by evaluate.cloud_settings)")
     world.batch_sharding(len(ids))  # a batch the devices do not divide fails here, before any compile
     (net_g, params_g), (net_p, params_p) = nets
     k_place, k_cam, k_loop = jax.random.split(key, 3)

@@ -200,6 +200,9 @@ def test_clouds_follow_what_the_modules_were_trained_on(tmp_path):
     assert evaluate.cloud_settings(dataclasses.replace(cfg, points=300), metas).points == 300
     got = evaluate.cloud_settings(evaluate.EvalConfig(random_init=True), {})
     assert (got.points, got.resolution) == (8192, 448)
+    with pytest.raises(evaluate.PreAffordError, match="run_episodes needs the cloud size: points 0"):
+        evaluate.run_episodes(None, None, evaluate.EvalConfig(random_init=True), "preafford", "module",
+                              jax.random.key(0), np.zeros(8, np.int32))
 
 
 def test_tables_format():
