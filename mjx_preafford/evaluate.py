@@ -236,10 +236,10 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     table (fell) or out of view (lost) is a failure, pushed no further, its grasp not counted;
     physics that goes unsound after that no longer voids the episode. A push or grasp that starts
     with the gripper touching something is executed (the policy chose it), not voided."""
+    world.batch_sharding(len(ids))  # a batch the devices do not divide fails here, before any compile
     if not (cfg.points and cfg.resolution):  # 0 = "the modules' own": sweep fills them in (cloud_settings)
         raise PreAffordError(f"run_episodes needs the cloud size: points {cfg.points}, resolution {cfg.resolution} "
                              "(0 means the modules' own, resolved by evaluate.cloud_settings)")
-    world.batch_sharding(len(ids))  # a batch the devices do not divide fails here, before any compile
     (net_g, params_g), (net_p, params_p) = nets
     k_place, k_cam, k_loop = jax.random.split(key, 3)
     ep, _ = world.sample(k_place, jnp.asarray(ids))

@@ -184,7 +184,7 @@ def test_objects_a_module_was_trained_on_are_an_error_before_any_compile(tmp_pat
                                   load_objects(CollectConfig(categories=("phone",), instances=2), ("phone",)))
 
 
-def test_clouds_follow_what_the_modules_were_trained_on(tmp_path):
+def test_clouds_follow_what_the_modules_were_trained_on(setup, tmp_path):
     """--points / --resolution 0 take the modules' training settings; modules trained on other
     clouds need them given; given ones win; --random-init falls back to 8192 points at 448 px."""
     clouds = lambda points, res: {"train_config": {"points": points, "resolution": res}}  # noqa: E731
@@ -201,7 +201,7 @@ def test_clouds_follow_what_the_modules_were_trained_on(tmp_path):
     got = evaluate.cloud_settings(evaluate.EvalConfig(random_init=True), {})
     assert (got.points, got.resolution) == (8192, 448)
     with pytest.raises(evaluate.PreAffordError, match="run_episodes needs the cloud size: points 0"):
-        evaluate.run_episodes(None, None, evaluate.EvalConfig(random_init=True), "preafford", "module",
+        evaluate.run_episodes(setup[0], None, evaluate.EvalConfig(random_init=True), "preafford", "module",
                               jax.random.key(0), np.zeros(8, np.int32))
 
 
