@@ -348,10 +348,11 @@ class DatasetWriter:
                     self._sync_rows(arr, lo, hi)
             self._commit(committed=hi, next_batch=int(batch_index) + 1, counts=counts)
         except BaseException as exc:  # disk full, Ctrl-C: drop the torn rows now (a resume would too)...
-            if n and self._committed_on_disk() == hi:
+            disk = self._manifest_on_disk()
+            if n and disk is not None and int(disk.get("committed", -1)) == hi:
                 # ...unless the manifest committing them already replaced the old one (an interrupt
                 # or a failed folder fsync after os.replace): the rows are records now, keep them.
-                self.manifest = _read_manifest(self.path)
+                self.manifest = disk
             else:
                 with contextlib.suppress(Exception):
                     for name, arr in self._arrays.items():
@@ -360,10 +361,10 @@ class DatasetWriter:
                 raise DatasetError(f"cannot write records to {self.path / RECORDS}: {exc}") from exc
             raise
 
-    def _committed_on_disk(self) -> int | None:
-        """The record count of the manifest file now on disk (None if unreadable)."""
+    def _manifest_on_disk(self) -> dict | None:
+        """The manifest file now on disk (None if unreadable)."""
         try:
-            return int(_read_manifest(self.path)["committed"])
+            return _read_manifest(self.path)
         except Exception:
             return None
 
