@@ -51,7 +51,7 @@ def check_ids(ids, count: int, what: str) -> None:
 
 def load_objects(cfg: CollectConfig, categories: tuple[str, ...]) -> list[ObjectAsset]:
     """Procedural instances, or the user's ShapeNet models of these categories."""
-    first = getattr(cfg, "first_instance", 0)
+    first = cfg.first_instance
     if cfg.shapenet_root is not None:
         objs = load_shapenet(cfg.shapenet_root, list(categories), limit_per_category=cfg.shapenet_limit,
                              skip_per_category=first)
