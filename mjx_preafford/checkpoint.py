@@ -235,6 +235,13 @@ def load_module_meta(path) -> dict:
     return _read_json(path / MODULE_JSON, MODULE_FORMAT, "module checkpoint")["meta"]
 
 
+def trained_cloud(meta: dict) -> tuple[int, int]:
+    """(points, resolution) of the clouds a module was trained on, from its meta; train.py's
+    defaults (8192 points, 448 px) where the meta has none (e.g. {} for untrained networks)."""
+    trained = meta.get("train_config", {})
+    return int(trained.get("points", 8192)), int(trained.get("resolution", 448))
+
+
 def load_module_opt_state(path, like):
     """The optimiser state saved with a module (`like`: a tree of the same structure)."""
     path = Path(path)

@@ -164,9 +164,9 @@ def module_metas(cfg: EvalConfig) -> dict[str, dict]:
 def cloud_settings(cfg: EvalConfig, metas: dict[str, dict]) -> EvalConfig:
     """cfg with --points / --resolution 0 replaced by what the modules were trained with
     (8192 / 448 with --random-init); modules trained on other clouds need them set."""
-    trained = {name: (int(m.get("train_config", {}).get("points", 8192)),
-                      int(m.get("train_config", {}).get("resolution", 448))) for name, m in metas.items()}
-    points, resolution = next(iter(trained.values()), (8192, 448))
+    from mjx_preafford.checkpoint import trained_cloud
+    trained = {name: trained_cloud(m) for name, m in metas.items()}
+    points, resolution = next(iter(trained.values()), trained_cloud({}))
     for i, (flag, own) in enumerate((("points", cfg.points), ("resolution", cfg.resolution))):
         if not own and len({v[i] for v in trained.values()}) > 1:
             raise PreAffordError(f"the modules were trained on clouds of other --{flag} "

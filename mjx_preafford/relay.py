@@ -138,14 +138,13 @@ def score_pair(params, object_bank, scene_bank, inputs, keys, *, net, pcfg, intr
 def relay(cfg: RelayRunConfig) -> dict:
     """Writes the relay dataset (module docstring). -> counts {records, valid, mean_target}."""
     from mjx_preafford import samples
-    from mjx_preafford.checkpoint import load_module
+    from mjx_preafford.checkpoint import load_module, trained_cloud
     cfg = cfg.validate()
     net, params, meta = load_module(cfg.grasp)
     if net.action != "grasp":
         raise PreAffordError(f"--grasp {cfg.grasp} holds a {net.action} module; the relay needs the grasp module")
-    trained = meta.get("train_config", {})
-    points = cfg.points or int(trained.get("points", 8192))
-    resolution = cfg.resolution or int(trained.get("resolution", 448))
+    trained_points, trained_resolution = trained_cloud(meta)
+    points, resolution = cfg.points or trained_points, cfg.resolution or trained_resolution
     rec = samples.load_records(cfg.pregrasp, task="pregrasp", need_targets=False)
     for col in ("pos_after", "quat_after", "object_displacement", "rotation", "fell", "unsafe"):
         if col not in rec.dataset:
