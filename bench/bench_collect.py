@@ -121,7 +121,7 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     # MuJoCo C on all cores, same kind of episodes (the edge scene's sampler).
     world = build_worlds(cfg, objects, cats)[cfg.scenes[0]]
     ids = np.random.default_rng(0).integers(0, len(world.objects), args.c_episodes).astype(np.int32)
-    ep, _ = world.sample(jax.random.key(0), jax.numpy.asarray(ids))
+    ep, *_ = world.sample(jax.random.key(0), jax.numpy.asarray(ids))
     ep = jax.tree_util.tree_map(np.asarray, ep)
     timing = {}
     c_outcomes(world.sim, world.models, ep, "grasp" if task == "grasp" else "push", timings=timing)

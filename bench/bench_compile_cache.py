@@ -32,7 +32,7 @@ from mjx_preafford.world import build_world, load_objects
 cats = ("phone",)
 cfg = CollectConfig(task="pregrasp", categories=cats, instances=2, scenes=("edge",), signature=1)
 world = build_world("edge", load_objects(cfg, cats), cfg, cats)
-ep, _ = world.sample(jax.random.key(0), jnp.zeros(int(sys.argv[1]), jnp.int32))
+ep, *_ = world.sample(jax.random.key(0), jnp.zeros(int(sys.argv[1]), jnp.int32))
 t = time.perf_counter()
 world.sim.push_program.lower(ep).compile()
 print("RESULT", json.dumps({"compile_s": time.perf_counter() - t, "process_s": time.perf_counter() - t0}))

@@ -49,7 +49,7 @@ def build(geoms: int, representation: str, instances: int, primitive: str, categ
 
 def episodes(world, batch: int, seed: int) -> Episodes:
     ids = np.random.default_rng(seed).integers(0, len(world.objects), batch).astype(np.int32)
-    ep, _ = world.sample(jax.random.key(seed), jnp.asarray(ids))
+    ep, *_ = world.sample(jax.random.key(seed), jnp.asarray(ids))
     return ep
 
 

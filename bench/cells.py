@@ -36,5 +36,5 @@ def cell_episodes(world, category: str, n: int, seed: int, index: int):
     so that every cell draws its own objects, poses and actions."""
     rng = np.random.default_rng([seed, index])
     ids = rng.choice(world.objects_of[category], n).astype(np.int32)
-    ep, _ = world.sample(jax.random.fold_in(jax.random.key(seed), index), jnp.asarray(ids))
+    ep, *_ = world.sample(jax.random.fold_in(jax.random.key(seed), index), jnp.asarray(ids))
     return jax.tree_util.tree_map(np.asarray, ep)

@@ -140,13 +140,14 @@ def boxes_in_world(boxes, pos, quat):
 def sample_grasp(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: jnp.ndarray,
                  quat: jnp.ndarray, boxes: jnp.ndarray | None = None, table_top: float = 0.75, *,
                  scenery: jnp.ndarray | None = None, thin_axis: jnp.ndarray | None = None,
-                 pinch: jnp.ndarray | float = 0.0) -> jnp.ndarray:
+                 pinch: jnp.ndarray | float = 0.0, with_mode: bool = False):
     """A grasp (6,) on an object with surface samples points/normals (M, 3), object frame,
     at pose (pos (3,), quat (4,)). boxes: (K, 10) its collision boxes (object frame), to prefer
     start poses where the open gripper is clear of the object and the scenery: its boxes
     scenery (E, 10) world frame, else the table-top plane at table_top (m).
     thin_axis: (3,) unit, object frame, the axis of a flat object's thickness; with it, a grasp
-    is a rim pinch with probability `pinch` (scalar in [0, 1]) where one is clear (module doc)."""
+    is a rim pinch with probability `pinch` (scalar in [0, 1]) where one is clear (module doc).
+    with_mode: also return whether the grasp is a rim pinch (bool scalar): -> (grasp, pinched)."""
     k_point, k_dir, k_open, k_mode, k_pinch = jax.random.split(key, 5)
     p, n = _world(points, normals, pos, quat)
     world_boxes = None if boxes is None else boxes_in_world(boxes, pos, quat)
@@ -169,10 +170,11 @@ def sample_grasp(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos:
     rot = jnp.where(jnp.any(ok) & (jnp.linalg.norm(normal) > 0), rots[pick], down)
     grasp = jnp.concatenate([p2, mat_to_euler_zyx(rot)])
     if thin_axis is None:
-        return grasp
+        return (grasp, jnp.array(False)) if with_mode else grasp
     pinch_grasp, found = _pinch(k_pinch, p, n, quat_to_mat(quat) @ thin_axis, world_boxes, table_top, scenery)
     use = (jax.random.uniform(k_mode) < pinch) & found
-    return jnp.where(use, pinch_grasp, grasp)
+    grasp = jnp.where(use, pinch_grasp, grasp)
+    return (grasp, use) if with_mode else grasp
 
 
 def _in_cone(approach, normal):
@@ -229,14 +231,15 @@ def _turn(u, angle):
 
 def sample_push(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: jnp.ndarray, quat: jnp.ndarray,
                 feature: jnp.ndarray, boxes: jnp.ndarray | None = None, table_top: float = 0.75,
-                candidates: int = 16, scenery: jnp.ndarray | None = None) -> jnp.ndarray:
+                candidates: int = 16, scenery: jnp.ndarray | None = None, with_mode: bool = False):
     """A push (5,) on an object at a pose; feature: index into FEATURE_DIRECTIONS (or -1: none).
     boxes: (K, 10) its collision boxes (object frame): then `candidates` pushes of the same mode
     (toward the feature or not) are drawn and the first whose start pose is clear of the object
     and the scenery (boxes (E, 10), world frame; None: the table-top plane) is kept (the first
     one if none is), so fewer episodes start in contact. The mode is drawn once, before the
     candidates: a push away from a wall that has no clear start stays in its mode, so the
-    share of pushes toward the feature keeps TOWARD_FEATURE."""
+    share of pushes toward the feature keeps TOWARD_FEATURE. with_mode: also return whether the
+    push goes toward the feature (bool scalar): -> (push, toward)."""
     k_mode, k_rest = jax.random.split(key)
     toward = (jax.random.uniform(k_mode) < TOWARD_FEATURE) & (feature >= 0)
     # What every candidate shares: the surface in the world frame and the point weights of the mode.
@@ -251,11 +254,13 @@ def sample_push(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: 
         return _push(k, p, n_xy, weights, f_dir, toward)
 
     if boxes is None:
-        return one(k_rest)
-    acts = jax.vmap(one)(jax.random.split(k_rest, candidates))
-    world_boxes = boxes_in_world(boxes, pos, quat)
-    clear = jax.vmap(lambda a: push_start_is_clear(a, world_boxes, table_top, scenery=scenery))(acts)
-    return acts[jnp.argmax(clear)]
+        push = one(k_rest)
+    else:
+        acts = jax.vmap(one)(jax.random.split(k_rest, candidates))
+        world_boxes = boxes_in_world(boxes, pos, quat)
+        clear = jax.vmap(lambda a: push_start_is_clear(a, world_boxes, table_top, scenery=scenery))(acts)
+        push = acts[jnp.argmax(clear)]
+    return (push, toward) if with_mode else push
 
 
 def _push(key, p, n_xy, weights, f_dir, toward):

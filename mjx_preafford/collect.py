@@ -25,7 +25,9 @@ part from there. tests/test_collect.py finds the records of 1 and 4 (fake CPU) d
 
 A record re-runs exactly from its placed pose (`placed_pos`, `placed_quat`) and its sampled action
 (`action_sampled`, the world-frame action before the object settled); `action` is that action
-carried along with the settling object, the one the primitive executed.
+carried along with the settling object, the one the primitive executed. `pinch` (grasp) and
+`toward_feature` (pre-grasp) say how the action was drawn (`actions`): a rim pinch of a flat
+object, or one of the pushes directed toward the episode's feature.
 """
 
 from __future__ import annotations
@@ -67,10 +69,13 @@ def columns(cfg: CollectConfig) -> dict:
         "rotation": Column("float32"), "fell": Column("bool"),
         "unsafe": Column("bool"), "camera_rotation": Column("float32", (3, 3)), "camera_position": Column("float32", (3,)),
     }
+    # How the action was drawn (actions module doc): a rim pinch of a flat object, or a push
+    # toward the episode's feature (the 30 % share), so analyses can split rates by mode.
     if cfg.task == "grasp":
-        cols.update(success=Column("bool"), lift=Column("float32"), drift=Column("float32"))
+        cols.update(success=Column("bool"), lift=Column("float32"), drift=Column("float32"), pinch=Column("bool"))
     else:
-        cols.update(object_displacement=Column("float32", (3,)), gripper_displacement=Column("float32", (3,)))
+        cols.update(object_displacement=Column("float32", (3,)), gripper_displacement=Column("float32", (3,)),
+                    toward_feature=Column("bool"))
     if cfg.clouds:
         names = ["cloud"] if cfg.task == "grasp" else ["cloud_before", "cloud_after"]
         for n in names:
@@ -257,7 +262,7 @@ def run_batch(group: Group, cfg: CollectConfig, key: jax.Array, scene_ids: np.nd
     `group`, in scenes scene_ids (B,) (indices into its mix's scenes). -> numpy columns, leading
     axis B ("object": the collection ids)."""
     mix, local = group.mix, group.local[ids]
-    ep, feature = mix.sample(key, scene_ids, local)
+    ep, feature, mode = mix.sample(key, scene_ids, local)
     out = mix.simulate(ep, scene_ids)
     k_cam = jax.random.fold_in(key, 1)
     cams = mix.cameras(k_cam, out.object_pos_before)
@@ -271,10 +276,11 @@ def run_batch(group: Group, cfg: CollectConfig, key: jax.Array, scene_ids: np.nd
            "invalid": np.asarray(out.invalid), "camera_rotation": np.asarray(cams.rotation),
            "camera_position": np.asarray(cams.position)}
     if cfg.task == "grasp":
-        rec.update(success=np.asarray(out.success), lift=np.asarray(out.lift), drift=np.asarray(out.drift))
+        rec.update(success=np.asarray(out.success), lift=np.asarray(out.lift), drift=np.asarray(out.drift),
+                   pinch=np.asarray(mode))
     else:
         rec.update(object_displacement=np.asarray(out.object_displacement),
-                   gripper_displacement=np.asarray(out.gripper_displacement))
+                   gripper_displacement=np.asarray(out.gripper_displacement), toward_feature=np.asarray(mode))
     if cfg.clouds:
         k_cloud = jax.random.fold_in(key, 2)
         view = dict(n_points=cfg.cloud_points, resolution=cfg.camera_resolution)

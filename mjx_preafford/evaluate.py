@@ -242,7 +242,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
                              "(0 means the modules' own, resolved by evaluate.cloud_settings)")
     (net_g, params_g), (net_p, params_p) = nets
     k_place, k_cam, k_loop = jax.random.split(key, 3)
-    ep, _ = world.sample(k_place, jnp.asarray(ids))
+    ep, *_ = world.sample(k_place, jnp.asarray(ids))
     cams = world.cameras(k_cam, ep.object_pos)
     # Every stage runs on all devices, each on its part of the batch: the poses are split as the
     # rollouts split them and the networks copied to each device (with one device both are

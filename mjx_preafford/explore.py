@@ -51,7 +51,7 @@ def scene_view(scene: str = "edge", category: str = "phone", *, instance: int = 
     world = build_world(scene, load_objects(ccfg, (category,)), ccfg, (category,))
     ids = jnp.array([instance], jnp.int32)
     k_place, k_cam, k_cloud = jax.random.split(jax.random.key(seed), 3)
-    ep, _ = world.sample(k_place, ids)
+    ep, *_ = world.sample(k_place, ids)
     cams = world.cameras(k_cam, ep.object_pos)
     pc = world.render(k_cloud, np.asarray(ids), ep.object_pos, ep.object_quat, cams, points, resolution)
     return View(np.asarray(pc.points[0]), np.asarray(pc.rotation[0]), np.asarray(pc.origin[0]),

@@ -107,7 +107,8 @@ class World:
         return "grasp" if self.task == "grasp" else "pregrasp"
 
     def sample(self, key, ids):
-        """Placements and actions for object ids (B,) (jitted). -> (Episodes, feature (B,))."""
+        """Placements and actions for object ids (B,) (jitted). -> (Episodes, feature (B,),
+        mode (B,) bool: a grasp is a rim pinch / a push goes toward the feature; `_action`)."""
         check_ids(ids, len(self.objects), "object ids")
         return self._sampler(key, ids)
 
@@ -118,22 +119,25 @@ class World:
             pose = sample_pose(k_pose, self.features, self.collision[i], self.mode)
             return pose, self._action(k_act, i, pose, self.scenery, self.features.table_top)
 
-        pose, action = jax.vmap(one)(jax.random.split(key, ids.shape[0]), ids)
-        return Episodes(ids.astype(jnp.int32), pose.pos, pose.quat, action), pose.feature
+        pose, (action, mode) = jax.vmap(one)(jax.random.split(key, ids.shape[0]), ids)
+        return Episodes(ids.astype(jnp.int32), pose.pos, pose.quat, action), pose.feature, mode
 
     def _action(self, key, i, pose, scenery, table_top):
         """The task's action of object i at `pose`, kept clear of scenery boxes (E, 10) and the
-        table top at table_top (m): a grasp (6,) or a push (5,)."""
+        table top at table_top (m), and its sampling mode. -> (a grasp (6,) and whether it is a
+        rim pinch, or a push (5,) and whether it goes toward the feature)."""
         if self.task == "grasp":
-            return self._grasp(key, i, pose.pos, pose.quat, scenery, table_top)
+            return self._grasp(key, i, pose.pos, pose.quat, scenery, table_top, with_mode=True)
         return sample_push(key, self.surface_points[i], self.surface_normals[i], pose.pos, pose.quat, pose.feature,
-                           self.boxes[i], table_top, scenery=scenery)
+                           self.boxes[i], table_top, scenery=scenery, with_mode=True)
 
-    def _grasp(self, key, i, pos, quat, scenery, table_top):
+    def _grasp(self, key, i, pos, quat, scenery, table_top, with_mode=False):
         """One collector grasp (6,) of object i at pose (pos (3,), quat (4,)), clear of scenery
-        boxes (E, 10): actions.sample_grasp on its surface samples (whatever the world's task)."""
+        boxes (E, 10): actions.sample_grasp on its surface samples (whatever the world's task);
+        with_mode: -> (grasp, whether it is a rim pinch)."""
         return sample_grasp(key, self.surface_points[i], self.surface_normals[i], pos, quat, self.boxes[i],
-                            table_top, scenery=scenery, thin_axis=self.thin_axes[i], pinch=self.pinch_share[i])
+                            table_top, scenery=scenery, thin_axis=self.thin_axes[i], pinch=self.pinch_share[i],
+                            with_mode=with_mode)
 
     def _grasp_action(self, key, i, pos, quat):
         """One collector grasp (6,) of object i at pose (pos (3,), quat (4,)) in this world's scene."""
@@ -264,7 +268,7 @@ class SceneMix:
 
     def _sample_mixed(self, key, scene_ids, ids):
         """Placements and actions of objects ids (B,) in scenes scene_ids (B,). -> (Episodes,
-        feature (B,)); episode e uses key split(key, B)[e], as every World.sample does."""
+        feature (B,), mode (B,)); episode e uses key split(key, B)[e], as every World.sample does."""
         worlds = list(self.worlds.values())
         most = max(w.scenery.shape[0] for w in worlds)
         # Padding boxes far below the floor: no gripper pose ever overlaps them.
@@ -283,12 +287,13 @@ class SceneMix:
             top = table_top if isinstance(table_top, float) else table_top[s]
             return pose, first._action(k_act, i, pose, scenery[s], top)
 
-        pose, action = jax.vmap(one)(jax.random.split(key, ids.shape[0]), scene_ids, ids)
-        return Episodes(ids.astype(jnp.int32), pose.pos, pose.quat, action), pose.feature
+        pose, (action, mode) = jax.vmap(one)(jax.random.split(key, ids.shape[0]), scene_ids, ids)
+        return Episodes(ids.astype(jnp.int32), pose.pos, pose.quat, action), pose.feature, mode
 
     def sample(self, key, scene_ids: np.ndarray, ids: np.ndarray):
         """Placements and actions of objects ids (B,) in scenes scene_ids (B,) (indices into
-        `scenes`). -> (Episodes with the objects' own ids, feature (B,)), host arrays."""
+        `scenes`). -> (Episodes with the objects' own ids, feature (B,), mode (B,) as
+        World.sample), host arrays."""
         check_ids(ids, len(self.first.objects), "object ids")
         check_ids(scene_ids, len(self.scenes), "scene ids")
         out = self._sampler(key, jnp.asarray(scene_ids, jnp.int32), jnp.asarray(ids, jnp.int32))

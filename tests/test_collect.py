@@ -75,6 +75,25 @@ def test_the_executed_action_is_the_sampled_one_carried_with_the_settling_object
     assert np.abs(ds["pos_before"] - ds["placed_pos"]).max() > 1e-4  # the objects did settle
 
 
+def test_grasps_marked_as_pinches_close_across_the_objects_thickness(grasp_run):
+    """The `pinch` column: a marked grasp closes across the flat object's thickness, the
+    fingers opening within 40 deg of its thin (smallest-extent) axis in the world (scipy on the
+    stored placed pose and sampled action); fewer of the unmarked grasps (drawn in the
+    hemisphere above the surface) do."""
+    from scipy.spatial.transform import Rotation
+    from mjx_preafford.world import load_objects
+
+    ds = open_dataset(grasp_run[0])
+    objects = load_objects(TINY, TINY.categories)
+    thin = np.eye(3)[[int(np.argmin(objects[i].extents)) for i in ds["object"]]]
+    placed = Rotation.from_quat(np.asarray(ds["placed_quat"], np.float64)[:, [1, 2, 3, 0]])
+    opening = Rotation.from_euler("ZYX", ds["action_sampled"][:, 3:6].astype(np.float64)).as_matrix()[:, :, 1]
+    across = np.abs(np.sum(opening * placed.apply(thin), axis=1)) > np.cos(np.deg2rad(40))
+    pinch = ds["pinch"]
+    assert pinch.any() and across[pinch].all()
+    assert across[~pinch].mean() < across[pinch].mean()
+
+
 def test_resumed_run_equals_uninterrupted(grasp_run, tmp_path):
     out_full, _ = grasp_run
     part = tmp_path / "ds"

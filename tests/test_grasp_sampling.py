@@ -129,7 +129,7 @@ def flat_worlds():
 
 def _collector_episodes(world, n, seed):
     ids = jnp.asarray(np.arange(n) % len(world.objects), jnp.int32)
-    ep, feature = world.sample(jax.random.key(seed), ids)
+    ep, feature, _ = world.sample(jax.random.key(seed), ids)
     return jax.tree_util.tree_map(np.asarray, ep), np.asarray(feature)
 
 
@@ -213,11 +213,12 @@ def test_one_sampler_program_serves_every_scene(flat_worlds):
     ids = np.arange(n) % len(mix.first.objects)
     scene_ids = (np.arange(n) // 2) % len(mix.scenes)
     key = jax.random.key(5)
-    ep, feature = mix.sample(key, scene_ids, ids)
+    ep, feature, pinched = mix.sample(key, scene_ids, ids)
     for i, s in enumerate(mix.scenes):
-        own, own_feature = mix.worlds[s].sample(key, jnp.asarray(ids, jnp.int32))
+        own, own_feature, own_pinched = mix.worlds[s].sample(key, jnp.asarray(ids, jnp.int32))
         rows = scene_ids == i
         np.testing.assert_array_equal(np.asarray(own_feature)[rows], feature[rows])
+        np.testing.assert_array_equal(np.asarray(own_pinched)[rows], pinched[rows])
         for a, b in zip(jax.tree_util.tree_leaves(own), jax.tree_util.tree_leaves(ep)):
             np.testing.assert_array_equal(np.asarray(a)[rows], b[rows])
         assert set(feature[rows]) <= {-1, ("edge", "wall", "slope", "slot").index(s)}

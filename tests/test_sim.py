@@ -225,14 +225,15 @@ def test_a_batch_mixing_scenes_equals_each_scene_run_alone():
     mix = SceneMix(worlds)
     scene_ids, ids = np.arange(8) % 2, np.zeros(8, np.int32)
     key = jax.random.key(3)
-    ep, feature = mix.sample(key, scene_ids, ids)
+    ep, feature, toward = mix.sample(key, scene_ids, ids)
     alone = {s: worlds[s].sample(key, jnp.asarray(ids)) for s in mix.scenes}
     out = mix.simulate(ep, scene_ids)
     traces = worlds["edge"].sim.traces["push"]
     for i, s in enumerate(mix.scenes):
         rows = scene_ids == i
-        ep_s, f_s = alone[s]
+        ep_s, f_s, toward_s = alone[s]
         np.testing.assert_array_equal(np.asarray(f_s)[rows], feature[rows])
+        np.testing.assert_array_equal(np.asarray(toward_s)[rows], toward[rows])
         for a, b in zip(jax.tree_util.tree_leaves(ep_s), jax.tree_util.tree_leaves(ep)):
             np.testing.assert_array_equal(np.asarray(a)[rows], np.asarray(b)[rows])
         ref = worlds[s].simulate(ep_s)
@@ -262,7 +263,7 @@ def test_capped_contacts_of_8_box_objects_agree_with_uncapped_mujoco_c():
     cfg = CollectConfig(task="pregrasp", categories=("bowl",), instances=2, signature=8, scenes=("slot",))
     world = build_worlds(cfg, load_objects(cfg, ("bowl",)), ("bowl",))["slot"]
     assert world.models[0].numeric("max_contact_points").data[0] == MAX_CONTACTS
-    ep, _ = world.sample(jax.random.key(7), jnp.arange(8, dtype=jnp.int32) % 2)
+    ep, *_ = world.sample(jax.random.key(7), jnp.arange(8, dtype=jnp.int32) % 2)
     out = world.sim.push(ep)
     ref = c_outcomes(world.sim, world.models, jax.tree_util.tree_map(np.asarray, ep), "push")
     invalid = np.asarray(out.invalid)
@@ -285,7 +286,7 @@ def test_a_saturated_contact_cap_makes_the_episode_invalid():
     cfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge",),
                         max_contacts=2)
     world = build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",))["edge"]
-    ep, _ = world.sample(jax.random.key(0), jnp.zeros(4, jnp.int32))
+    ep, *_ = world.sample(jax.random.key(0), jnp.zeros(4, jnp.int32))
     out = world.sim.push(ep)
     assert np.asarray(out.invalid).all() and not np.asarray(out.fell).any() and not np.asarray(out.start_contact).any()
 
@@ -302,7 +303,7 @@ def test_collector_pushes_start_clear_of_a_caps_brim():
     cfg = CollectConfig(task="pregrasp", categories=("cap",), instances=4, signature=8, scenes=("edge",))
     world = build_worlds(cfg, load_objects(cfg, ("cap",)), ("cap",))["edge"]
     ids = jnp.arange(48, dtype=jnp.int32) % 4
-    ep, feature = world.sample(jax.random.key(1), ids)
+    ep, feature, _ = world.sample(jax.random.key(1), ids)
     plain = jax.jit(jax.vmap(lambda k, i, p, q, f: sample_push(k, world.surface_points[i], world.surface_normals[i],
                                                              p, q, f)))(
         jax.random.split(jax.random.key(2), 48), ids, ep.object_pos, ep.object_quat, feature)
@@ -313,20 +314,28 @@ def test_collector_pushes_start_clear_of_a_caps_brim():
     assert touching["plain"] >= 0.15 and touching["checked"] <= 0.05, touching
 
 
-def test_collector_pushes_start_clear_of_the_wall():
-    """Pushes away from a wall close by start with the gripper inside it unless the start pose is
-    checked against the scenery: in MuJoCo C, of 192 wall-scene pushes on phones and books, those
-    checked against the table top only start in contact ~5 % of the time, the collector's none."""
-    from mjx_preafford.actions import sample_push
+@pytest.fixture(scope="module")
+def wall_pushes():
+    """Collector pushes of 192 wall-scene episodes on phones and books: (world, ids, episodes,
+    feature, toward)."""
     from mjx_preafford.config import CollectConfig
-    from mjx_preafford.sim.reference import c_traces
     from mjx_preafford.world import build_worlds, load_objects
 
     cats = ("phone", "book")
     cfg = CollectConfig(task="pregrasp", categories=cats, instances=2, signature=1, scenes=("wall",))
     world = build_worlds(cfg, load_objects(cfg, cats), cats)["wall"]
     ids = jnp.arange(192, dtype=jnp.int32) % 4
-    ep, feature = world.sample(jax.random.key(1), ids)
+    return (world, ids, *world.sample(jax.random.key(1), ids))
+
+
+def test_collector_pushes_start_clear_of_the_wall(wall_pushes):
+    """Pushes away from a wall close by start with the gripper inside it unless the start pose is
+    checked against the scenery: in MuJoCo C, of 192 wall-scene pushes on phones and books, those
+    checked against the table top only start in contact ~5 % of the time, the collector's none."""
+    from mjx_preafford.actions import sample_push
+    from mjx_preafford.sim.reference import c_traces
+
+    world, ids, ep, feature, _ = wall_pushes
     table_only = jax.jit(jax.vmap(lambda k, i, p, q, f: sample_push(
         k, world.surface_points[i], world.surface_normals[i], p, q, f, world.boxes[i], world.features.table_top)))(
         jax.random.split(jax.random.key(2), 192), ids, ep.object_pos, ep.object_quat, feature)
@@ -335,3 +344,21 @@ def test_collector_pushes_start_clear_of_the_wall():
         e = jax.tree_util.tree_map(np.asarray, ep._replace(action=action))
         touching[name] = c_traces(world.sim, world.models, e, "push")[0].gripper_contact.mean()
     assert touching["table only"] >= 0.025 and touching["collector"] == 0.0, touching
+
+
+def test_pushes_marked_toward_the_feature_are_the_share_that_go_toward_it(wall_pushes):
+    """The sampler's mode flag: about TOWARD_FEATURE (30 %) of the pushes in a feature scene are
+    marked toward the feature, and those head for the wall (-x) within 4 sd (80 deg) of their
+    Gaussian angle, half of them within 20 deg; the other pushes go inward from any side, so
+    fewer than half of them head for the wall that closely."""
+    from mjx_preafford.actions import TOWARD_FEATURE
+
+    _, _, ep, feature, toward = wall_pushes
+    feature, toward, push = np.asarray(feature), np.asarray(toward), np.asarray(ep.action)[:, 3:5]
+    assert (feature == 1).all()  # every wall-scene placement is measured from the wall
+    n = len(toward)
+    assert abs(toward.mean() - TOWARD_FEATURE) < 4 * np.sqrt(TOWARD_FEATURE * (1 - TOWARD_FEATURE) / n), toward.mean()
+    heading = push / np.linalg.norm(push, axis=1, keepdims=True)
+    to_wall = heading @ np.array([-1.0, 0.0])
+    assert (to_wall[toward] > np.cos(np.deg2rad(80))).all()
+    assert np.median(to_wall[toward]) > np.cos(np.deg2rad(20)) > np.median(to_wall[~toward])

@@ -151,7 +151,7 @@ res = evaluate.run_episodes(world, nets, ecfg, "preafford", "module", jax.random
 valid = ~res["invalid"]
 assert valid.any() and (res["pushes"][valid] == 1).all() and not res["success"][valid].any(), res
 # ... and the split batch's clouds and decisions equal those of the batch on the first device.
-ep, _ = world.sample(jax.random.key(4), jax.numpy.asarray(ids))
+ep, *_ = world.sample(jax.random.key(4), jax.numpy.asarray(ids))
 cams = world.cameras(jax.random.key(5), ep.object_pos)
 def decide():
     cloud = world.render(jax.random.key(6), ids, ep.object_pos, ep.object_quat, cams, ecfg.points, ecfg.resolution)
