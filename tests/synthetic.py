@@ -72,9 +72,9 @@ def make_records(cfg: CollectConfig, n: int, *, seed: int = 0, off_object=(), lo
                    fell=False, unsafe=False, camera_rotation=np.asarray(cam.rotation),
                    camera_position=np.asarray(cam.position))
         if cfg.task == "grasp":
-            row.update(success=bool(i % 2 == 0), lift=0.2 * (i % 2 == 0), drift=0.0)
+            row.update(success=bool(i % 2 == 0), lift=0.2 * (i % 2 == 0), drift=0.0, pinch=False)
         else:
-            row.update(object_displacement=np.zeros(3), gripper_displacement=np.zeros(3))
+            row.update(object_displacement=np.zeros(3), gripper_displacement=np.zeros(3), toward_feature=False)
         for k in rec:
             if k in row:
                 rec[k].append(row[k])
