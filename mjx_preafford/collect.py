@@ -301,7 +301,6 @@ def collect(cfg: CollectConfig) -> dict:
     Multi-host (cfg.coordinator): call it in every process with the same config before any other
     JAX computation; process 0 writes, all return the same counts.
     """
-    from mjx_preafford.dataset import DatasetWriter
     cfg = cfg.validate()
     distributed.initialize(cfg.coordinator, cfg.num_processes, cfg.process_id)
     if cfg.batch == 0:
@@ -314,13 +313,9 @@ def collect(cfg: CollectConfig) -> dict:
                              f"use a multiple of {n_dev}")
     categories = cfg.category_list()
     cols = columns(cfg)
-    if distributed.is_main():  # another config in --out: said now, not after the objects are built
-        from mjx_preafford.dataset import check_resumable
-        try:
-            check_resumable(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed)
-        except PreAffordError as exc:
-            distributed.broadcast_json({"error": str(exc)})
-            raise
+    from mjx_preafford.dataset import check_resumable  # another config in --out: said before the objects are built
+    distributed.on_main(lambda: check_resumable(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed),
+                        f"open --out {cfg.out}")
     objects = load_objects(cfg, categories)
     quotas = Quotas(cfg, categories)
     program_groups = signature_groups(cfg, objects)
@@ -329,22 +324,10 @@ def collect(cfg: CollectConfig) -> dict:
             "program_groups": [ids.tolist() for ids in program_groups],
             "scenes": list(cfg.scenes), "categories": list(categories), "features": list(FEATURES),
             "device": str(jax.devices()[0]), "devices": n_dev, "processes": jax.process_count()}
-    writer, state = None, None
-    if distributed.is_main():  # only process 0 touches the dataset; the others get its state
-        try:
-            writer = DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta)
-            if changed := table_mismatches((writer.manifest.get("meta") or {}).get("objects", []), meta["objects"]):
-                writer.close()
-                raise PreAffordError(f"{cfg.out} holds records of other objects than this version builds from the "
-                                     "same config; resuming would mix them: " + "; ".join(changed))
-            state = {"counts": writer.counts or quotas.empty(), "next_batch": writer.next_batch}
-        except Exception as exc:  # any failure: the other processes are told, not left waiting
-            state = {"error": str(exc) if isinstance(exc, PreAffordError) else f"{type(exc).__name__}: {exc}"}
-            distributed.broadcast_json(state)
-            raise
-    state = distributed.broadcast_json(state)
-    if "error" in state:
-        raise PreAffordError(f"process 0 could not open --out {cfg.out}: {state['error']}")
+    # Only process 0 touches the dataset; the others get its resume state.
+    writer = distributed.on_main(lambda: _open_writer(cfg, cols, meta), f"open --out {cfg.out}")
+    state = distributed.broadcast_json(None if writer is None else
+                                       {"counts": writer.counts or quotas.empty(), "next_batch": writer.next_batch})
     counts = state["counts"]
     if quotas.done(counts):
         if writer is not None:
@@ -372,8 +355,9 @@ def collect(cfg: CollectConfig) -> dict:
             keep = accept(rec, quotas, counts, groups, plan)
             rec.update(batch=np.full(cfg.batch, b, np.int32), episode=np.arange(cfg.batch, dtype=np.int32),
                        category=np.array([categories.index(groups.category_of[i]) for i in ids], np.int8))
-            if writer is not None:
-                writer.append(b, {k: v[keep] for k, v in rec.items() if k in cols}, counts)
+            # A failed write stops every process, not only process 0.
+            distributed.on_main(lambda: writer.append(b, {k: v[keep] for k, v in rec.items() if k in cols}, counts),
+                                f"write batch {b} to {cfg.out}")
             b += 1
             if bar is not None:
                 rate = (counts["episodes"] - episodes0) / (time.perf_counter() - start)
@@ -390,6 +374,17 @@ def collect(cfg: CollectConfig) -> dict:
     if distributed.is_main():
         print(format_summary(counts, quotas, b, max_batches))
     return counts
+
+
+def _open_writer(cfg: CollectConfig, cols: dict, meta: dict):
+    """The dataset writer of --out (a new dataset, or the one to resume). -> DatasetWriter."""
+    from mjx_preafford.dataset import DatasetWriter
+    writer = DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta)
+    if changed := table_mismatches((writer.manifest.get("meta") or {}).get("objects", []), meta["objects"]):
+        writer.close()
+        raise PreAffordError(f"{cfg.out} holds records of other objects than this version builds from the "
+                             "same config; resuming would mix them: " + "; ".join(changed))
+    return writer
 
 
 def _label_totals(counts: dict, labels) -> dict[str, int]:

@@ -8,7 +8,8 @@ with --clouds, renders) its own contiguous part on its local devices (process-lo
 no collective inside the simulation, whose compile time differs between hosts), and the parts
 are gathered back to numpy on every process, so each takes the same host decisions (quotas,
 next scene, objects). Only process 0 opens the dataset and writes; its resume state is
-broadcast at the start.
+broadcast at the start, and whether each of its writes succeeded after it (`on_main`), so a
+failure there stops every process.
 """
 
 from __future__ import annotations
@@ -59,6 +60,27 @@ def broadcast_json(obj=None):
     buf = np.zeros(n, np.uint8)
     buf[:len(data)] = data
     return json.loads(bytes(multihost_utils.broadcast_one_to_all(buf)).decode())
+
+
+def on_main(fn, what: str):
+    """fn() on process 0 only (the one that writes) -> its result there, None elsewhere. Every
+    process learns whether it failed: on process 0 the exception is raised as is, on the others
+    as a PreAffordError saying process 0 could not `what`, so no peer is left waiting for process
+    0 at the next collective (the gloo barrier would hold it for half an hour). One broadcast
+    per call with several processes, none with one."""
+    if jax.process_count() == 1:
+        return fn()
+    result = None
+    if is_main():
+        try:
+            result = fn()
+        except Exception as exc:
+            broadcast_json({"error": str(exc) if isinstance(exc, PreAffordError) else f"{type(exc).__name__}: {exc}"})
+            raise
+    status = broadcast_json({})
+    if "error" in status:
+        raise PreAffordError(f"process 0 could not {what}: {status['error']}")
+    return result
 
 
 def on_local_device(tree):

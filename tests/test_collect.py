@@ -475,6 +475,17 @@ cloud = group.mix.clouds(jax.random.key(7), x["scene"], group.local[x["object"]]
                          Camera(x["camera_rotation"], x["camera_position"]), 32, 16)
 assert rendered == [len(x["object"]) // 2] and cloud.shape == (len(x["object"]), 32, 4), (rendered, cloud.shape)
 np.save(f"{sys.argv[5]}{jax.process_index()}.npy", cloud)
+# A write that fails on process 0 (a full disk) stops both processes with its error, at once.
+import pathlib, time
+from mjx_preafford.dataset import DatasetWriter
+def disk_full(self, *args, **kwargs):
+    raise OSError(28, "No space left on device")
+DatasetWriter.append = disk_full
+start = time.perf_counter()
+try:
+    collect(dataclasses.replace(cfg, out=pathlib.Path(str(cfg.out) + "-full")))
+except Exception as exc:
+    print("WRITE FAILED", type(exc).__name__, exc, f"after {time.perf_counter() - start:.0f} s")
 """
 
 
@@ -483,7 +494,8 @@ def test_two_process_run_through_jax_distributed_equals_one_device(grasp_run, tm
     each process shards its half of every batch over its 2 devices, process 0 writes, and the
     dataset equals the one-device run's; both processes end with the same counts. A batch the
     4 devices do not divide is a clear error on both. Clouds (--clouds): each process renders
-    its half of a batch, and both get the clouds that one device renders for the whole batch."""
+    its half of a batch, and both get the clouds that one device renders for the whole batch.
+    A write failing on process 0 stops the other process with process 0's error."""
     import socket
 
     import jax
@@ -524,6 +536,10 @@ def test_two_process_run_through_jax_distributed_equals_one_device(grasp_run, tm
         assert rc == 0, stderr[-3000:]
     for r in results:
         assert "ERROR: --batch 6 is not divisible by the 4 devices of 2 processes" in r[1]
+    failed = [next(line for line in r[1].splitlines() if line.startswith("WRITE FAILED")) for r in results]
+    assert failed[0].startswith("WRITE FAILED OSError [Errno 28] No space left on device"), failed[0]
+    assert failed[1].startswith(f"WRITE FAILED PreAffordError process 0 could not write batch 0 to {out}-full: "
+                                "OSError: [Errno 28] No space left on device"), failed[1]
     counts = [next(line for line in r[1].splitlines() if line.startswith("COUNTS")) for r in results]
     assert counts[0] == counts[1]
     assert "episodes" in counts[0]
