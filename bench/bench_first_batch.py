@@ -88,7 +88,7 @@ def main(argv=None):
         scene_ids = rng.integers(0, len(groups.scenes), cfg.batch).astype(np.int32)
         ids = grp.local[rng.choice(grp.ids, cfg.batch)]
         for call in ("first call", "second call"):  # first: trace + lower + compile + run; second: run alone
-            ep, _ = _stage(rows, f"{tag} sampler, all scenes: {call}", mix.sample, key, scene_ids, ids)
+            ep, *_ = _stage(rows, f"{tag} sampler, all scenes: {call}", mix.sample, key, scene_ids, ids)
         for call in ("first call", "second call"):  # through the collector's path (mix.simulate)
             out = _stage(rows, f"{tag} simulator: {call}", mix.simulate, ep, scene_ids)
         for call in ("first call", "second call"):
@@ -106,7 +106,7 @@ def main(argv=None):
                                                       cfg.batch, plan))
     grp = groups.groups[g]
     k1 = jax.random.fold_in(key, 1)
-    ep, _ = _stage(steady, "steady: sample (device + transfer)", grp.mix.sample, k1, scene_ids, grp.local[ids])
+    ep, *_ = _stage(steady, "steady: sample (device + transfer)", grp.mix.sample, k1, scene_ids, grp.local[ids])
     out = _stage(steady, "steady: simulate (device)", grp.mix.simulate, ep, scene_ids)
     rec = _stage(steady, "steady: whole run_batch (sample + simulate + cameras, to host)",
                  lambda: C.run_batch(grp, cfg, jax.random.fold_in(key, 2), scene_ids, ids))
