@@ -330,11 +330,11 @@ def collect(cfg: CollectConfig) -> dict:
                                        {"counts": writer.counts or quotas.empty(), "next_batch": writer.next_batch})
     counts = state["counts"]
     if quotas.done(counts):
-        if writer is not None:
-            try:  # a run killed after its last batch but before done(): the manifest is completed now
-                if not writer.complete:
-                    writer.done(summarize(counts, quotas))
-            finally:
+        try:  # a run killed after its last batch but before done(): the manifest is completed now
+            distributed.on_main(lambda: writer.complete or writer.done(summarize(counts, quotas)),
+                                f"complete the manifest of {cfg.out}")
+        finally:
+            if writer is not None:
                 writer.close()
         return counts
     try:  # the folder lock is released however the run ends (a notebook may retry)
@@ -366,8 +366,8 @@ def collect(cfg: CollectConfig) -> dict:
         if bar is not None:
             bar.close()
         summary = summarize(counts, quotas)
-        if quotas.done(counts) and writer is not None:
-            writer.done(summary)
+        if quotas.done(counts):
+            distributed.on_main(lambda: writer.done(summary), f"complete the manifest of {cfg.out}")
     finally:
         if writer is not None:
             writer.close()

@@ -154,8 +154,19 @@ def _spec(config: dict, columns: dict[str, "Column"], seed: int) -> dict:
 
 def _check_spec(path: Path, manifest: dict, spec: dict) -> None:
     old = {k: manifest.get(k) for k in spec}
-    if diffs := _diff(old, spec):
-        raise DatasetError(f"{path} holds a dataset of another config; differing keys: " + "; ".join(diffs))
+    if not (diffs := _diff(old, spec)):
+        return
+    if all(old[k] == spec[k] for k in spec if k != "columns"):
+        # Same config and seed: the records of another version of the package (columns added,
+        # removed or retyped); resuming would mix what the records hold.
+        have, want = old["columns"] or {}, spec["columns"]
+        parts = [f"{what} {names}" for what, names in (
+            ("lacks the columns", sorted(set(want) - set(have))),
+            ("has the columns no longer stored", sorted(set(have) - set(want))),
+            ("stores differently", sorted(k for k in set(have) & set(want) if have[k] != want[k]))) if names]
+        raise DatasetError(f"{path} holds a dataset of this config written by another version of mjx_preafford: "
+                           f"it {'; it '.join(parts)}; collect into a new --out")
+    raise DatasetError(f"{path} holds a dataset of another config; differing keys: " + "; ".join(diffs))
 
 
 def check_resumable(path, config: dict, columns: dict[str, "Column"], *, seed: int) -> None:

@@ -66,15 +66,16 @@ def on_main(fn, what: str):
     """fn() on process 0 only (the one that writes) -> its result there, None elsewhere. Every
     process learns whether it failed: on process 0 the exception is raised as is, on the others
     as a PreAffordError saying process 0 could not `what`, so no peer is left waiting for process
-    0 at the next collective (the gloo barrier would hold it for half an hour). One broadcast
-    per call with several processes, none with one."""
+    0 at the next collective (the gloo barrier would hold it for half an hour); an interrupt
+    (Ctrl-C) on process 0 is passed on the same way. One broadcast per call with several
+    processes, none with one; fn itself must not enter a collective (only process 0 runs it)."""
     if jax.process_count() == 1:
         return fn()
     result = None
     if is_main():
         try:
             result = fn()
-        except Exception as exc:
+        except BaseException as exc:
             broadcast_json({"error": str(exc) if isinstance(exc, PreAffordError) else f"{type(exc).__name__}: {exc}"})
             raise
     status = broadcast_json({})

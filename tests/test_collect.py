@@ -90,7 +90,7 @@ def test_grasps_marked_as_pinches_close_across_the_objects_thickness(grasp_run):
     opening = Rotation.from_euler("ZYX", ds["action_sampled"][:, 3:6].astype(np.float64)).as_matrix()[:, :, 1]
     across = np.abs(np.sum(opening * placed.apply(thin), axis=1)) > np.cos(np.deg2rad(40))
     pinch = ds["pinch"]
-    assert pinch.any() and across[pinch].all()
+    assert pinch.any() and (~pinch).any() and across[pinch].all()
     assert across[~pinch].mean() < across[pinch].mean()
 
 
@@ -480,7 +480,7 @@ import pathlib, time
 from mjx_preafford.dataset import DatasetWriter
 def disk_full(self, *args, **kwargs):
     raise OSError(28, "No space left on device")
-DatasetWriter.append = disk_full
+DatasetWriter._sync_rows = disk_full  # inside append, after the rows are written
 start = time.perf_counter()
 try:
     collect(dataclasses.replace(cfg, out=pathlib.Path(str(cfg.out) + "-full")))
@@ -537,9 +537,13 @@ def test_two_process_run_through_jax_distributed_equals_one_device(grasp_run, tm
     for r in results:
         assert "ERROR: --batch 6 is not divisible by the 4 devices of 2 processes" in r[1]
     failed = [next(line for line in r[1].splitlines() if line.startswith("WRITE FAILED")) for r in results]
-    assert failed[0].startswith("WRITE FAILED OSError [Errno 28] No space left on device"), failed[0]
+    why = f"cannot write records to {out}-full/records.zarr: [Errno 28] No space left on device"
+    assert failed[0].startswith(f"WRITE FAILED DatasetError {why}"), failed[0]
     assert failed[1].startswith(f"WRITE FAILED PreAffordError process 0 could not write batch 0 to {out}-full: "
-                                "OSError: [Errno 28] No space left on device"), failed[1]
+                                + why), failed[1]
+    # ...at once (a peer left waiting would sit at the next barrier for half an hour).
+    assert float(failed[1].split(" after ")[1].split()[0]) < 120, failed[1]
+    assert len(open_dataset(f"{out}-full")) == 0  # the torn rows were dropped: it reopens, empty
     counts = [next(line for line in r[1].splitlines() if line.startswith("COUNTS")) for r in results]
     assert counts[0] == counts[1]
     assert "episodes" in counts[0]

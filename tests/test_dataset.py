@@ -176,10 +176,16 @@ def test_other_config_names_the_keys(tmp_path):
     assert "steps" not in str(err.value) and str(tmp_path / "ds") in str(err.value)
     with pytest.raises(DatasetError, match="seed: old 7, new 8"):
         DatasetWriter(tmp_path / "ds", CONFIG, COLUMNS, seed=8)
-    with pytest.raises(DatasetError, match=r"columns\.pos\.dtype: old \"float32\", new \"float16\""):
+    # The same config with other columns: records of another version of the package.
+    other_version = r"holds a dataset of this config written by another version of mjx_preafford: it "
+    with pytest.raises(DatasetError, match=other_version + r"stores differently \['pos'\]; collect into a new"):
         DatasetWriter(tmp_path / "ds", CONFIG, {**COLUMNS, "pos": Column("float16", (3,), chunk=4)}, seed=7)
-    with pytest.raises(DatasetError, match=r"columns\.extra: old <absent>"):
-        DatasetWriter(tmp_path / "ds", CONFIG, {**COLUMNS, "extra": Column("int8")}, seed=7)
+    with pytest.raises(DatasetError, match=other_version + r"lacks the columns \['extra'\]; it has the columns no "
+                                                           r"longer stored \['ok'\]; collect"):
+        DatasetWriter(tmp_path / "ds", CONFIG, {**{k: c for k, c in COLUMNS.items() if k != "ok"},
+                                                "extra": Column("int8")}, seed=7)
+    with pytest.raises(DatasetError, match=r"another config; differing keys: .*columns\.extra: old <absent>"):
+        DatasetWriter(tmp_path / "ds", {**CONFIG, "cells": 5}, {**COLUMNS, "extra": Column("int8")}, seed=7)
     with pytest.raises(DatasetError, match=r"extra: old <absent>, new 1"):
         DatasetWriter(tmp_path / "ds", {**CONFIG, "extra": 1}, COLUMNS, seed=7)
     assert len(Dataset(tmp_path / "ds")) == 300  # the failed opens changed nothing
