@@ -7,8 +7,10 @@ its top-affordance proposals) is taken on the cloud before the push (c2_before) 
     target = p_d * p_r * p_s * (c2_after - c2_before)
 
 with the penalties, each in [0, 1] (RelayConfig):
-  p_d = exp(-|object displacement in xy| / displacement_scale): a push that carries the
-        object far for the same gain is worth less (longer, riskier motion);
+  p_d = exp(-|Delta x_go in xy| / displacement_scale), Delta x_go = the object's displacement
+        relative to the gripper's motion during the push (object_displacement -
+        gripper_displacement): an object that slides on past the gripper, or that the gripper
+        slides past, is pushed unpredictably, one carried along with the gripper is not;
   p_r = exp(-rotation / rotation_scale), rotation = the object's turn (rad): pushes that
         flip or spin the object are unpredictable;
   p_s = 0 if the object fell off the table or the gripper touched the wall or slope (unsafe),
@@ -55,18 +57,20 @@ class RelayConfig:
             raise ValueError(f"penalty scales must be positive, got {self.displacement_scale}, {self.rotation_scale}")
 
 
-def penalties(displacement, rotation, fell, unsafe, cfg: RelayConfig = RelayConfig()):
-    """displacement (..., 3) m, rotation (...) rad, fell/unsafe (...) bool -> p_d, p_r, p_s (...)."""
-    p_d = jnp.exp(-jnp.linalg.norm(displacement[..., :2], axis=-1) / cfg.displacement_scale)
+def penalties(go, rotation, fell, unsafe, cfg: RelayConfig = RelayConfig()):
+    """go (..., 3) m: Delta x_go, the object's displacement relative to the gripper's motion;
+    rotation (...) rad; fell/unsafe (...) bool -> p_d, p_r, p_s (...)."""
+    p_d = jnp.exp(-jnp.linalg.norm(go[..., :2], axis=-1) / cfg.displacement_scale)
     p_r = jnp.exp(-jnp.abs(rotation) / cfg.rotation_scale)
     p_s = jnp.where(fell | unsafe, 0.0, 1.0)
     return p_d, p_r, p_s
 
 
-def relay_target(score_before, score_after, displacement, rotation, fell, unsafe, cfg: RelayConfig = RelayConfig()):
-    """The C1 target (...) and its factors: (target, p_d, p_r, p_s). Where p_s is 0 the target
-    is 0 even if score_after is NaN (no score: the fallen object out of view)."""
-    p_d, p_r, p_s = penalties(displacement, rotation, fell, unsafe, cfg)
+def relay_target(score_before, score_after, go, rotation, fell, unsafe, cfg: RelayConfig = RelayConfig()):
+    """The C1 target (...) and its factors: (target, p_d, p_r, p_s); go, rotation, fell, unsafe
+    as in `penalties`. Where p_s is 0 the target is 0 even if score_after is NaN (no score: the
+    fallen object out of view)."""
+    p_d, p_r, p_s = penalties(go, rotation, fell, unsafe, cfg)
     gain = jnp.where(p_s > 0, score_after - score_before, 0.0)
     return p_d * p_r * p_s * gain, p_d, p_r, p_s
 
@@ -107,8 +111,11 @@ class RelayRunConfig:
         return PolicyConfig(top_points=self.top_points, proposals=self.proposals)
 
 
-RELAY_VERSION = 2
+RELAY_VERSION = 3
 
+# What the relay reads of each push record besides its cloud inputs.
+PUSH_COLUMNS = ("pos_after", "quat_after", "object_displacement", "gripper_displacement", "rotation", "fell",
+                "unsafe")
 COLUMNS = {name: Column(dtype) for name, dtype in (
     ("record", "int64"), ("target", "float32"), ("score_before", "float32"), ("score_after", "float32"),
     ("p_d", "float32"), ("p_r", "float32"), ("p_s", "float32"), ("valid", "bool"))}
@@ -146,7 +153,7 @@ def relay(cfg: RelayRunConfig) -> dict:
     trained_points, trained_resolution = trained_cloud(meta)
     points, resolution = cfg.points or trained_points, cfg.resolution or trained_resolution
     rec = samples.load_records(cfg.pregrasp, task="pregrasp", need_targets=False)
-    for col in ("pos_after", "quat_after", "object_displacement", "rotation", "fell", "unsafe"):
+    for col in PUSH_COLUMNS:
         if col not in rec.dataset:
             raise PreAffordError(f"{cfg.pregrasp} lacks column {col!r}: not a pre-grasp dataset of this version")
     maker = samples.BatchMaker(rec, samples.SampleConfig(points=points, resolution=resolution, stored_clouds=False))
@@ -159,12 +166,14 @@ def relay(cfg: RelayRunConfig) -> dict:
                 "points": points, "resolution": resolution, "batch": batch,
                 "top_points": cfg.top_points, "proposals": cfg.proposals, **dataclasses.asdict(cfg.penalty),
                 # 2: a p_s = 0 push whose after cloud misses the object is valid with target 0 (was
-                # invalid); a relay written by version 1 is not resumed with these rows.
+                # invalid); 3: p_d of the object's displacement relative to the gripper's (was the
+                # object's alone). A relay written by an older version is not resumed with these rows.
                 "relay_version": RELAY_VERSION}
     writer = DatasetWriter(cfg.out, key_json, COLUMNS, seed=cfg.seed, meta={"task": "relay"})
     try:  # the folder lock is released however the run ends
         ds, n = rec.dataset, len(rec)
-        cols = {k: ds[k] for k in ("pos_after", "quat_after", "object_displacement", "rotation", "fell", "unsafe")}
+        cols = {k: ds[k] for k in PUSH_COLUMNS}
+        go = cols["object_displacement"] - cols["gripper_displacement"]  # Delta x_go
         n_batches = -(-n // batch)
         bar = None
         if cfg.progress:
@@ -191,7 +200,7 @@ def relay(cfg: RelayRunConfig) -> dict:
             # A cloud without the object scores scenery: no score of the object.
             before, after = np.where(seen_before, before, np.nan), np.where(seen_after, after, np.nan)
             target, p_d, p_r, p_s = (np.asarray(x) for x in relay_target(
-                before, after, cols["object_displacement"][idx], cols["rotation"][idx], cols["fell"][idx],
+                before, after, go[idx], cols["rotation"][idx], cols["fell"][idx],
                 cols["unsafe"][idx], cfg.penalty))
             valid = seen_before & np.isfinite(target)
             counts = {"records": counts["records"] + k, "valid": counts["valid"] + int(valid.sum()),

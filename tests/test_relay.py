@@ -22,7 +22,7 @@ from mjx_preafford.world import load_objects
 from tests.synthetic import make_records, tiny_config, write_dataset
 
 N, RES, PTS = 10, 64, 256
-STILL, FELL, FAR, BLIND, FELL_AWAY, HIDDEN = 3, 4, 5, 7, 8, 9
+STILL, FELL, FAR, CARRIED, BLIND, FELL_AWAY, HIDDEN = 3, 4, 5, 6, 7, 8, 9
 
 
 @pytest.fixture(scope="module")
@@ -34,6 +34,10 @@ def inputs(tmp_path_factory):
     rec["fell"][FELL] = True
     rec["object_displacement"][FAR] = [0.3, 0.4, 0.0]
     rec["rotation"][FAR] = math.pi / 2
+    # p_d reads the object's displacement relative to the gripper's (Delta x_go): the gripper
+    # pushed FAR's object 0.1 m along -y, so it moved (0.3, 0.5) relative to it; CARRIED moved with it.
+    rec["gripper_displacement"][FAR] = [0.0, -0.1, 0.0]
+    rec["object_displacement"][CARRIED] = rec["gripper_displacement"][CARRIED] = [0.2, 0.1, 0.0]
     # 3 m below the table: no camera sees the object after the push (fallen, or not).
     rec["fell"][FELL_AWAY] = True
     for i in (FELL_AWAY, HIDDEN):
@@ -91,7 +95,9 @@ def test_targets_follow_the_relay_formula_with_independent_scores(inputs, tmp_pa
                                atol=1e-7)
     assert got["target"][STILL] == 0.0 and got["score_after"][STILL] == got["score_before"][STILL]
     assert got["p_s"][FELL] == 0.0 and got["target"][FELL] == 0.0
-    np.testing.assert_allclose([got["p_d"][FAR], got["p_r"][FAR]], [math.exp(-1.0), math.exp(-1.0)], rtol=1e-5)
+    np.testing.assert_allclose([got["p_d"][FAR], got["p_r"][FAR]], [math.exp(-math.hypot(0.3, 0.5) / 0.5),
+                                                                     math.exp(-1.0)], rtol=1e-5)
+    assert got["p_d"][CARRIED] == 1.0
     # Out of view after the push: a fallen object's push is still worth 0 (p_s), not dropped; an
     # unfallen one's gain is unknown (invalid), as is every push whose cloud before missed it.
     assert ok[FELL_AWAY] and got["p_s"][FELL_AWAY] == 0.0 and got["target"][FELL_AWAY] == 0.0
