@@ -38,6 +38,7 @@ import json
 import math
 import pathlib
 import sys
+import zlib
 from typing import Literal
 
 import jax
@@ -310,6 +311,16 @@ def default_batch() -> int:
     return 1024 if jax.default_backend() in ("gpu", "cuda", "rocm") else 8
 
 
+def cell_streams(seed: int, split: str, scene: str):
+    """The randomness of one (split, scene) cell: the host generator of its object ids and the
+    root key of its episodes (batch b uses fold_in(key, b)). Drawn from the seed and the cell's
+    names, not its place in --splits / --scenes: `--scenes wall` alone meets the episodes of
+    the wall cell of a sweep over every scene, and the splits' cells draw apart.
+    -> (numpy Generator, jax key)."""
+    code = zlib.crc32(f"{split}/{scene}".encode()) & 0x7FFFFFFF
+    return np.random.default_rng([seed, code]), jax.random.fold_in(jax.random.key(seed), code)
+
+
 def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
     """Every (table row) cell: one dict per (table, split, scene, method, grasper), with the
     success rate over the method's valid episodes and `paired_*` over the episodes valid for
@@ -326,27 +337,27 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
         runs += [("4", m, "sampler") for m in ("no_pregrasp", "preafford")]
     groups = [("custom", tuple(cfg.categories))] if cfg.categories else [(s, split_categories(s)) for s in cfg.splits]
     splits = []
-    for split_i, (split, cats) in enumerate(groups):  # every split's objects checked before any compile
+    for split, cats in groups:  # every split's objects checked before any compile
         ccfg = CollectConfig(task="pregrasp", categories=cats, instances=cfg.instances,
                              first_instance=cfg.first_instance, shapenet_root=cfg.shapenet_root,
                              shapenet_limit=cfg.instances, scenes=cfg.scenes, seed=cfg.seed,
                              representation=cfg.representation, signature=cfg.signature)
         objects = load_objects(ccfg, cats)
         check_unseen_objects(cfg, metas, split, objects)
-        splits.append((split_i, split, cats, ccfg, objects))
+        splits.append((split, cats, ccfg, objects))
     nets = load_nets(cfg)
     rows = []
-    for split_i, split, cats, ccfg, objects in splits:
+    for split, cats, ccfg, objects in splits:
         worlds = build_worlds(ccfg, objects, cats)  # one rollout program for all scenes
-        for s_i, scene in enumerate(cfg.scenes):
+        for scene in cfg.scenes:
             world = worlds[scene]
             valid_of, success_of = {}, {}
             for table, method, grasper in runs:
-                rng = np.random.default_rng([cfg.seed, s_i, split_i])  # same objects for every method
+                rng, cell_key = cell_streams(cfg.seed, split, scene)  # the same episodes for every method
                 acc = {k: [] for k in ("success", "invalid", "pushes", "fell", "lost", "blocked_grasp")}
                 for b in range(math.ceil(cfg.episodes / batch)):
                     ids = rng.choice(len(objects), size=batch).astype(np.int32)
-                    key = jax.random.fold_in(jax.random.key(cfg.seed), 1000 * s_i + b)
+                    key = jax.random.fold_in(cell_key, b)
                     res = run_episodes(world, nets, cfg, method, grasper, key, ids)
                     for k in acc:
                         acc[k].append(res[k])

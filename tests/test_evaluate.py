@@ -184,6 +184,40 @@ def test_objects_a_module_was_trained_on_are_an_error_before_any_compile(tmp_pat
                                   load_objects(CollectConfig(categories=("phone",), instances=2), ("phone",)))
 
 
+def test_a_cells_episodes_do_not_depend_on_the_other_scenes_swept(monkeypatch):
+    """The wall cell of a sweep over edge and wall meets the objects and keys of a sweep over the
+    wall alone, the same for every method; the two scenes, every batch, and the seen and unseen
+    splits draw apart (the episodes themselves are stubbed: only their inputs are compared)."""
+    calls = []
+
+    def record(world, nets, cfg, method, grasper, key, ids):
+        calls.append((world, method, np.asarray(jax.random.key_data(key)).tolist(), ids.tolist()))
+        n = len(ids)
+        return dict(success=np.zeros(n, bool), invalid=np.zeros(n, bool), pushes=np.zeros(n, np.int32),
+                    fell=np.zeros(n, bool), lost=np.zeros(n, bool), blocked_grasp=np.zeros(n, bool))
+
+    monkeypatch.setattr(evaluate, "run_episodes", record)
+    monkeypatch.setattr(evaluate, "build_worlds", lambda ccfg, objects, cats: {s: s for s in ccfg.scenes})
+    monkeypatch.setattr(evaluate, "load_nets", lambda cfg: None)
+    cfg = evaluate.EvalConfig(random_init=True, categories=("phone", "book"), instances=3, batch=4, episodes=8,
+                              methods=("no_pregrasp", "preafford"), tables=("2",))
+    inputs = {}
+    for scenes in (("edge", "wall"), ("wall",)):
+        calls.clear()
+        evaluate.sweep(dataclasses.replace(cfg, scenes=scenes))
+        inputs[scenes] = {(scene, method): [c[2:] for c in calls if c[:2] == (scene, method)]
+                          for scene in scenes for method in cfg.methods}
+    both, wall = inputs["edge", "wall"], inputs["wall",]
+    assert both["wall", "preafford"] == wall["wall", "preafford"] == wall["wall", "no_pregrasp"]
+    assert len(wall["wall", "preafford"]) == 2  # 8 episodes, batches of 4
+    keys = [k for scene in ("edge", "wall") for k, _ in both[scene, "preafford"]]
+    assert len({str(k) for k in keys}) == 4
+    assert both["edge", "preafford"] != both["wall", "preafford"]
+    seen, unseen = (np.asarray(jax.random.key_data(evaluate.cell_streams(0, split, "wall")[1])) for split in
+                    ("seen", "unseen"))
+    assert not np.array_equal(seen, unseen)
+
+
 def test_clouds_follow_what_the_modules_were_trained_on(setup, tmp_path):
     """--points / --resolution 0 take the modules' training settings; modules trained on other
     clouds need them given; given ones win; --random-init falls back to 8192 points at 448 px."""
