@@ -237,6 +237,9 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     table (fell) or out of view (lost) is a failure, pushed no further, its grasp not counted;
     physics that goes unsound after that no longer voids the episode. A push or grasp that starts
     with the gripper touching something is executed (the policy chose it), not voided."""
+    if method not in METHODS or grasper not in GRASPERS:
+        raise PreAffordError(f"run_episodes: method {method!r} / grasper {grasper!r}; choose from {METHODS} / "
+                             f"{GRASPERS}")
     world.batch_sharding(len(ids))  # a batch the devices do not divide fails here, before any compile
     if not (cfg.points and cfg.resolution):  # 0 = "the modules' own": sweep fills them in (cloud_settings)
         raise PreAffordError(f"run_episodes needs the cloud size: points {cfg.points}, resolution {cfg.resolution} "
@@ -330,6 +333,8 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
     distributed.data_parallel(batch)  # the rollouts split every batch over the local devices
     metas = module_metas(cfg)
     cfg = cloud_settings(cfg, metas)
+    if cfg.points < cfg.top_points:  # known only now that the modules' own cloud size is resolved
+        raise PreAffordError(f"--top-points {cfg.top_points} exceeds the {cfg.points} points per cloud")
     runs = []
     if "2" in cfg.tables:
         runs += [("2", m, "module") for m in cfg.methods]
@@ -341,7 +346,7 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
         ccfg = CollectConfig(task="pregrasp", categories=cats, instances=cfg.instances,
                              first_instance=cfg.first_instance, shapenet_root=cfg.shapenet_root,
                              shapenet_limit=cfg.instances, scenes=cfg.scenes, seed=cfg.seed,
-                             representation=cfg.representation, signature=cfg.signature)
+                             representation=cfg.representation, signature=cfg.signature).validate()
         objects = load_objects(ccfg, cats)
         check_unseen_objects(cfg, metas, split, objects)
         splits.append((split, cats, ccfg, objects))

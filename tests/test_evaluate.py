@@ -275,9 +275,15 @@ def test_config_errors(tmp_path):
                            (["--shapenet-root", str(tmp_path / "nowhere")], "does not exist or is not a folder"),
                            (["--necessity-threshold", "1.5"], r"--necessity-threshold must lie in \[0, 1\], got 1.5"),
                            (["--methods", "preafford", "no_pregrasp", "preafford"], "--methods names 'preafford' twice"),
-                           (["--categories", "phone", "phone"], "--categories names 'phone' twice: phone phone")]:
+                           (["--categories", "phone", "phone"], "--categories names 'phone' twice: phone phone"),
+                           (["--points", "8"], "--top-points 10 exceeds the 8 points per cloud"),
+                           (["--signature", "3"], r"--signature must be 0 \(automatic\) or one of")]:
         with pytest.raises(SystemExit, match=message):
             evaluate.main(["--random-init"] + flags)
+    # run_episodes is public (notebooks): a misspelt method is an error, not the closed loop.
+    with pytest.raises(evaluate.PreAffordError, match=r"method 'open-loop' / grasper 'module'; choose from"):
+        evaluate.run_episodes(None, None, evaluate.EvalConfig(random_init=True), "open-loop", "module",
+                              jax.random.key(0), np.zeros(8, np.int32))
     push = ModuleNetConfig.smoke("push")
     params = init_params(push, jax.random.key(0))
     checkpoint.save_module(tmp_path / "p", params, push, step=0, meta={})

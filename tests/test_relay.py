@@ -148,6 +148,9 @@ def test_bad_inputs(inputs, tmp_path):
         with pytest.raises(SystemExit, match=message):  # before the checkpoint is read
             relay.main(["--pregrasp", str(root / "pregrasp"), "--grasp", str(tmp_path / "missing"), "--out",
                         str(tmp_path / "r4"), "--no-progress"] + flags)
+    with pytest.raises(SystemExit, match="--top-points 20 exceeds the 16 points per cloud"):
+        relay.main(["--pregrasp", str(root / "pregrasp"), "--grasp", str(root / "grasp"), "--out", str(tmp_path / "r5"),
+                    "--no-progress", "--points", "16", "--top-points", "20"])
     gcfg = tiny_config("grasp")
     write_dataset(tmp_path / "grasp_data", gcfg, make_records(gcfg, 2))
     with pytest.raises(SystemExit, match="holds a grasp dataset, not pregrasp"):
