@@ -225,7 +225,8 @@ def push_step(params, cloud, key, method_id, *, net, pcfg):
 
 
 def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str, key, ids) -> dict:
-    """One batch of one method. -> numpy (B,): success, invalid, pushes, fell, lost (a push
+    """One batch of one method. -> numpy (B,): success, invalid, unsound (the invalid ones voided
+    by physics in a push or the grasp, not by an unseen object), pushes, fell, lost (a push
     carried the object out of the camera's view, still on the table: a failure), blocked_grasp
     (the gripper started the grasp in contact: a failure), moved (m, the object's xy travel),
     score_before / score_after (the grasp module's score at the first and last decision).
@@ -269,6 +270,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
         seen = np.asarray(cloud.valid)
         if t == 0:  # no object point in view leaves nothing to act on: dropped like unsound physics
             invalid |= ~seen
+            unseen = ~seen
         else:  # a push carried it out of view (one off the table is out of view too: fell)
             lost |= moved_now & ~seen & ~fell
         k_g, k_p = jax.random.split(jax.random.fold_in(k_t, 1))
@@ -306,8 +308,9 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     invalid |= np.asarray(out.invalid & ~out.start_contact) & ~failed
     success = np.asarray(out.success) & ~failed & ~invalid
     moved = np.linalg.norm(np.asarray(pos)[:, :2] - np.asarray(ep.object_pos)[:, :2], axis=1)
-    return dict(success=success, invalid=invalid, pushes=pushes, fell=fell, lost=lost, score_before=score0,
-                score_after=score, blocked_grasp=np.asarray(out.start_contact) & ~failed, moved=moved)
+    return dict(success=success, invalid=invalid, unsound=invalid & ~unseen, pushes=pushes, fell=fell, lost=lost,
+                score_before=score0, score_after=score, blocked_grasp=np.asarray(out.start_contact) & ~failed,
+                moved=moved)
 
 
 def default_batch() -> int:
@@ -359,7 +362,7 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
             valid_of, success_of = {}, {}
             for table, method, grasper in runs:
                 rng, cell_key = cell_streams(cfg.seed, split, scene)  # the same episodes for every method
-                acc = {k: [] for k in ("success", "invalid", "pushes", "fell", "lost", "blocked_grasp")}
+                acc = {k: [] for k in ("success", "invalid", "unsound", "pushes", "fell", "lost", "blocked_grasp")}
                 for b in range(math.ceil(cfg.episodes / batch)):
                     ids = rng.choice(len(objects), size=batch).astype(np.int32)
                     key = jax.random.fold_in(cell_key, b)
@@ -373,7 +376,8 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
                 valid_of[table, method], success_of[table, method] = valid, r["success"]
                 n, k = int(valid.sum()), int(r["success"][valid].sum())
                 rows.append(dict(table=table, split=split, scene=scene, method=method, grasper=grasper,
-                                 episodes=int(len(valid)), valid=n, invalid=int((~valid).sum()), successes=k,
+                                 episodes=int(len(valid)), valid=n, invalid=int((~valid).sum()),
+                                 unsound=int(r["unsound"].sum()), successes=k,
                                  success_rate=k / n if n else None, ci95=wilson(k, n),
                                  mean_pushes=float(r["pushes"][valid].mean()) if n else None,
                                  fell=int(r["fell"][valid].sum()), lost=int(r["lost"][valid].sum()),

@@ -137,6 +137,32 @@ def test_objects_pushed_out_of_view_or_off_the_table_are_failures(setup, monkeyp
         np.testing.assert_array_equal(res[k][rest], plain[k][rest], err_msg=k)
     np.testing.assert_allclose(res["moved"][rest], plain["moved"][rest], rtol=1e-6)
 
+def test_unsound_counts_the_episodes_that_physics_voided_during_the_policy(setup, monkeypatch):
+    """An episode whose push goes unsound is invalid (neither success nor failure) and counted
+    `unsound`; one whose object no camera point sees before any push is invalid, not unsound."""
+    world = setup[0]
+    plain = _run(setup, "preafford", necessity_threshold=1.0)
+    valid = np.flatnonzero(~plain["invalid"])
+    blown, unseen = valid[0], valid[1]
+    real_push, real_render, renders = world.sim.push, world.render, []
+
+    def push(ep):
+        out = real_push(ep)
+        return out._replace(invalid=out.invalid.at[blown].set(True), start_contact=out.start_contact.at[blown].set(False))
+
+    def render(*args, **kwargs):
+        cloud = real_render(*args, **kwargs)
+        renders.append(1)
+        return cloud._replace(valid=cloud.valid.at[unseen].set(False)) if len(renders) == 1 else cloud
+
+    monkeypatch.setattr(world.sim, "push", push)
+    monkeypatch.setattr(world, "render", render)
+    res = _run(setup, "preafford", necessity_threshold=1.0)
+    assert res["invalid"][[blown, unseen]].all() and not res["success"][[blown, unseen]].any()
+    assert res["unsound"].tolist() == (plain["unsound"] | (np.arange(B) == blown)).tolist()
+    np.testing.assert_array_equal(plain["unsound"], plain["invalid"])  # every object seen at the start
+
+
 def test_sampler_grasper_runs_and_no_pregrasp_never_asks_the_push_module(setup, monkeypatch):
     def no_push(*args, **kwargs):
         raise AssertionError("no_pregrasp ran the push module")
