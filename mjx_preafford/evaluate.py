@@ -91,6 +91,9 @@ class EvalConfig:
     shapenet_root: pathlib.Path | None = None
     """Evaluate on the models of a ShapeNetCore.v2 folder instead of procedural objects (then
     --first-instance past the collection's --shapenet-limit)."""
+    grasp_pinch: float = 0.75
+    """Share of the sampler grasper's grasps of a flat object drawn as rim pinches (Table IV;
+    as collect --grasp-pinch, whose default it shares)."""
     representation: Literal["boxes", "hulls"] = "boxes"
     signature: int = 0
     """Collision boxes per object program (as collect --signature; 0 = the smallest that fits)."""
@@ -128,6 +131,8 @@ class EvalConfig:
             raise PreAffordError(f"--shapenet-root {self.shapenet_root} does not exist or is not a folder")
         if not 0.0 <= self.necessity_threshold <= 1.0:
             raise PreAffordError(f"--necessity-threshold must lie in [0, 1], got {self.necessity_threshold}")
+        if not 0.0 <= self.grasp_pinch <= 1.0:
+            raise PreAffordError(f"--grasp-pinch must lie in [0, 1], got {self.grasp_pinch}")
         if paths and not self.random_init:
             for name in ("grasp", "push"):
                 path = getattr(self, name)
@@ -349,7 +354,8 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
         ccfg = CollectConfig(task="pregrasp", categories=cats, instances=cfg.instances,
                              first_instance=cfg.first_instance, shapenet_root=cfg.shapenet_root,
                              shapenet_limit=cfg.instances, scenes=cfg.scenes, seed=cfg.seed,
-                             representation=cfg.representation, signature=cfg.signature).validate()
+                             representation=cfg.representation, signature=cfg.signature,
+                             grasp_pinch=cfg.grasp_pinch).validate()
         objects = load_objects(ccfg, cats)
         check_unseen_objects(cfg, metas, split, objects)
         splits.append((split, cats, ccfg, objects))

@@ -15,7 +15,8 @@ one continues):
 Each stage's settings are that module's own config, nested here (`--grasp-data.batch 4096`,
 `--grasp-model.steps 50000`, `--evaluate.episodes 500`, ...); the folders that link the stages
 (out, data, relay, grasp, push, pregrasp), the seed and the evaluation's object representation
-(the push data's) are set by the pipeline and cannot be overridden. `--stages` runs a subset (their inputs must exist).
+(the push data's) are set by the pipeline and cannot be overridden. The evaluation takes the
+push data's --shapenet-root unless given its own. `--stages` runs a subset (their inputs must exist).
 
   python -m mjx_preafford.pipeline --preset smoke --out runs/pipeline_smoke    # CPU, tens of minutes
   python -m mjx_preafford.pipeline --out runs/preafford                         # GPU defaults
@@ -74,7 +75,9 @@ class PipelineConfig:
                               out=o / "push_model", seed=self.seed),
                  evaluate=r(self.evaluate, grasp=o / "grasp_model" / "final", push=o / "push_model" / "final",
                             random_init=False, out=o / "evaluate", seed=self.seed,
-                            representation=self.push_data.representation, signature=self.push_data.signature))
+                            representation=self.push_data.representation, signature=self.push_data.signature,
+                            # Modules trained on ShapeNet models are scored on ShapeNet models.
+                            shapenet_root=self.evaluate.shapenet_root or self.push_data.shapenet_root))
 
 
 def _smoke() -> PipelineConfig:

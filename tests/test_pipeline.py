@@ -73,6 +73,12 @@ def test_linking_folders_come_from_out(tmp_path):
     assert cfg.grasp_model.data == tmp_path / "grasp_data" and cfg.relay.grasp == tmp_path / "grasp_model" / "final"
     assert cfg.push_model.relay == tmp_path / "relay" and cfg.evaluate.push == tmp_path / "push_model" / "final"
     assert cfg.grasp_data.task == "grasp" and cfg.push_data.task == "pregrasp" and cfg.push_model.task == "pregrasp"
+    # The evaluation meets the kind of objects the modules were trained on: the push data's
+    # ShapeNet folder, unless it names its own.
+    shapenet = pipeline.PipelineConfig(out=tmp_path, push_data=CollectConfig(shapenet_root=tmp_path / "sn"))
+    assert shapenet.resolved().evaluate.shapenet_root == tmp_path / "sn"
+    own = dataclasses.replace(shapenet, evaluate=EvalConfig(shapenet_root=tmp_path / "other"))
+    assert own.resolved().evaluate.shapenet_root == tmp_path / "other"
     with pytest.raises(SystemExit, match="--preset needs one of"):
         pipeline.parse(["--preset", "huge"])
     smoke = pipeline.parse(["--preset", "smoke", "--grasp-data.batch", "32"])
@@ -81,7 +87,8 @@ def test_linking_folders_come_from_out(tmp_path):
     for flags, message in [(["--evaluate.max-pushes", "-1"], r"evaluate stage \(--evaluate\.\*\): --max-pushes must"),
                            (["--relay.top-points", "0"], r"relay stage .*--top-points must be >= 1"),
                            (["--push-model.steps", "0"], r"push_model stage \(--push-model\.\*\): --steps must"),
-                           (["--grasp-data.scenes", "moon"], r"grasp_data stage .*unknown scene 'moon'")]:
+                           (["--grasp-data.scenes", "moon"], r"grasp_data stage .*unknown scene 'moon'"),
+                           (["--evaluate.grasp-pinch", "2"], r"evaluate stage .*--grasp-pinch must lie in \[0, 1\]")]:
         with pytest.raises(SystemExit, match=message):
             pipeline.main(["--preset", "smoke", "--out", str(tmp_path / "bad")] + flags)
     assert not (tmp_path / "bad").exists()
