@@ -219,7 +219,8 @@ def test_a_cells_episodes_do_not_depend_on_the_other_scenes_swept(monkeypatch):
     def record(world, nets, cfg, method, grasper, key, ids):
         calls.append((world, method, np.asarray(jax.random.key_data(key)).tolist(), ids.tolist()))
         n = len(ids)
-        return dict(success=np.zeros(n, bool), invalid=np.zeros(n, bool), pushes=np.zeros(n, np.int32),
+        return dict(success=np.zeros(n, bool), invalid=np.zeros(n, bool), unsound=np.zeros(n, bool),
+                    pushes=np.zeros(n, np.int32),
                     fell=np.zeros(n, bool), lost=np.zeros(n, bool), blocked_grasp=np.zeros(n, bool))
 
     monkeypatch.setattr(evaluate, "run_episodes", record)
