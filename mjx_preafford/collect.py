@@ -373,7 +373,26 @@ def collect(cfg: CollectConfig) -> dict:
             writer.close()
     if distributed.is_main():
         print(format_summary(counts, quotas, b, max_batches))
+        print(format_modes(cfg.out, cfg.task))
     return counts
+
+
+def format_modes(path, task: str) -> str:
+    """One line on how the stored records' actions were drawn (the `pinch` / `toward_feature`
+    columns of the dataset at `path`): grasp data, the rim pinches' share and success rate
+    against the other grasps'; pre-grasp data, the share of pushes toward the feature."""
+    from mjx_preafford.dataset import Dataset
+    ds = Dataset(path)
+    n = len(ds)
+    if not n:
+        return "no records stored yet"
+    if task == "grasp":
+        pinch, success = ds["pinch"], ds["success"]
+        rate = lambda m: f"{100 * success[m].mean():.1f} % succeed" if m.any() else "none"  # noqa: E731
+        return (f"rim pinches: {int(pinch.sum()):,} of {n:,} records ({rate(pinch)}); "
+                f"other grasps: {int((~pinch).sum()):,} ({rate(~pinch)})")
+    toward = ds["toward_feature"]
+    return f"pushes toward the feature: {int(toward.sum()):,} of {n:,} records ({100 * toward.mean():.1f} %)"
 
 
 def _open_writer(cfg: CollectConfig, cols: dict, meta: dict):

@@ -92,6 +92,12 @@ def test_grasps_marked_as_pinches_close_across_the_objects_thickness(grasp_run):
     pinch = ds["pinch"]
     assert pinch.any() and (~pinch).any() and across[pinch].all()
     assert across[~pinch].mean() < across[pinch].mean()
+    # The closing summary's line on them, counted by hand from the columns.
+    from mjx_preafford.collect import format_modes
+    k, won = int(pinch.sum()), ds["success"]
+    assert format_modes(grasp_run[0], "grasp") == (
+        f"rim pinches: {k} of {len(ds)} records ({100 * won[pinch].sum() / k:.1f} % succeed); "
+        f"other grasps: {len(ds) - k} ({100 * won[~pinch].sum() / (len(ds) - k):.1f} % succeed)")
 
 
 def test_resumed_run_equals_uninterrupted(grasp_run, tmp_path):
@@ -306,6 +312,10 @@ def test_pregrasp_collection_finishes(tmp_path, monkeypatch):
     assert all(c["record"] <= 3 for c in counts["cells"].values())  # ceil(6 / 2 cells)
     push = ds["action"][:, 3:5]
     assert (np.linalg.norm(push, axis=1) <= 0.3 + 1e-6).all()
+    from mjx_preafford.collect import format_modes
+    k = int(ds["toward_feature"].sum())
+    assert format_modes(cfg.out, "pregrasp") == (f"pushes toward the feature: {k} of {len(ds)} records "
+                                                 f"({100 * k / len(ds):.1f} %)")
     assert np.isfinite(ds["object_displacement"]).all()
 
 
