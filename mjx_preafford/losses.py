@@ -2,7 +2,9 @@
 
 Pure loss functions (shapes in the docstrings), then :func:`make_train_step`,
 which trains one module's backbone, critic, proposal and affordance jointly
-(like the original where2act/PreAfford code) with one optimiser:
+with one optimiser, as where2act does (the authors' PreAfford code instead trains the
+critic, then the proposal, then the affordance, each with its own backbone; not
+reproduced here: README "Known limitations"):
 
     L = w_c * L_critic + w_geo * L_geo + w_kl * L_KL + w_a * L_aff
 
@@ -12,7 +14,11 @@ which trains one module's backbone, critic, proposal and affordance jointly
   (the original's ``sum((pred-gt)**2)**0.8``; for a 1-d error it is
   ``|d|^1.6``).  Grasp: geodesic angle between the Gram-Schmidt rotations;
 * affordance: L1 to the mean critic score over ``n`` proposals sampled from the
-  current cVAE at the same contact point (stop-gradient target, eq. 10).
+  current cVAE at the same contact point (stop-gradient target, eq. 10). A is a
+  score in [0, 1] and C1's values are relay gains in about [-1, 1], so the push
+  module's target is clipped to [0, 1]: a point whose pushes are expected to spoil
+  the grasp is as unafforded as one whose pushes change nothing (the sigmoid
+  could not reach a negative target; its logit only ran away).
 """
 
 from __future__ import annotations
@@ -176,6 +182,9 @@ class TrainConfig:
     Attributes:
       learning_rate, weight_decay: Adam with L2 weight decay added to the
         gradient, as ``torch.optim.Adam(weight_decay=...)`` in the original.
+      lr_decay, lr_decay_every: the step size is multiplied by lr_decay every
+        lr_decay_every steps (a staircase, as the original's ``StepLR``;
+        lr_decay_every 0: constant).
       n_affordance_samples: proposals per contact point for the eq. 10 target.
       affordance_topk: 0 = the target is the mean critic score of all of them
         (eq. 10); k in 1 .. n_affordance_samples = the mean of the k best.
@@ -184,6 +193,8 @@ class TrainConfig:
 
     learning_rate: float = 1e-3
     weight_decay: float = 1e-5
+    lr_decay: float = 0.9
+    lr_decay_every: int = 5000
     n_affordance_samples: int = 100
     affordance_topk: int = 0
     weights: LossWeights = dataclasses.field(default_factory=LossWeights)
@@ -193,6 +204,11 @@ class TrainConfig:
         bad = set(self.terms) - set(TERMS)
         if bad or not self.terms:
             raise ValueError(f"terms must be a non-empty subset of {TERMS}, got {self.terms}")
+        if self.n_affordance_samples < 1:
+            raise ValueError(f"n_affordance_samples must be >= 1, got {self.n_affordance_samples}")
+        if not 0 < self.lr_decay <= 1 or self.lr_decay_every < 0:
+            raise ValueError(f"lr_decay must lie in (0, 1] and lr_decay_every be >= 0, got {self.lr_decay}, "
+                             f"{self.lr_decay_every}")
         if not 0 <= self.affordance_topk <= self.n_affordance_samples:
             raise ValueError(f"affordance_topk must lie in 0 .. n_affordance_samples ({self.n_affordance_samples}), "
                              f"got {self.affordance_topk}")
@@ -204,9 +220,12 @@ class TrainConfig:
 
 
 def make_optimizer(train: TrainConfig = TrainConfig()) -> optax.GradientTransformation:
-    """Adam (+ coupled L2 weight decay, like torch's Adam ``weight_decay``)."""
-    return optax.chain(optax.add_decayed_weights(train.weight_decay),
-                       optax.adam(train.learning_rate))
+    """Adam (+ coupled L2 weight decay, like torch's Adam ``weight_decay``), its step size
+    decayed in a staircase (``TrainConfig.lr_decay``)."""
+    lr = train.learning_rate
+    if train.lr_decay_every and train.lr_decay < 1:
+        lr = optax.exponential_decay(lr, train.lr_decay_every, train.lr_decay, staircase=True)
+    return optax.chain(optax.add_decayed_weights(train.weight_decay), optax.adam(lr))
 
 
 def init_train_state(config: ModuleNetConfig, key: jax.Array,
@@ -277,6 +296,8 @@ def make_loss_fn(config: ModuleNetConfig, train: TrainConfig = TrainConfig()) ->
                 scores = apply(params, ModuleNets.critic_score,
                                sg(f_s)[:, None, :].repeat(n, 1), p[:, None].repeat(n, 1), acts)
                 tgt = affordance_target(scores, train.affordance_topk)
+            if kind == "push":  # C1 gains may be negative; A lies in [0, 1] (module doc)
+                tgt = jnp.clip(tgt, 0.0, 1.0)
             pred = apply(params, ModuleNets.affordance, f_s, p)
             metrics["affordance"] = affordance_loss(pred, tgt, sw)
             total = total + w.affordance * metrics["affordance"]

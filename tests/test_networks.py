@@ -277,6 +277,35 @@ def test_grasp_critic_and_affordance_overfit():
     _assert_falls_10x(hist, "affordance")
 
 
+def test_push_affordance_fits_relay_gains_clipped_to_its_range():
+    """A1 lies in [0, 1] while C1's relay gains reach about -1: the targets are clipped to [0, 1],
+    so A1 fits gains of -0.8 .. 0.8 (the unclipped negative half left an L1 floor of ~0.2)."""
+    cfg = ModuleNetConfig.smoke("push")
+    batch = _batch("push", seed=1, b=8)
+    batch["affordance_target"] = jnp.asarray(np.linspace(-0.8, 0.8, 8), jnp.float32)
+    hist = _fit(cfg, L.TrainConfig.smoke(learning_rate=3e-3, terms=("affordance",)), batch, 200)
+    _assert_falls_10x(hist, "affordance")
+    assert min(h["affordance"] for h in hist[-10:]) < 0.02
+
+
+def test_step_size_decays_in_a_staircase():
+    """Adam's first updates of a parameter with a constant gradient move it by the step size
+    itself (m / sqrt(v) = 1): with lr 0.1 halved every 2 steps, by 0.1, 0.1, 0.05, 0.05, 0.025."""
+    tx = L.make_optimizer(L.TrainConfig(learning_rate=0.1, weight_decay=0.0, lr_decay=0.5, lr_decay_every=2))
+    x, moves = jnp.zeros(()), []
+    state = tx.init(x)
+    for _ in range(5):
+        updates, state = tx.update(jnp.ones(()), state, x)
+        moves.append(-float(updates))
+        x = x + updates
+    np.testing.assert_allclose(moves, [0.1, 0.1, 0.05, 0.05, 0.025], rtol=1e-4)  # float32 bias correction
+    constant = L.make_optimizer(L.TrainConfig(learning_rate=0.1, weight_decay=0.0, lr_decay_every=0))
+    state = constant.init(x)
+    for _ in range(3):
+        updates, state = constant.update(jnp.ones(()), state, x)
+    np.testing.assert_allclose(-float(updates), 0.1, rtol=1e-4)
+
+
 def test_push_critic_overfits():
     """C1 (L1 to real-valued relay targets in [-1, 1]) fits a tiny batch."""
     cfg = ModuleNetConfig.smoke("push")
