@@ -14,7 +14,10 @@ reproduced here: README "Known limitations"):
   (the original's ``sum((pred-gt)**2)**0.8``; for a 1-d error it is
   ``|d|^1.6``).  Grasp: geodesic angle between the Gram-Schmidt rotations;
 * affordance: L1 to the mean critic score over ``n`` proposals sampled from the
-  current cVAE at the same contact point (stop-gradient target, eq. 10). A is a
+  current cVAE at the same point (stop-gradient target, eq. 10), at the record's
+  contact point and ``affordance_points`` more object points drawn at random from
+  its cloud (as the authors' loader does), since inference ranks every object point
+  by A, not only points like the sampled contacts. A is a
   score in [0, 1] and C1's values are relay gains in about [-1, 1], so the push
   module's target is clipped to [0, 1]: a point whose pushes are expected to spoil
   the grasp is as unafforded as one whose pushes change nothing (the sigmoid
@@ -186,6 +189,8 @@ class TrainConfig:
         lr_decay_every steps (a staircase, as the original's ``StepLR``;
         lr_decay_every 0: constant).
       n_affordance_samples: proposals per contact point for the eq. 10 target.
+      affordance_points: random object points per cloud that the affordance term
+        also trains at, besides the contact point (0: the contact point only).
       affordance_topk: 0 = the target is the mean critic score of all of them
         (eq. 10); k in 1 .. n_affordance_samples = the mean of the k best.
       terms: which of ``("critic", "proposal", "affordance")`` are trained.
@@ -196,6 +201,7 @@ class TrainConfig:
     lr_decay: float = 0.9
     lr_decay_every: int = 5000
     n_affordance_samples: int = 100
+    affordance_points: int = 4
     affordance_topk: int = 0
     weights: LossWeights = dataclasses.field(default_factory=LossWeights)
     terms: tuple[str, ...] = TERMS
@@ -204,6 +210,8 @@ class TrainConfig:
         bad = set(self.terms) - set(TERMS)
         if bad or not self.terms:
             raise ValueError(f"terms must be a non-empty subset of {TERMS}, got {self.terms}")
+        if self.affordance_points < 0:
+            raise ValueError(f"affordance_points must be >= 0, got {self.affordance_points}")
         if self.n_affordance_samples < 1:
             raise ValueError(f"n_affordance_samples must be >= 1, got {self.n_affordance_samples}")
         if not 0 < self.lr_decay <= 1 or self.lr_decay_every < 0:
@@ -268,7 +276,7 @@ def make_loss_fn(config: ModuleNetConfig, train: TrainConfig = TrainConfig()) ->
         feats = apply(params, ModuleNets.features, xyz, batch["flag"], batch.get("valid"))
         f_s = gather_points(feats, idx)  # (B, F): backbone feature at p
         p = gather_points(xyz, idx)  # (B, 3)
-        k_z, k_aff = jax.random.split(key)
+        k_z, k_aff, k_pts = jax.random.split(key, 3)
         sw = batch.get("weight")  # None: unweighted, exactly as before
         metrics, total = {}, 0.0
         if "critic" in train.terms:
@@ -287,24 +295,45 @@ def make_loss_fn(config: ModuleNetConfig, train: TrainConfig = TrainConfig()) ->
             metrics["kl"] = weighted_mean(kl_divergence(mu, logvar), pw)
             total = total + w.geometric * metrics["geometric"] + w.kl * metrics["kl"]
         if "affordance" in train.terms:
-            if "affordance_target" in batch:
-                tgt = batch["affordance_target"]
+            if "affordance_target" in batch:  # given per record: at its contact point only
+                f_a, p_a, tgt = f_s[:, None], p[:, None], batch["affordance_target"][:, None]
             else:
+                f_a, p_a = _affordance_points(feats, xyz, batch, idx, k_pts, train.affordance_points)  # (B, M, .)
                 n = train.n_affordance_samples
                 sg = jax.lax.stop_gradient
-                acts = apply(params, ModuleNets.sample, sg(f_s), p, k_aff, n)  # (B, n, A)
-                scores = apply(params, ModuleNets.critic_score,
-                               sg(f_s)[:, None, :].repeat(n, 1), p[:, None].repeat(n, 1), acts)
-                tgt = affordance_target(scores, train.affordance_topk)
+                acts = apply(params, ModuleNets.sample, sg(f_a), p_a, k_aff, n)  # (B, M, n, A)
+                lead = acts.shape[:-1]
+                scores = apply(params, ModuleNets.critic_score, jnp.broadcast_to(sg(f_a)[:, :, None], lead + f_a.shape[-1:]),
+                               jnp.broadcast_to(p_a[:, :, None], lead + (3,)), acts)
+                tgt = affordance_target(scores, train.affordance_topk)  # (B, M)
             if kind == "push":  # C1 gains may be negative; A lies in [0, 1] (module doc)
                 tgt = jnp.clip(tgt, 0.0, 1.0)
-            pred = apply(params, ModuleNets.affordance, f_s, p)
-            metrics["affordance"] = affordance_loss(pred, tgt, sw)
+            pred = apply(params, ModuleNets.affordance, f_a, p_a)  # (B, M)
+            m = pred.shape[1]
+            metrics["affordance"] = affordance_loss(pred.reshape(-1), tgt.reshape(-1),
+                                                    None if sw is None else jnp.repeat(sw, m))
             total = total + w.affordance * metrics["affordance"]
         metrics["loss"] = total
         return total, metrics
 
     return loss_fn
+
+
+def _affordance_points(feats, xyz, batch, idx, key, extra: int):
+    """Where the affordance term trains: each record's contact point, then `extra` object points
+    of its cloud drawn uniformly (with replacement; a cloud without object points repeats its
+    contact, and such a record is masked anyway). feats (B, N, F), xyz (B, N, 3), idx (B,)
+    -> features (B, 1 + extra, F), points (B, 1 + extra, 3) m."""
+    points = idx[:, None]
+    if extra:
+        obj = batch["flag"] > 0.5
+        if batch.get("valid") is not None:
+            obj &= batch["valid"]
+        logits = jnp.where(obj, 0.0, -jnp.inf)
+        drawn = jax.random.categorical(key, logits[:, None, :], shape=(idx.shape[0], extra))  # (B, extra)
+        drawn = jnp.where(jnp.any(obj, axis=1, keepdims=True), drawn, idx[:, None])
+        points = jnp.concatenate([points, drawn.astype(idx.dtype)], axis=1)
+    return gather_points(feats, points), gather_points(xyz, points)
 
 
 def _global_norm(tree) -> jax.Array:

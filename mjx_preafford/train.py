@@ -78,6 +78,9 @@ class TrainRunConfig:
     """The step size is multiplied by this every --lr-decay-every steps (the authors' StepLR)."""
     lr_decay_every: int = 5000
     """Steps between step-size decays (0: constant step size)."""
+    affordance_points: int = 4
+    """Random object points per cloud at which the affordance also trains, besides the record's
+    contact point (the authors' loader: 4)."""
     affordance_topk: int = 0
     """Affordance target: 0 = mean critic score over all proposals at the point (eq. 10);
     k > 0 = over the k best of them (the authors' code's --topk; at most the 100 proposals
@@ -110,7 +113,7 @@ class TrainRunConfig:
             raise PreAffordError(f"--learning-rate must be > 0, got {self.learning_rate}")
         if not 0 < self.lr_decay <= 1:
             raise PreAffordError(f"--lr-decay must lie in (0, 1], got {self.lr_decay}")
-        check_flags(self, lr_decay_every=0)
+        check_flags(self, lr_decay_every=0, affordance_points=0)
         n = (TrainConfig.smoke() if self.smoke_sized_nets else TrainConfig()).n_affordance_samples
         if not 0 <= self.affordance_topk <= n:
             raise PreAffordError(f"--affordance-topk must lie in 0 .. {n} (the proposals drawn per point), "
@@ -131,7 +134,7 @@ class TrainRunConfig:
     def nets(self) -> tuple[ModuleNetConfig, TrainConfig]:
         action = samples.KINDS[self.task]
         opt = dict(learning_rate=self.learning_rate, lr_decay=self.lr_decay, lr_decay_every=self.lr_decay_every,
-                   affordance_topk=self.affordance_topk)
+                   affordance_topk=self.affordance_topk, affordance_points=self.affordance_points)
         if self.smoke_sized_nets:
             return ModuleNetConfig.smoke(action), TrainConfig.smoke(**opt)
         return ModuleNetConfig(action=action), TrainConfig(**opt)

@@ -288,6 +288,29 @@ def test_push_affordance_fits_relay_gains_clipped_to_its_range():
     assert min(h["affordance"] for h in hist[-10:]) < 0.02
 
 
+def test_the_affordance_also_trains_at_random_object_points():
+    """Besides each record's contact point, `affordance_points` points drawn from its cloud's
+    valid object points (never environment or padding); a cloud without any repeats its contact."""
+    rng = np.random.default_rng(0)
+    flag = (rng.uniform(size=(3, 40)) < 0.3).astype(np.float32)
+    flag[2] = 0.0  # no object point at all
+    valid = rng.uniform(size=(3, 40)) < 0.8
+    xyz = rng.normal(size=(3, 40, 3)).astype(np.float32)
+    feats = np.concatenate([xyz, np.arange(40, dtype=np.float32)[None, :, None].repeat(3, 0)], -1)  # row id
+    idx = np.array([5, 7, 9], np.int32)
+    f, p = L._affordance_points(jnp.asarray(feats), jnp.asarray(xyz), {"flag": jnp.asarray(flag),
+                                                                      "valid": jnp.asarray(valid)},
+                                jnp.asarray(idx), jax.random.key(0), 16)
+    rows = np.asarray(f)[..., 3].astype(int)  # (3, 17) which cloud row each point is
+    assert f.shape == (3, 17, 4) and p.shape == (3, 17, 3)
+    np.testing.assert_array_equal(rows[:, 0], idx)
+    np.testing.assert_allclose(np.asarray(p), np.take_along_axis(xyz, rows[..., None], 1))
+    for b in (0, 1):
+        assert (flag[b, rows[b, 1:]] == 1).all() and valid[b, rows[b, 1:]].all()
+        assert len(set(rows[b, 1:])) > 4  # spread over the object, not one point
+    assert (rows[2] == 9).all()
+
+
 def test_step_size_decays_in_a_staircase():
     """Adam's first updates of a parameter with a constant gradient move it by the step size
     itself (m / sqrt(v) = 1): with lr 0.1 halved every 2 steps, by 0.1, 0.1, 0.05, 0.05, 0.025."""
