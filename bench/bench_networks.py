@@ -213,6 +213,9 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=20, help="timed steps (median reported)")
     ap.add_argument("--warmup", type=int, default=3)
     ap.add_argument("--n-aff", type=int, default=100, help="proposals per affordance target")
+    ap.add_argument("--affordance-points", type=int, default=0,
+                    help="random object points per cloud the affordance also trains at (training's default: 4); "
+                         "0 = the contact point only, as the PyTorch mirror does")
     ap.add_argument("--smoke", action="store_true", help="tiny sizes: runs on CPU in < 1 min")
     ap.add_argument("--no-torch", action="store_true")
     ap.add_argument("--components", action="store_true",
@@ -226,7 +229,7 @@ def main(argv=None):
         args.steps, args.warmup, args.n_aff = min(args.steps, 3), 1, min(args.n_aff, 8)
     else:
         cfg = ModuleNetConfig(action="grasp")
-    train = L.TrainConfig(n_affordance_samples=args.n_aff)
+    train = L.TrainConfig(n_affordance_samples=args.n_aff, affordance_points=args.affordance_points)
     batch_np = make_batch_np(args.batch, args.points)
 
     rows, devices, torch_note = [], {}, None
