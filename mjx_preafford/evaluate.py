@@ -341,8 +341,7 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
     distributed.data_parallel(batch)  # the rollouts split every batch over the local devices
     metas = module_metas(cfg)
     cfg = cloud_settings(cfg, metas)
-    if cfg.points < cfg.top_points:  # known only now that the modules' own cloud size is resolved
-        raise PreAffordError(f"--top-points {cfg.top_points} exceeds the {cfg.points} points per cloud")
+    cfg.policy.check_cloud(cfg.points)  # known only now that the modules' own cloud size is resolved
     runs = []
     if "2" in cfg.tables:
         runs += [("2", m, "module") for m in cfg.methods]

@@ -59,6 +59,12 @@ class PolicyConfig:
         if not 0.0 <= self.necessity_threshold <= 1.0:
             raise PreAffordError(f"necessity_threshold must lie in [0, 1], got {self.necessity_threshold}")
 
+    def check_cloud(self, points: int) -> None:
+        """A clear error where a cloud of `points` points has fewer than the top points ranked
+        (lax.top_k would fail inside the compiled decision, after the worlds are built)."""
+        if points < self.top_points:
+            raise PreAffordError(f"--top-points {self.top_points} exceeds the {points} points per cloud")
+
     def sampling_only(self) -> "PolicyConfig":
         """The sizes alone (threshold and push count at their defaults): what a compiled
         decision reads. As a jit static argument it keeps a sweep over thresholds or push

@@ -152,8 +152,7 @@ def relay(cfg: RelayRunConfig) -> dict:
         raise PreAffordError(f"--grasp {cfg.grasp} holds a {net.action} module; the relay needs the grasp module")
     trained_points, trained_resolution = trained_cloud(meta)
     points, resolution = cfg.points or trained_points, cfg.resolution or trained_resolution
-    if points < cfg.top_points:
-        raise PreAffordError(f"--top-points {cfg.top_points} exceeds the {points} points per cloud")
+    cfg.policy().check_cloud(points)
     rec = samples.load_records(cfg.pregrasp, task="pregrasp", need_targets=False)
     for col in PUSH_COLUMNS:
         if col not in rec.dataset:
