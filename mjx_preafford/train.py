@@ -157,13 +157,14 @@ def make_eval_fn(net: ModuleNetConfig, train: TrainConfig):
     """`eval_fn(params, batch, key) -> metrics`: the loss terms plus critic accuracy (grasp:
     logit > 0 vs success) or critic L1 (push), weighted by `batch["weight"]`, and `weight` (its
     sum) and `proposal_weight` (the sum of the cVAE terms' weights, `geometric` and `kl`: usable
-    samples with a positive target), by which a validation pass weighs each batch's terms."""
+    samples with a positive target), by which a validation pass weighs each batch's terms. An
+    optional `valid (B, N)` padding mask is honoured as the loss honours it."""
     loss_fn, model = make_loss_fn(net, train), ModuleNets(net)
 
     def eval_fn(params, batch, key):
         _, m = loss_fn(params, batch, key)
         xyz, idx, w = batch["xyz"], batch["contact_idx"], batch["weight"]
-        feats = model.apply(params, xyz, batch["flag"], method=ModuleNets.features)
+        feats = model.apply(params, xyz, batch["flag"], batch.get("valid"), method=ModuleNets.features)
         out = model.apply(params, gather_points(feats, idx), gather_points(xyz, idx), batch["action"],
                           method=ModuleNets.critic)
         if net.action == "grasp":

@@ -303,6 +303,39 @@ def test_loss_weight_masks_samples_out():
     assert float(masked["critic"]) != pytest.approx(float(plain["critic"]), rel=1e-3)
 
 
+def test_validation_ignores_padded_points():
+    """eval_fn honours the `valid (B, N)` padding mask as the loss does: padded points moved far
+    away (valid False) change neither the loss terms nor the critic accuracy / L1, while the same
+    move without the mask does change them (the mask is what holds them still)."""
+    from mjx_preafford.train import make_eval_fn
+    rng = np.random.default_rng(2)
+    n, n_valid = 128, 96
+    xyz = rng.uniform(-0.3, 0.3, (4, n, 3)).astype(np.float32)
+    moved = xyz.copy()
+    moved[:, n_valid:] = rng.uniform(-3, 3, (4, n - n_valid, 3))
+    valid = jnp.asarray(np.arange(n)[None].repeat(4, 0) < n_valid)
+    key = jax.random.key(1)
+    for action in ("grasp", "push"):
+        cfg = ModuleNetConfig.smoke(action)
+        params = init_params(cfg, jax.random.key(0))
+        if action == "grasp":
+            q, _ = np.linalg.qr(rng.normal(size=(4, 3, 3)))
+            act, target = matrix_to_rotation_6d(jnp.asarray(q, jnp.float32)), jnp.asarray([1.0, 0.0, 1.0, 0.0])
+        else:
+            act, target = jnp.asarray(rng.normal(0, 0.05, (4, 2)), jnp.float32), jnp.asarray([0.4, -0.1, 0.8, 0.0])
+        batch = dict(flag=jnp.ones((4, n)), contact_idx=jnp.asarray([3, 7, 1, 9], jnp.int32), action=act,
+                     target=target, weight=jnp.ones(4), affordance_target=jnp.asarray([0.2, 0.7, 0.1, 0.9]))
+        eval_fn = jax.jit(make_eval_fn(cfg, losses.TrainConfig.smoke()))
+        a = eval_fn(params, dict(batch, xyz=jnp.asarray(xyz), valid=valid), key)
+        b = eval_fn(params, dict(batch, xyz=jnp.asarray(moved), valid=valid), key)
+        c = eval_fn(params, dict(batch, xyz=jnp.asarray(moved)), key)
+        score = "accuracy" if action == "grasp" else "l1"
+        assert score in a
+        for k in a:
+            assert float(b[k]) == pytest.approx(float(a[k]), rel=1e-5, abs=1e-6), (action, k)
+        assert any(float(c[k]) != pytest.approx(float(a[k]), rel=1e-4) for k in ("critic", score)), action
+
+
 def test_config_is_frozen_and_validated(data, tmp_path):
     cfg = _cfg(data, tmp_path)
     with pytest.raises(dataclasses.FrozenInstanceError):
