@@ -21,9 +21,12 @@ with the penalties, each in [0, 1] (RelayConfig):
 pre-grasp dataset), `target`, the two scores and three penalties, and `valid`. A push whose
 p_s is 0 has target 0 whatever the grasp module makes of the cloud after it: an object that fell
 off the table is usually out of the camera's view then, and such a record is valid as long as
-the cloud before the push saw the object (the push is chosen on that cloud). Otherwise a cloud
-without any object point leaves its score undefined (NaN in the score column) and the record
-invalid: never trained on. train.py reads it with `--relay DIR`.
+the cloud before the push saw the object (the push is chosen on that cloud). A safe push whose
+cloud after it misses the object carried it out of the camera's view: nothing is left for the
+grasp module to grasp (evaluation counts that episode as lost, a failure), so its target takes
+c2_after = 0 (the score column keeps NaN: no score was taken). A cloud before the push without
+any object point leaves c2_before undefined (NaN) and the record invalid: never trained on.
+train.py reads it with `--relay DIR`.
 """
 
 from __future__ import annotations
@@ -111,7 +114,7 @@ class RelayRunConfig:
         return PolicyConfig(top_points=self.top_points, proposals=self.proposals)
 
 
-RELAY_VERSION = 3
+RELAY_VERSION = 4
 
 # What the relay reads of each push record besides its cloud inputs.
 PUSH_COLUMNS = ("pos_after", "quat_after", "object_displacement", "gripper_displacement", "rotation", "fell",
@@ -168,7 +171,8 @@ def relay(cfg: RelayRunConfig) -> dict:
                 "top_points": cfg.top_points, "proposals": cfg.proposals, **dataclasses.asdict(cfg.penalty),
                 # 2: a p_s = 0 push whose after cloud misses the object is valid with target 0 (was
                 # invalid); 3: p_d of the object's displacement relative to the gripper's (was the
-                # object's alone). A relay written by an older version is not resumed with these rows.
+                # object's alone); 4: a safe push that leaves the object out of view scores c2_after = 0
+                # (was invalid). A relay written by an older version is not resumed with these rows.
                 "relay_version": RELAY_VERSION}
     writer = DatasetWriter(cfg.out, key_json, COLUMNS, seed=cfg.seed, meta={"task": "relay"})
     try:  # the folder lock is released however the run ends
@@ -198,10 +202,11 @@ def relay(cfg: RelayRunConfig) -> dict:
                                 mesh=None if shardings is None else shardings[0].mesh)
             k = len(idx)
             before, after, seen_before, seen_after = (np.asarray(x)[:k] for x in scored)
-            # A cloud without the object scores scenery: no score of the object.
+            # A cloud without the object scores scenery: no score of the object. Pushed out of
+            # view, the object is lost to the grasp module: its graspability is 0 (module doc).
             before, after = np.where(seen_before, before, np.nan), np.where(seen_after, after, np.nan)
             target, p_d, p_r, p_s = (np.asarray(x) for x in relay_target(
-                before, after, go[idx], cols["rotation"][idx], cols["fell"][idx],
+                before, np.where(seen_after, after, 0.0), go[idx], cols["rotation"][idx], cols["fell"][idx],
                 cols["unsafe"][idx], cfg.penalty))
             valid = seen_before & np.isfinite(target)
             counts = {"records": counts["records"] + k, "valid": counts["valid"] + int(valid.sum()),

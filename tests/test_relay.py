@@ -1,7 +1,8 @@
 """`python -m mjx_preafford.relay` on a tiny hand-made pre-grasp dataset with an untrained
 (smoke-sized) grasp module: targets follow p_d p_r p_s (c2_after - c2_before) with scores
 recomputed independently, an unmoved object gets exactly 0, a fallen one no credit (also when
-it fell out of view), a cloud without the object is otherwise invalid, an interrupted relay
+it fell out of view), one pushed out of view loses its whole score, a cloud before the push
+without the object is invalid, an interrupted relay
 resumes to the same records, and the pre-grasp module trains on the result."""
 
 import math
@@ -90,7 +91,9 @@ def test_targets_follow_the_relay_formula_with_independent_scores(inputs, tmp_pa
     assert unseen == [BLIND, FELL_AWAY, HIDDEN] and np.isnan(got["score_before"]).tolist() == [
         i == BLIND for i in range(N)]
     ok = got["valid"]
-    expect = got["p_d"] * got["p_r"] * got["p_s"] * (got["score_after"] - got["score_before"])
+    # Out of view after a safe push: nothing left to grasp, c2_after = 0 (hand-set here).
+    after = np.where(np.isnan(got["score_after"]), 0.0, got["score_after"])
+    expect = got["p_d"] * got["p_r"] * got["p_s"] * (after - got["score_before"])
     np.testing.assert_allclose(got["target"][ok & ~np.isnan(expect)], expect[ok & ~np.isnan(expect)], rtol=1e-6,
                                atol=1e-7)
     assert got["target"][STILL] == 0.0 and got["score_after"][STILL] == got["score_before"][STILL]
@@ -99,9 +102,13 @@ def test_targets_follow_the_relay_formula_with_independent_scores(inputs, tmp_pa
                                                                      math.exp(-1.0)], rtol=1e-5)
     assert got["p_d"][CARRIED] == 1.0
     # Out of view after the push: a fallen object's push is still worth 0 (p_s), not dropped; an
-    # unfallen one's gain is unknown (invalid), as is every push whose cloud before missed it.
+    # unfallen one lost its whole graspability (target -p_d p_r c2_before < 0, valid); a push
+    # whose cloud before missed the object is invalid.
     assert ok[FELL_AWAY] and got["p_s"][FELL_AWAY] == 0.0 and got["target"][FELL_AWAY] == 0.0
-    assert not ok[HIDDEN] and not ok[BLIND] and ok.sum() == N - 2
+    assert ok[HIDDEN] and got["p_s"][HIDDEN] == 1.0 and got["score_before"][HIDDEN] > 0
+    assert got["target"][HIDDEN] == pytest.approx(-got["p_d"][HIDDEN] * got["p_r"][HIDDEN]
+                                                  * got["score_before"][HIDDEN], rel=1e-6)
+    assert not ok[BLIND] and ok.sum() == N - 1
     assert abs(summary["mean_target"] - got["target"][ok].mean()) < 1e-6
 
 
