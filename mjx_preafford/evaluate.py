@@ -265,7 +265,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     invalid, fell, lost = np.zeros(b, bool), np.zeros(b, bool), np.zeros(b, bool)
     pushes = np.zeros(b, np.int32)
     active = np.full(b, method != "no_pregrasp")
-    steps = 1 if method == "open_loop" else pcfg.max_pushes
+    steps = min(1, pcfg.max_pushes) if method == "open_loop" else pcfg.max_pushes  # --max-pushes 0: none
     push_id = np.int32(policy.push_method_id(method if method in policy.PUSH_METHODS else "preafford"))
     moved_now = np.ones(b, bool)  # the episodes whose object a push just moved (all, before any)
     score0 = score = grasp = None

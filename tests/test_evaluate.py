@@ -85,6 +85,9 @@ def test_closed_loop_pushes_until_max_and_open_loop_once(setup):
     before = dict(evaluate.TRACES)
     _run(setup, "preafford", necessity_threshold=0.5, max_pushes=1, seed=4)
     assert evaluate.TRACES == before
+    # No push budget: the open loop's single push is not made either.
+    none = _run(setup, "open_loop", necessity_threshold=1.0, max_pushes=0, seed=1)
+    assert (none["pushes"] == 0).all() and np.all(none["moved"] < 0.01) and evaluate.TRACES == before
 
 
 def test_networks_from_a_checkpoint_run_the_programs_of_fresh_ones(setup, tmp_path):
