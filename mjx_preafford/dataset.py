@@ -23,6 +23,7 @@ import fcntl
 import json
 import math
 import os
+import stat
 import time
 from pathlib import Path
 from typing import Any
@@ -127,11 +128,28 @@ def _fsync(path: Path, directory: bool = False) -> None:
         os.close(fd)
 
 
+def _kind(path: Path) -> str | None:
+    """"dir", "file" or None (nothing there); a path that cannot even be looked at (a folder on
+    the way we may not enter, a name too long) is a DatasetError naming it, not an OSError
+    from deep inside pathlib (Path.exists raises those on Python 3.11)."""
+    try:
+        st = os.stat(path)
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    except OSError as exc:
+        raise DatasetError(f"cannot look at {path}: {exc.strerror or exc}") from None
+    return "dir" if stat.S_ISDIR(st.st_mode) else "file"
+
+
+_MANIFEST_KEYS = ("committed", "next_batch", "counts", "complete", "columns")
+
+
 def _read_manifest(path: Path) -> dict:
     """The manifest of the dataset at `path`, or DatasetError saying why `path` is not one."""
-    if not path.exists():
+    kind = _kind(path)
+    if kind is None:
         raise DatasetError(f"no dataset at {path}: the path does not exist")
-    if not path.is_dir():
+    if kind != "dir":
         raise DatasetError(f"{path} is a file, not a dataset folder")
     try:
         manifest = json.loads((path / MANIFEST).read_text())
@@ -143,6 +161,8 @@ def _read_manifest(path: Path) -> dict:
         raise DatasetError(f"{path / MANIFEST} is not a {FORMAT} manifest")
     if manifest.get("format_version") != FORMAT_VERSION:
         raise DatasetError(f"{path}: format_version {manifest.get('format_version')} is not {FORMAT_VERSION}")
+    if missing := [k for k in _MANIFEST_KEYS if k not in manifest]:
+        raise DatasetError(f"{path / MANIFEST} is damaged: it lacks {missing}")
     return manifest
 
 
@@ -174,7 +194,7 @@ def check_resumable(path, config: dict, columns: dict[str, "Column"], *, seed: i
     from its manifest alone: a caller checks this before slow setup (objects, compiles). A path
     without a manifest passes (the writer decides on it)."""
     path = Path(path)
-    if (path / MANIFEST).is_file():
+    if _kind(path / MANIFEST) == "file":
         _check_spec(path, _read_manifest(path), _spec(config, columns, seed))
 
 
@@ -197,13 +217,13 @@ class DatasetWriter:
         if bad := [k for k in self.columns if not k or "/" in k or k.startswith(".")]:
             raise DatasetError(f"column names {bad}: need non-empty names without '/' or a leading '.'")
         spec = _spec(config, self.columns, seed)
-        if self.path.exists() and not self.path.is_dir():
+        if _kind(self.path) == "file":
             raise DatasetError(f"{self.path} is a file, not a dataset folder")
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:  # permission denied, a file on the way, read-only file system
             raise DatasetError(f"cannot create the dataset folder {self.path}: {exc.strerror or exc}") from exc
-        fresh = not (self.path / MANIFEST).exists()
+        fresh = _kind(self.path / MANIFEST) is None
         try:
             foreign = fresh and any(p.name not in (LOCK, f"{MANIFEST}.tmp") for p in self.path.iterdir())
         except OSError as exc:  # a folder we may create but not list
@@ -212,7 +232,7 @@ class DatasetWriter:
             raise DatasetError(f"{self.path} exists but is not a dataset (no {MANIFEST}) and is not empty")
         self._lock()
         try:
-            fresh = not (self.path / MANIFEST).exists()  # again under the lock: a writer may just have made it
+            fresh = _kind(self.path / MANIFEST) is None  # again under the lock: a writer may just have made it
             if fresh:
                 self.manifest = {
                     "format": FORMAT, "format_version": FORMAT_VERSION, **spec,
@@ -318,7 +338,10 @@ class DatasetWriter:
         for f in files:
             if f.exists():  # an all-fill chunk is not written at all
                 _fsync(f)
-        for d in {f.parent for f in files}:
+        # Every folder from the chunk's up to the array's: a new chunk key c/<i>/0 also makes a
+        # new entry <i> in c, which only c's fsync makes durable.
+        dirs = {d for f in files for d in (f.parent, *f.parent.parents) if d == base or base in d.parents}
+        for d in sorted(dirs, key=lambda d: -len(d.parts)):
             if d.exists():  # no chunk written yet below it (all fill so far)
                 _fsync(d, directory=True)
 

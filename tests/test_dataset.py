@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import zarr
 
-from mjx_preafford.dataset import Column, Dataset, DatasetError, DatasetWriter, open_dataset
+from mjx_preafford.dataset import Column, Dataset, DatasetError, DatasetWriter, check_resumable, open_dataset
 
 CONFIG = {"scene": "edge", "sim": {"n_envs": 64, "steps": [10, 20]}, "cells": 4}
 # Small chunks so that a few hundred records span several chunks and shards (pos: 4-record
@@ -238,6 +238,45 @@ def test_unwritable_path_is_named(tmp_path):
         write(blocker / "ds", [])
     with pytest.raises(DatasetError, match=f"{blocker} is a file"):
         write(blocker, [])
+
+
+def test_a_path_that_cannot_be_looked_at_is_named(tmp_path):
+    """A name the file system refuses (too long: ENAMETOOLONG, an error pathlib passes on, as
+    it does EACCES for a folder on the way we may not enter) is a DatasetError naming it."""
+    bad = tmp_path / ("x" * 300) / "ds"
+    for attempt in (lambda: write(bad, []), lambda: open_dataset(bad),
+                    lambda: check_resumable(bad, CONFIG, COLUMNS, seed=7)):
+        with pytest.raises(DatasetError, match="cannot look at .*xxxx.*: File name too long"):
+            attempt()
+
+
+def test_a_manifest_without_its_counters_is_named_damaged(tmp_path):
+    write(tmp_path / "ds", [0]).close()
+    path = tmp_path / "ds" / "manifest.json"
+    manifest = json.loads(path.read_text())
+    del manifest["committed"]
+    path.write_text(json.dumps(manifest))
+    for attempt in (lambda: open_dataset(tmp_path / "ds"), lambda: write(tmp_path / "ds", [])):
+        with pytest.raises(DatasetError, match=r"manifest.json is damaged: it lacks \['committed'\]"):
+            attempt()
+
+
+def test_appends_fsync_every_new_folder_of_a_chunk_key(tmp_path, monkeypatch):
+    """The cloud column's shard keys are c/<i>/0/0 (one 512-record shard here): every folder
+    on the way (c/0/0, c/0, and c, which gained the entry 0) is synced, as are the shard file
+    and the array's folder."""
+    import mjx_preafford.dataset as dataset_module
+
+    w = write(tmp_path / "ds", [])
+    synced = []
+    real = dataset_module._fsync
+    monkeypatch.setattr(dataset_module, "_fsync", lambda path, directory=False: (synced.append(Path(path)),
+                                                                                 real(path, directory)))
+    w.append(0, make_batch(0), counts_after(0))
+    w.close()
+    cloud = tmp_path / "ds" / "records.zarr" / "cloud"
+    c = cloud / "c"
+    assert {c / "0" / "0" / "0", c / "0" / "0", c / "0", c, cloud} <= set(synced)
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes through chmod 0o500")
