@@ -30,10 +30,15 @@ def parse(config_type: type[T], presets: dict[str, T], argv, *, prog: str, doc: 
 
 def run(fn: Callable[[], object]) -> object:
     """Calls fn() with the compilation cache on; a PreAffordError (bad input, named) exits with
-    `error: <message>`."""
+    `error: <message>`, and so does an OSError about a named file (a disk that filled up, a
+    folder we may not read): what the user must fix is the file system, not the code."""
     from mjx_preafford import compile_cache
     compile_cache.enable()
     try:
         return fn()
     except PreAffordError as exc:
         raise SystemExit(f"error: {exc}") from None
+    except OSError as exc:
+        if exc.filename is None:
+            raise
+        raise SystemExit(f"error: {exc.filename}: {exc.strerror or exc}") from None

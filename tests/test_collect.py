@@ -428,6 +428,21 @@ def test_unwritable_out_is_a_clear_error(tmp_path):
         collect(dataclasses.replace(TINY, out=blocker / "ds"))
 
 
+def test_an_out_that_cannot_be_looked_at_and_file_errors_end_in_one_line(tmp_path):
+    """`--out` with a name the file system refuses (ENAMETOOLONG, which pathlib raises as EACCES
+    for a folder one may not enter) ends in `error: ...` naming it, before any object is built;
+    cli.run turns any OSError about a named file into such a line, and leaves others alone."""
+    from mjx_preafford import cli
+    from mjx_preafford.collect import main
+    bad = tmp_path / ("x" * 300) / "ds"
+    with pytest.raises(SystemExit, match="error: cannot look at .*xxxx.*: File name too long"):
+        main(["--preset", "smoke", "--out", str(bad), "--no-progress"])
+    with pytest.raises(SystemExit, match=f"error: {tmp_path / 'no' / 'f'}: No such file or directory"):
+        cli.run(lambda: open(tmp_path / "no" / "f"))
+    with pytest.raises(OSError, match="no file named"):
+        cli.run(lambda: (_ for _ in ()).throw(OSError("no file named")))
+
+
 def _config_json(out) -> str:
     cfg = {k: (str(v) if isinstance(v, pathlib.Path) else v) for k, v in dataclasses.asdict(TINY).items()}
     cfg["out"] = str(out)
