@@ -87,8 +87,9 @@ class Quotas:
     """Per-(category, scene) targets. grasp: successes and failures apart; pregrasp: records.
 
     Each label starts at an even share of its total (`target`: ceil(total / cells)) and stops at
-    its total: when the cells do not divide it, the cells that fill first hold the share and the
-    last ones a record less (cells differ by one record at most, the totals are exact). A cell's
+    its total: when the cells do not divide it, the first cells (in category, scene order) hold
+    the share and the others a record less (cells differ by one record at most, the totals are
+    exact; `_balance`). A cell's
     label is *given up* when it cannot be filled within the cell's budget of `cfg.cell_budget` x
     its share's episodes: once even the upper end of the 95 % Wilson interval of that label's
     rate per episode tried says its missing records would take more than the budget (or the
@@ -180,7 +181,41 @@ class Quotas:
                     targets[k][lab] = min(targets[k][lab], counts["cells"][k][lab])
                 if k in gone:
                     given_up[k].append(lab)
+            self._balance(counts, lab, targets, gone)
         return {"level": level, "targets": targets, "given_up": given_up}
+
+    def _balance(self, counts: dict, lab: str, targets: dict, gone: set[str]) -> None:
+        """Cuts the targets of the cells not given up on `lab` (in place) to add up to what the
+        given-up cells leave of the total, when they add up to more (rounded-up shares, a level
+        that overshoots): to the largest common level their records allow, and the spare records
+        one each to the first cells in cell order. Without the cut the label would stop at its
+        total first come, first served, and the cells drawn last in the final batch could end
+        several records short of the others."""
+        have = {k: counts["cells"][k][lab] for k in self.names}
+        free = [k for k in self.names if k not in gone]
+        if not free:
+            return
+        room = self.total[lab] - sum(have[k] for k in gone)
+        upper = {k: max(targets[k][lab], have[k]) for k in free}
+
+        def filled(level: int) -> int:
+            return sum(min(upper[k], max(have[k], level)) for k in free)
+
+        lo, hi = 0, max(upper.values())
+        if filled(hi) <= room:
+            return  # nothing to cut
+        while lo < hi:  # the largest level at which the cells fit the room (filled(0) <= room)
+            mid = (lo + hi + 1) // 2
+            if filled(mid) <= room:
+                lo = mid
+            else:
+                hi = mid - 1
+        spare = room - filled(lo)  # < the cells that level lo + 1 would raise
+        for k in free:
+            targets[k][lab] = min(upper[k], max(have[k], lo))
+            if spare > 0 and have[k] <= lo < upper[k]:
+                targets[k][lab] += 1
+                spare -= 1
 
     def given_up_labels(self, counts: dict, category: str, scene: str, plan: dict | None = None) -> list[str]:
         """The cell's labels given up (see the class docstring)."""

@@ -215,6 +215,26 @@ def test_totals_the_cells_do_not_divide_are_stored_exactly():
     assert all(q.remaining(counts, c, "edge") == 0 for c in cats)
 
 
+def test_a_total_the_cells_do_not_divide_leaves_no_cell_behind_in_the_last_batch():
+    """5 failures over 4 cells (share 2) from hand-made episodes: a first batch with 2 of the
+    phone, 2 of the book and 1 of the mug, then 2 of the can. First come, first served stored
+    2 / 2 / 1 / 0 (the can left out); the cut targets are 2 / 1 / 1 / 1 (the spare record to the
+    first cell), so the can gets its record and the book's second is surplus."""
+    import types
+    cats = ("phone", "book", "mug", "can")
+    q = Quotas(CollectConfig(task="pregrasp", categories=cats, scenes=("edge",), successes=0, failures=5), cats)
+    assert q.target == {"record": 2}
+    assert [q.plan(q.empty())["targets"][f"{c}/edge"]["record"] for c in cats] == [2, 1, 1, 1]
+    groups = types.SimpleNamespace(category_of=list(cats), scenes=["edge"])
+    counts = q.empty()
+    for objects in ([0, 0, 1, 1, 2], [3, 3]):
+        n = len(objects)
+        accept(dict(object=np.array(objects), scene=np.zeros(n, int), invalid=np.zeros(n, bool),
+                    success=np.zeros(n, bool)), q, counts, groups)
+    assert [counts["cells"][f"{c}/edge"]["record"] for c in cats] == [2, 1, 1, 1]
+    assert q.done(counts) and counts["surplus"] == 2
+
+
 def test_a_run_makes_up_a_given_up_cell_from_the_others(grasp_run, tmp_path, monkeypatch):
     """The collector's loop with the labels fixed (the real episodes, success overridden: the
     phone never succeeds, the book on every second episode): the phone gives its success up and
