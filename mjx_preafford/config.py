@@ -11,7 +11,7 @@ import dataclasses
 import pathlib
 from typing import Literal
 
-from mjx_preafford.errors import PreAffordError, check_flags, check_unique
+from mjx_preafford.errors import PreAffordError, check_flags, check_seeds, check_unique
 from mjx_preafford.scene import MAX_CONTACTS
 
 # Version of the action samplers' inputs beyond the config (world.py: the surface samples and
@@ -119,8 +119,8 @@ class CollectConfig:
             raise PreAffordError(f"--batch must be >= 0 (0 = automatic), got {self.batch}")
         if self.successes < 0 or self.failures < 0 or self.successes + self.failures == 0:
             raise PreAffordError(f"--successes ({self.successes}) and --failures ({self.failures}) must be >= 0, not both 0")
-        check_flags(self, instances=1, first_instance=0, shapenet_limit=1, seed=0,
-                    max_batches=0)  # numpy seeds the host rng: no negatives
+        check_flags(self, instances=1, first_instance=0, shapenet_limit=1, max_batches=0)
+        check_seeds(self, "seed")
         if self.representation == "boxes" and self.signature not in (0, *SIGNATURES):
             raise PreAffordError(f"--signature must be 0 (automatic) or one of {SIGNATURES}, got {self.signature}")
         if self.num_processes < 1 or not 0 <= self.process_id < self.num_processes:

@@ -32,3 +32,17 @@ def check_unique(cfg, *names: str) -> None:
             if (k := values.count(v)) > 1:
                 times = "twice" if k == 2 else f"{k} times"
                 raise PreAffordError(f"--{name.replace('_', '-')} names {v!r} {times}: {' '.join(map(str, values))}")
+
+
+SEED_MAX = 2**32 - 1
+
+
+def check_seeds(cfg, *names: str) -> None:
+    """Raises a PreAffordError naming the first of cfg's seed fields outside 0 .. 2**32 - 1
+    ("--seed must lie in 0 .. 4294967295, got 4294967301"): jax.random.key keeps the low 32 bits
+    of a larger seed without x64 (2**32 + 5 would give seed 5's data) and numpy refuses
+    negatives, so a seed out of range would silently repeat another seed's dataset."""
+    for name in names:
+        value = getattr(cfg, name)
+        if not 0 <= value <= SEED_MAX:
+            raise PreAffordError(f"--{name.replace('_', '-')} must lie in 0 .. {SEED_MAX}, got {value}")

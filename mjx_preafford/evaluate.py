@@ -47,7 +47,7 @@ import numpy as np
 
 from mjx_preafford import cli, distributed, frames, policy
 from mjx_preafford.config import CollectConfig
-from mjx_preafford.errors import PreAffordError, check_flags, check_unique
+from mjx_preafford.errors import PreAffordError, check_flags, check_seeds, check_unique
 from mjx_preafford.objects import categories as list_categories
 from mjx_preafford.sim import Episodes
 from mjx_preafford.stats import wilson
@@ -123,8 +123,9 @@ class EvalConfig:
             raise PreAffordError(f"unknown categor(y/ies) {bad}; choose from {tuple(list_categories())}")
         check_unique(self, "scenes", "methods", "categories", "splits", "tables")
         # Before any world is built or program compiled (the sizes reach the programs' shapes).
-        check_flags(self, episodes=1, batch=0, seed=0, instances=1, first_instance=0, signature=0, resolution=0,
+        check_flags(self, episodes=1, batch=0, instances=1, first_instance=0, signature=0, resolution=0,
                     points=0, top_points=1, proposals=1, max_pushes=0)
+        check_seeds(self, "seed")
         if 0 < self.resolution < 8:
             raise PreAffordError(f"--resolution must be 0 (the modules' own) or >= 8, got {self.resolution}")
         if self.shapenet_root is not None and not pathlib.Path(self.shapenet_root).is_dir():

@@ -43,7 +43,7 @@ import numpy as np
 from mjx_preafford.camera import Camera
 from mjx_preafford.dataset import Column, DatasetWriter
 from mjx_preafford import cli, distributed
-from mjx_preafford.errors import PreAffordError, check_flags
+from mjx_preafford.errors import PreAffordError, check_flags, check_seeds
 from mjx_preafford.pointcloud import render_clouds
 from mjx_preafford.policy import PolicyConfig, grasp_score
 
@@ -105,7 +105,8 @@ class RelayRunConfig:
     progress: bool = True
 
     def validate(self) -> "RelayRunConfig":
-        check_flags(self, batch=0, points=0, top_points=1, proposals=1, seed=0)
+        check_flags(self, batch=0, points=0, top_points=1, proposals=1)
+        check_seeds(self, "seed")
         if self.resolution and self.resolution < 8:
             raise PreAffordError(f"--resolution must be 0 (the grasp module's) or >= 8, got {self.resolution}")
         return self

@@ -39,7 +39,7 @@ from mjx_preafford import checkpoint, samples
 from mjx_preafford.cache import LRUCache
 from mjx_preafford import cli
 from mjx_preafford.distributed import data_parallel, on_local_device
-from mjx_preafford.errors import PreAffordError, check_flags
+from mjx_preafford.errors import PreAffordError, check_flags, check_seeds
 from mjx_preafford.losses import TrainConfig, init_train_state, make_loss_fn, make_train_step, weighted_mean
 from mjx_preafford.networks import ModuleNetConfig, ModuleNets
 from mjx_preafford.pointnet2 import gather_points
@@ -107,8 +107,8 @@ class TrainRunConfig:
     """Show a tqdm progress bar."""
 
     def validate(self) -> "TrainRunConfig":
-        check_flags(self, steps=1, eval_every=1, checkpoint_every=1, log_every=1, batch=0, val_batches=0, seed=0,
-                    split_seed=0)
+        check_flags(self, steps=1, eval_every=1, checkpoint_every=1, log_every=1, batch=0, val_batches=0)
+        check_seeds(self, "seed", "split_seed")
         if not self.learning_rate > 0:
             raise PreAffordError(f"--learning-rate must be > 0, got {self.learning_rate}")
         if not 0 < self.lr_decay <= 1:

@@ -429,7 +429,8 @@ def test_signature_zero_pads_objects_to_the_smallest_signature_that_fits_them_al
     (["--shapenet-root", "/nonexistent/shapenet"], "does not exist"),
     (["--signature", "3"], "--signature must be 0 \\(automatic\\) or one of"),
     (["--max-contacts", "-1"], "--max-contacts must be >= 0"),
-    (["--seed", "-1"], "--seed must be >= 0, got -1"),
+    (["--seed", "-1"], "--seed must lie in 0 .. 4294967295, got -1"),
+    (["--seed", str(2**32 + 5)], "--seed must lie in 0 .. 4294967295, got 4294967301"),  # not seed 5's data
     (["--max-batches", "-1"], "--max-batches must be >= 0, got -1"),
     (["--grasp-pinch", "1.5"], "--grasp-pinch must lie in \\[0, 1\\], got 1.5"),
     (["--num-processes", "2"], "--num-processes 2 needs --coordinator host:port"),

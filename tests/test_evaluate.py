@@ -298,6 +298,7 @@ def test_config_errors(tmp_path):
     # --instances 0 used to fail deep in the object loader, the others after the first batch began).
     for flags, message in [(["--instances", "0"], "--instances must be >= 1, got 0"),
                            (["--max-pushes", "-1"], "--max-pushes must be >= 0, got -1"),
+                           (["--seed", "-3"], "--seed must lie in 0 .. 4294967295, got -3"),
                            (["--top-points", "0"], "--top-points must be >= 1, got 0"),
                            (["--points", "-1"], "--points must be >= 0, got -1"),
                            (["--resolution", "4"], r"--resolution must be 0 \(the modules' own\) or >= 8, got 4"),

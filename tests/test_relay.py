@@ -151,6 +151,7 @@ def test_bad_inputs(inputs, tmp_path):
                     str(tmp_path / "r2"), "--no-progress"])
     for flags, message in [(["--top-points", "0"], "--top-points must be >= 1, got 0"),
                            (["--batch", "-2"], "--batch must be >= 0, got -2"),
+                           (["--seed", str(2**32)], "--seed must lie in 0 .. 4294967295, got 4294967296"),
                            (["--resolution", "3"], "--resolution must be 0 .* or >= 8, got 3")]:
         with pytest.raises(SystemExit, match=message):  # before the checkpoint is read
             relay.main(["--pregrasp", str(root / "pregrasp"), "--grasp", str(tmp_path / "missing"), "--out",

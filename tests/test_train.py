@@ -239,6 +239,7 @@ def test_two_local_devices_train_and_relay_as_one(data, full_run, tmp_path):
     (["--lr-decay", "0"], r"--lr-decay must lie in \(0, 1\], got 0.0"),
     (["--lr-decay-every", "-1"], "--lr-decay-every must be >= 0, got -1"),
     (["--affordance-points", "-1"], "--affordance-points must be >= 0, got -1"),
+    (["--split-seed", str(2**32)], "--split-seed must lie in 0 .. 4294967295, got 4294967296"),
 ])
 def test_bad_inputs_are_clear_errors(data, tmp_path, args, message):
     argv = ["--preset", "smoke", "--data", f"{data}/grasp", "--out", str(tmp_path / "o"), "--no-progress"]
