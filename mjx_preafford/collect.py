@@ -21,7 +21,9 @@ an uninterrupted one would be. On another number of devices (or processes) a bat
 episodes (objects, placements, actions, cameras); states after gripper contact agree to physical
 tolerance only (XLA rounds differently once the batch is split, and contact dynamics amplify it),
 so a label at its threshold can flip, and as the quotas steer the later batches the two datasets
-part from there. tests/test_collect.py finds the records of 1 and 4 (fake CPU) devices equal.
+part from there. tests/test_collect.py finds the records of 1 and 4 (fake CPU) devices the same
+episodes, ids and labels, inputs within 1e-4 and states after contact within 2 cm / 0.02 rad.
+Each session of a dataset records the device kind and count that wrote it (manifest `sessions`).
 
 A record re-runs exactly from its placed pose (`placed_pos`, `placed_quat`) and its sampled action
 (`action_sampled`, the world-frame action before the object settled); `action` is that action
@@ -338,14 +340,15 @@ def collect(cfg: CollectConfig) -> dict:
     """
     cfg = cfg.validate()
     distributed.initialize(cfg.coordinator, cfg.num_processes, cfg.process_id)
+    asked = "--batch 0 (automatic)" if cfg.batch == 0 else None
     if cfg.batch == 0:
         cfg = dataclasses.replace(cfg, batch=default_batch())
     n_dev = jax.device_count()
     if cfg.batch % n_dev:
         n_proc = jax.process_count()
         where = f"{n_dev} devices of {n_proc} processes" if n_proc > 1 else f"{n_dev} local devices"
-        raise PreAffordError(f"--batch {cfg.batch} is not divisible by the {where}; "
-                             f"use a multiple of {n_dev}")
+        what = f"{asked} = {cfg.batch}" if asked else f"--batch {cfg.batch}"
+        raise PreAffordError(f"{what} is not divisible by the {where}; use --batch with a multiple of {n_dev}")
     categories = cfg.category_list()
     cols = columns(cfg)
     from mjx_preafford.dataset import check_resumable  # another config in --out: said before the objects are built
@@ -431,14 +434,19 @@ def format_modes(path, task: str) -> str:
 
 
 def _open_writer(cfg: CollectConfig, cols: dict, meta: dict):
-    """The dataset writer of --out (a new dataset, or the one to resume). -> DatasetWriter."""
+    """The dataset writer of --out (a new dataset, or the one to resume). -> DatasetWriter.
+    A resume whose stored object table differs from this build's is refused before the manifest
+    records a session of it."""
     from mjx_preafford.dataset import DatasetWriter
-    writer = DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta)
-    if changed := table_mismatches((writer.manifest.get("meta") or {}).get("objects", []), meta["objects"]):
-        writer.close()
-        raise PreAffordError(f"{cfg.out} holds records of other objects than this version builds from the "
-                             "same config; resuming would mix them: " + "; ".join(changed))
-    return writer
+
+    def same_objects(manifest: dict) -> None:
+        if changed := table_mismatches((manifest.get("meta") or {}).get("objects", []), meta["objects"]):
+            raise PreAffordError(f"{cfg.out} holds records of other objects than this version builds from the "
+                                 "same config; resuming would mix them: " + "; ".join(changed))
+
+    hosts = {k: meta[k] for k in ("device", "devices", "processes")}  # a resume may run on other devices
+    return DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta, check_resume=same_objects,
+                         session=hosts)
 
 
 def _label_totals(counts: dict, labels) -> dict[str, int]:

@@ -202,13 +202,17 @@ class DatasetWriter:
     """Creates the dataset at `path` or resumes the one there; appends batches of records.
 
     `config` (JSON) describes what is collected; resuming requires it, `seed` and `columns` to
-    equal what the dataset holds. `meta` (JSON: object table, device, ...) is stored, not compared.
+    equal what the dataset holds. `meta` (JSON: object table, device, ...) is stored, not compared;
+    `check_resume(manifest)`, when given, may refuse a resume by raising: it runs on the manifest
+    found, under the lock, before this session is written into it. `session` (JSON) is stored in
+    this session's entry of the manifest's `sessions` (e.g. the devices that wrote it).
 
     Attributes (as of the last commit): `committed` records, `next_batch` (batches count from 0),
     `counts` (collector-defined JSON counters), `complete` (set by `done`).
     """
 
-    def __init__(self, path, config: dict, columns: dict[str, Column], *, seed: int, meta: dict | None = None):
+    def __init__(self, path, config: dict, columns: dict[str, Column], *, seed: int, meta: dict | None = None,
+                 check_resume=None, session: dict | None = None):
         self.path = Path(path)
         self._lock_fd: int | None = None
         self.columns = {str(k): v for k, v in columns.items()}
@@ -243,8 +247,11 @@ class DatasetWriter:
             else:
                 self.manifest = _read_manifest(self.path)
                 _check_spec(self.path, self.manifest, spec)
-            session = {"started": _now(), "committed": self.manifest["committed"], "versions": _versions()}
-            self.manifest.setdefault("sessions", []).append(session)
+                if check_resume is not None:
+                    check_resume(self.manifest)
+            entry = {"started": _now(), "committed": self.manifest["committed"], "versions": _versions(),
+                     **_jsonable(session or {}, "session")}
+            self.manifest.setdefault("sessions", []).append(entry)
             self._commit()  # manifest first: a kill before the arrays exist still leaves a dataset
             try:
                 self._open_arrays()

@@ -106,6 +106,8 @@ def test_resumed_run_equals_uninterrupted(grasp_run, tmp_path):
     collect(dataclasses.replace(TINY, out=part, max_batches=1))  # "interrupted" after one batch
     assert open_dataset(part).manifest["next_batch"] == 1
     collect(dataclasses.replace(TINY, out=part))  # resumed
+    sessions = open_dataset(part).manifest["sessions"]
+    assert [(s["committed"] > 0, s["devices"], s["processes"]) for s in sessions] == [(False, 1, 1), (True, 1, 1)]
     a, b = _columns(out_full), _columns(part)
     assert a.keys() == b.keys()
     for k in a:
@@ -380,6 +382,7 @@ def test_a_dataset_of_other_object_geometry_is_neither_resumed_nor_trained_on(gr
     with pytest.raises(PreAffordError, match=r"holds records of other objects .*phone_001: extents \[0\.1.*"
                                              r"book_000: mass"):
         collect(dataclasses.replace(TINY, out=ds))
+    assert json.loads((ds / "manifest.json").read_text()) == manifest  # the refused resume wrote no session
     with pytest.raises(PreAffordError, match="not the ones it was collected with: phone_001: extents [^;]*$"):
         load_records(ds)  # the clouds depend on the visual mesh alone
     table[1]["fingerprint"]["extents"][0] /= 1.01
@@ -440,6 +443,19 @@ def test_signature_zero_pads_objects_to_the_smallest_signature_that_fits_them_al
 def test_bad_flags_are_clear_errors(tmp_path, flags, message):
     with pytest.raises(PreAffordError, match=message):
         collect(parse(["--out", str(tmp_path / "x"), "--no-progress"] + flags))
+
+
+def test_a_batch_the_devices_do_not_divide_is_named_as_asked(tmp_path, monkeypatch):
+    """--batch 0 resolves to the CPU's 16 episodes, which 3 devices do not divide: the error says
+    that the automatic batch is meant (the user never typed 16); an explicit batch is named as is."""
+    import mjx_preafford.collect as collect_module
+    monkeypatch.setattr(collect_module.jax, "device_count", lambda: 3)
+    with pytest.raises(PreAffordError, match=r"^--batch 0 \(automatic\) = 16 is not divisible by the 3 local "
+                                             r"devices; use --batch with a multiple of 3$"):
+        collect(dataclasses.replace(TINY, out=tmp_path / "a", batch=0))
+    with pytest.raises(PreAffordError, match=r"^--batch 8 is not divisible by the 3 local devices"):
+        collect(dataclasses.replace(TINY, out=tmp_path / "b", batch=8))
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
 def test_unwritable_out_is_a_clear_error(tmp_path):

@@ -104,7 +104,8 @@ def test_layout_on_disk(tmp_path):
 
 def test_resume_continues(tmp_path):
     write(tmp_path / "ds", range(2)).close()
-    w = DatasetWriter(tmp_path / "ds", json.loads(json.dumps(CONFIG)), COLUMNS, seed=7, meta={"other": 1})
+    w = DatasetWriter(tmp_path / "ds", json.loads(json.dumps(CONFIG)), COLUMNS, seed=7, meta={"other": 1},
+                      session={"devices": 4})
     assert (w.next_batch, w.committed, w.counts) == (2, 500, counts_after(1))
     w.append(2, make_batch(2), counts_after(2))
     w.append(3, make_batch(3), counts_after(3))
@@ -113,7 +114,7 @@ def test_resume_continues(tmp_path):
     ds = Dataset(tmp_path / "ds")
     assert ds.manifest["complete"] and ds.manifest["summary"] == {"records": 650}
     assert ds.manifest["meta"] == {"objects": ["phone", "box"]}  # meta of the creation is kept
-    assert len(ds.manifest["sessions"]) == 2
+    assert [s.get("devices") for s in ds.manifest["sessions"]] == [None, 4]  # each session its own
     for name, ref in reference(range(4)).items():
         np.testing.assert_array_equal(ds[name], ref)
     with DatasetWriter(tmp_path / "ds", CONFIG, COLUMNS, seed=7) as w, \
