@@ -36,7 +36,7 @@ from mjx_preafford.banks import make_object_bank, make_scene_bank
 from mjx_preafford.camera import Camera, Intrinsics
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.dataset import Column, Dataset, open_dataset
-from mjx_preafford.errors import PreAffordError
+from mjx_preafford.errors import SEED_MAX, PreAffordError
 from mjx_preafford.objects import VISUAL_FINGERPRINT, table_mismatches
 from mjx_preafford.pointcloud import CloudConfig, render_clouds
 
@@ -80,6 +80,8 @@ class SampleConfig:
             raise PreAffordError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
         if self.render_chunk < 1:
             raise PreAffordError(f"render_chunk must be >= 1, got {self.render_chunk}")
+        if not 0 <= self.split_seed <= SEED_MAX:  # numpy seeds the split: same range as the CLIs' seeds
+            raise PreAffordError(f"split_seed must lie in 0 .. {SEED_MAX}, got {self.split_seed}")
 
 
 # --------------------------------------------------------------------------- host: records

@@ -162,6 +162,13 @@ def test_eval_batches_cover_every_record_once_with_one_shape():
     assert len(list(samples.eval_batches(idx, 3, limit=2))) == 2
 
 
+def test_a_split_seed_outside_numpys_range_is_a_named_error():
+    assert samples.SampleConfig(split_seed=2**32 - 1).split_seed == 2**32 - 1
+    for bad in (-1, 2**32):
+        with pytest.raises(PreAffordError, match=f"^split_seed must lie in 0 .. 4294967295, got {bad}$"):
+            samples.SampleConfig(split_seed=bad)
+
+
 def test_pregrasp_joins_relay_targets_on_record(pregrasp):
     rec, raw = pregrasp["rec"], pregrasp["raw"]
     np.testing.assert_array_equal(rec.usable, [0, 1, 4, 5])
