@@ -253,6 +253,9 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
                              "(0 means the modules' own, resolved by evaluate.cloud_settings)")
     (net_g, params_g), (net_p, params_p) = nets
     k_place, k_cam, k_loop = jax.random.split(key, 3)
+    # The first cloud shows the placed pose; every rollout settles the object first and carries
+    # the decided action along with it. The flat pre-grasp placement is at rest: it settles by
+    # its 0.5 mm clearance (tests/test_collect.py), so this is the pose the training clouds show.
     ep, *_ = world.sample(k_place, jnp.asarray(ids))
     cams = world.cameras(k_cam, ep.object_pos)
     # Every stage runs on all devices, each on its part of the batch: the poses are split as the

@@ -19,6 +19,7 @@ from mjx_preafford.collect import Quotas, accept, cell_weights, collect, parse
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.dataset import open_dataset
 from mjx_preafford.errors import PreAffordError
+from mjx_preafford.placement import CLEARANCE
 from mjx_preafford.scene import scenes_dir
 from mjx_preafford.stats import wilson
 from tests.compiles import backend_compiles
@@ -339,6 +340,13 @@ def test_pregrasp_collection_finishes(tmp_path, monkeypatch):
     assert format_modes(cfg.out, "pregrasp") == (f"pushes toward the feature: {k} of {len(ds)} records "
                                                  f"({100 * k / len(ds):.1f} %)")
     assert np.isfinite(ds["object_displacement"]).all()
+    # The flat pre-grasp placement is at rest: settling drops it by the 0.5 mm placement clearance
+    # and hardly turns it. Evaluation renders its first cloud from the placed pose on this ground.
+    drop = ds["placed_pos"][:, 2] - ds["pos_before"][:, 2]
+    assert np.abs(ds["placed_pos"][:, :2] - ds["pos_before"][:, :2]).max() < 2e-4
+    assert (np.abs(drop - CLEARANCE) < 2e-4).all(), drop
+    turn = 2 * np.degrees(np.arccos(np.clip(np.abs((ds["placed_quat"] * ds["quat_before"]).sum(1)), 0, 1)))
+    assert turn.max() < 0.5, turn
 
 
 def test_another_config_in_the_same_out_is_a_clear_error(grasp_run, monkeypatch):
