@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from mjx_preafford.networks import (ModuleNetConfig, ModuleNets, init_params,
+from mjx_preafford.networks import (NETWORKS, ModuleNetConfig, ModuleNets, init_params,
                                     rotation_6d_to_matrix)
 from mjx_preafford.pointnet2 import gather_points
 
@@ -194,6 +194,10 @@ class TrainConfig:
       affordance_topk: 0 = the target is the mean critic score of all of them
         (eq. 10); k in 1 .. n_affordance_samples = the mean of the k best.
       terms: which of ``("critic", "proposal", "affordance")`` are trained.
+      only_terms_networks: train the parameters of the networks of ``terms``
+        alone (``networks.NETWORKS``; needs separate backbones): the others get
+        neither gradient nor weight decay, so they stay exactly as they are (the
+        authors' stages: critic, then proposal, then affordance, earlier ones frozen).
     """
 
     learning_rate: float = 1e-3
@@ -205,6 +209,7 @@ class TrainConfig:
     affordance_topk: int = 0
     weights: LossWeights = dataclasses.field(default_factory=LossWeights)
     terms: tuple[str, ...] = TERMS
+    only_terms_networks: bool = False
 
     def __post_init__(self):
         bad = set(self.terms) - set(TERMS)
@@ -351,10 +356,22 @@ def make_train_step(config: ModuleNetConfig, train: TrainConfig = TrainConfig(),
     """
     loss_fn = make_loss_fn(config, train)
     tx = optimizer or make_optimizer(train)
+    if train.only_terms_networks and not config.separate_backbones:
+        raise ValueError("only_terms_networks needs separate backbones (ModuleNetConfig.separate_backbones): "
+                         "a shared backbone belongs to every network")
+    own = {name for t in train.terms for name in NETWORKS[t]}
+
+    def keep_own(tree):  # zeros outside the trained networks (tree: like params)
+        return {**tree, "params": {k: v if k in own else jax.tree_util.tree_map(jnp.zeros_like, v)
+                                   for k, v in tree["params"].items()}}
 
     def train_step(params, opt_state, batch, key):
         (_, metrics), grads = jax.value_and_grad(loss_fn, has_aux=True)(params, batch, key)
+        if train.only_terms_networks:  # before the optimiser too: its moments see no stray gradient
+            grads = keep_own(grads)
         updates, opt_state = tx.update(grads, opt_state, params)
+        if train.only_terms_networks:  # weight decay would still move a zero-gradient parameter
+            updates = keep_own(updates)
         params = optax.apply_updates(params, updates)
         metrics = dict(metrics, grad_norm=_global_norm(grads))
         return params, opt_state, metrics

@@ -18,6 +18,11 @@ ONE definition, :class:`ModuleNets`, serves both modules; the static
 Shared pieces, per module: one PointNet++ backbone (per-point 160-d map; f_s is
 its row at the contact point p), one contact-point encoder (xyz -> 32, f_p) and
 one action encoder (M -> 32, f_M), single linear layers as in the original.
+With ``separate_backbones`` (the authors' released code) each of the three
+networks has its own backbone and encoders instead (:data:`NETWORKS` names their
+parameters): ``features`` then returns the three 160-d maps side by side
+``[critic | proposal | affordance]`` (480-d), and each head reads its own third,
+so every caller handles the feature map alike.
 Heads (hidden width 128, leaky-ReLU like the original):
 
 * affordance ``A(p | O, E) = sigmoid(MLP(f_s, f_p))`` in [0, 1];
@@ -44,6 +49,7 @@ from mjx_preafford.pointnet2 import BackboneConfig, PointNet2SSG, gather_points
 
 __all__ = [
     "ACTION_DIMS",
+    "NETWORKS",
     "ModuleNetConfig",
     "ModuleNets",
     "canonical_action",
@@ -54,6 +60,14 @@ __all__ = [
 ]
 
 ACTION_DIMS = {"push": 2, "grasp": 6}
+# The top-level parameter collections of each network with separate backbones (the authors'
+# three networks); training one of them alone leaves the others' untouched.
+NETWORKS = {
+    "critic": ("backbone_critic", "point_encoder_critic", "action_encoder_critic", "critic_head"),
+    "proposal": ("backbone_proposal", "point_encoder_proposal", "action_encoder_proposal", "proposal_encoder",
+                 "proposal_decoder"),
+    "affordance": ("backbone_affordance", "point_encoder_affordance", "affordance_head"),
+}
 
 
 # --------------------------------------------------------------------------- #
@@ -107,6 +121,8 @@ class ModuleNetConfig:
       enc_dim: width of the contact-point and action encodings (32).
       latent_dim: cVAE latent size (32).
       hidden_dim: hidden width of the heads (128, as the original).
+      separate_backbones: each network (critic, proposal, affordance) has its own
+        backbone and encoders, as in the authors' code (False: one shared set).
     """
 
     action: str = "grasp"
@@ -114,6 +130,7 @@ class ModuleNetConfig:
     enc_dim: int = 32
     latent_dim: int = 32
     hidden_dim: int = 128
+    separate_backbones: bool = False
 
     def __post_init__(self):
         if self.action not in ACTION_DIMS:
@@ -128,11 +145,16 @@ class ModuleNetConfig:
         """C2 (grasp) is a probability; C1 (push) regresses relay targets."""
         return self.action == "grasp"
 
+    @property
+    def feature_dim(self) -> int:
+        """Width of `ModuleNets.features`' map: 160, or 3 x 160 with separate backbones."""
+        return self.backbone.feat_dim * (3 if self.separate_backbones else 1)
+
     @classmethod
-    def smoke(cls, action: str = "grasp") -> "ModuleNetConfig":
+    def smoke(cls, action: str = "grasp", **kw) -> "ModuleNetConfig":
         """Tiny sizes for CPU tests (use with ~128-point clouds)."""
         return cls(action=action, backbone=BackboneConfig.smoke(),
-                   enc_dim=8, latent_dim=8, hidden_dim=32)
+                   enc_dim=8, latent_dim=8, hidden_dim=32, **kw)
 
 
 class _MLP(nn.Module):
@@ -166,7 +188,8 @@ class ModuleNets(nn.Module):
     """Backbone + encoders + affordance, proposal (cVAE) and critic of one module.
 
     All heads broadcast over leading dims.  Shapes below use ``B`` batch, ``N``
-    points, ``F = backbone.feat_dim`` (160), ``E = enc_dim``, ``L = latent_dim``,
+    points, ``F = config.feature_dim`` (160; 480 with separate backbones, each
+    head reading its third), ``E = enc_dim``, ``L = latent_dim``,
     ``A = action_dim``.  Call the methods with ``model.apply(params, ...,
     method=ModuleNets.<name>)``; :meth:`__call__` runs everything (for init).
     """
@@ -175,13 +198,38 @@ class ModuleNets(nn.Module):
 
     def setup(self):
         cfg = self.config
-        self.backbone = PointNet2SSG(cfg.backbone)
-        self.point_encoder = nn.Dense(cfg.enc_dim)
-        self.action_encoder = nn.Dense(cfg.enc_dim)
+        if cfg.separate_backbones:  # attribute names = parameter names (NETWORKS)
+            self.backbone_critic = PointNet2SSG(cfg.backbone)
+            self.backbone_proposal = PointNet2SSG(cfg.backbone)
+            self.backbone_affordance = PointNet2SSG(cfg.backbone)
+            self.point_encoder_critic = nn.Dense(cfg.enc_dim)
+            self.point_encoder_proposal = nn.Dense(cfg.enc_dim)
+            self.point_encoder_affordance = nn.Dense(cfg.enc_dim)
+            self.action_encoder_critic = nn.Dense(cfg.enc_dim)
+            self.action_encoder_proposal = nn.Dense(cfg.enc_dim)
+        else:
+            self.backbone = PointNet2SSG(cfg.backbone)
+            self.point_encoder = nn.Dense(cfg.enc_dim)
+            self.action_encoder = nn.Dense(cfg.enc_dim)
         self.affordance_head = _MLP((cfg.hidden_dim, 1))
         self.critic_head = _MLP((cfg.hidden_dim, 1))
         self.proposal_encoder = ProposalEncoder(cfg.hidden_dim, cfg.latent_dim)
         self.proposal_decoder = _MLP((cfg.hidden_dim, cfg.hidden_dim, cfg.action_dim))
+
+    def _own(self, network: str, f_s, p, action=None):
+        """The network's part of the features, its encoding of the point (and of the action):
+        ``f_s (..., F), p (..., 3), action (..., A) -> [(..., F / 3 or F), (..., E), (..., E)]``."""
+        if self.config.separate_backbones:
+            i, f = ("critic", "proposal", "affordance").index(network), self.config.backbone.feat_dim
+            f_s = f_s[..., i * f:(i + 1) * f]
+            point_encoder = getattr(self, f"point_encoder_{network}")
+            action_encoder = getattr(self, f"action_encoder_{network}", None)  # none for the affordance
+        else:
+            point_encoder, action_encoder = self.point_encoder, self.action_encoder
+        parts = [f_s, point_encoder(p)]
+        if action is not None:
+            parts.append(action_encoder(canonical_action(action, self.config.action)))
+        return parts
 
     # -- backbone ------------------------------------------------------------
     def features(self, xyz, flag, valid=None):
@@ -189,13 +237,16 @@ class ModuleNets(nn.Module):
         flag = jnp.asarray(flag, jnp.float32)
         if flag.ndim == 2:
             flag = flag[..., None]
-        return self.backbone(xyz, jnp.concatenate([xyz, flag], axis=-1), valid)
+        x = jnp.concatenate([xyz, flag], axis=-1)
+        if self.config.separate_backbones:
+            return jnp.concatenate([self.backbone_critic(xyz, x, valid), self.backbone_proposal(xyz, x, valid),
+                                    self.backbone_affordance(xyz, x, valid)], axis=-1)
+        return self.backbone(xyz, x, valid)
 
     # -- affordance ----------------------------------------------------------
     def affordance_logit(self, f_s, p):
         """``f_s (..., F)``, ``p (..., 3)`` m -> ``(...)`` logit."""
-        x = jnp.concatenate([f_s, self.point_encoder(p)], axis=-1)
-        return self.affordance_head(x)[..., 0]
+        return self.affordance_head(jnp.concatenate(self._own("affordance", f_s, p), axis=-1))[..., 0]
 
     def affordance(self, f_s, p):
         """A(p | O, E) in [0, 1]: ``(..., F), (..., 3) -> (...)``."""
@@ -211,9 +262,7 @@ class ModuleNets(nn.Module):
 
         ``f_s (..., F)``, ``p (..., 3)`` m, ``action (..., A)``.
         """
-        m = canonical_action(action, self.config.action)
-        x = jnp.concatenate([f_s, self.point_encoder(p), self.action_encoder(m)], -1)
-        return self.critic_head(x)[..., 0]
+        return self.critic_head(jnp.concatenate(self._own("critic", f_s, p, action), -1))[..., 0]
 
     def critic_score(self, f_s, p, action):
         """C2 = sigmoid(logit) in [0, 1] for grasp; C1 = the unbounded value for push."""
@@ -223,14 +272,11 @@ class ModuleNets(nn.Module):
     # -- proposal (cVAE) -----------------------------------------------------
     def encode(self, f_s, p, action):
         """``(..., F), (..., 3), (..., A) -> mu (..., L), logvar (..., L)``."""
-        m = canonical_action(action, self.config.action)
-        x = jnp.concatenate([f_s, self.point_encoder(p), self.action_encoder(m)], -1)
-        return self.proposal_encoder(x)
+        return self.proposal_encoder(jnp.concatenate(self._own("proposal", f_s, p, action), -1))
 
     def decode_raw(self, f_s, p, z):
         """``(..., F), (..., 3), (..., L) -> (..., A)`` raw (not orthonormalised)."""
-        return self.proposal_decoder(
-            jnp.concatenate([f_s, self.point_encoder(p), z], axis=-1))
+        return self.proposal_decoder(jnp.concatenate([*self._own("proposal", f_s, p), z], axis=-1))
 
     def decode(self, f_s, p, z):
         """Decoded action ``(..., A)``: push (dx, dy) m / grasp orthonormal 6-D."""

@@ -335,3 +335,83 @@ def test_push_critic_overfits():
     train = L.TrainConfig.smoke(learning_rate=3e-3, terms=("critic",))
     hist = _fit(cfg, train, _batch("push", seed=1, b=8), 200)
     _assert_falls_10x(hist, "critic")
+
+
+# --------------------------------------------------------------------------- #
+# Separate backbones and the authors' stages
+# --------------------------------------------------------------------------- #
+
+
+@pytest.fixture(scope="module")
+def separate():
+    cfg = ModuleNetConfig.smoke("grasp", separate_backbones=True)
+    return cfg, init_params(cfg, jax.random.PRNGKey(0)), _batch("grasp", seed=2)
+
+
+def _heads(cfg, params, batch):
+    """(critic (B,), proposal mu (B, L) and decoded sample (B, A), affordance map (B, N))."""
+    model = ModuleNets(cfg)
+    feats = model.apply(params, batch["xyz"], batch["flag"], method=ModuleNets.features)
+    f_s, p = gather_points(feats, batch["contact_idx"]), gather_points(batch["xyz"], batch["contact_idx"])
+    critic = model.apply(params, f_s, p, batch["action"], method=ModuleNets.critic)
+    mu, _ = model.apply(params, f_s, p, batch["action"], method=ModuleNets.encode)
+    decoded = model.apply(params, f_s, p, jnp.ones_like(mu), method=ModuleNets.decode_raw)
+    aff = model.apply(params, feats, batch["xyz"], method=ModuleNets.affordance_map)
+    return {"critic": (critic,), "proposal": (mu, decoded), "affordance": (aff,)}, feats
+
+
+def _perturbed(params, names, scale=0.5):
+    key = jax.random.PRNGKey(9)
+    out = dict(params["params"])
+    for name in names:
+        leaves, tree = jax.tree_util.tree_flatten(out[name])
+        keys = jax.random.split(key, len(leaves))
+        out[name] = tree.unflatten([x + scale * jax.random.normal(k, x.shape) for x, k in zip(leaves, keys)])
+    return {**params, "params": out}
+
+
+def test_separate_backbones_keep_each_network_to_its_own_parameters(separate):
+    """Each head reads only its own backbone's third of the 3 x F map and its own encoders:
+    changing the other networks' parameters leaves its outputs bit-identical, changing its own
+    changes them. The shared layout keeps its parameter names (saved modules still load)."""
+    from mjx_preafford.networks import NETWORKS
+    cfg, params, batch = separate
+    assert sorted(params["params"]) == sorted(n for names in NETWORKS.values() for n in names)
+    shared = init_params(ModuleNetConfig.smoke("grasp"), jax.random.PRNGKey(0))
+    assert sorted(shared["params"]) == ["action_encoder", "affordance_head", "backbone", "critic_head",
+                                        "point_encoder", "proposal_decoder", "proposal_encoder"]
+    heads = jax.jit(lambda params: _heads(cfg, params, batch))  # one compile for the 7 calls
+    ref, feats = heads(params)
+    assert feats.shape == (B, N, 3 * cfg.backbone.feat_dim) and cfg.feature_dim == 3 * cfg.backbone.feat_dim
+    for net in NETWORKS:
+        others = [n for k, names in NETWORKS.items() if k != net for n in names]
+        got, _ = heads(_perturbed(params, others))
+        for a, b in zip(got[net], ref[net]):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=net)
+        mine, _ = heads(_perturbed(params, NETWORKS[net]))
+        assert all(np.abs(np.asarray(a) - np.asarray(b)).max() > 1e-4 for a, b in zip(mine[net], ref[net])), net
+
+
+def test_a_stage_trains_its_own_network_alone(separate):
+    """only_terms_networks: the critic stage lowers the critic loss and leaves every proposal and
+    affordance parameter exactly as initialised (weight decay included); the affordance stage
+    then moves the affordance network alone. A shared backbone cannot be staged."""
+    from mjx_preafford.networks import NETWORKS
+    cfg, params0, batch = separate
+    batch = dict(batch, affordance_target=jnp.linspace(0.1, 0.9, B))
+    for stage, steps in (("critic", 40), ("affordance", 5)):
+        train = L.TrainConfig.smoke(learning_rate=3e-3, terms=(stage,), only_terms_networks=True)
+        step = jax.jit(L.make_train_step(cfg, train))
+        params, opt_state = params0, L.make_optimizer(train).init(params0)
+        hist = []
+        for i in range(steps):
+            params, opt_state, m = step(params, opt_state, batch, jax.random.PRNGKey(i))
+            hist.append(float(m[stage]))
+        for name, value in params["params"].items():
+            moved = max(float(jnp.abs(a - b).max()) for a, b in zip(jax.tree_util.tree_leaves(value),
+                                                                   jax.tree_util.tree_leaves(params0["params"][name])))
+            assert (moved > 0) == (name in NETWORKS[stage]), (stage, name, moved)
+        assert hist[-1] < hist[0], (stage, hist)
+    with pytest.raises(ValueError, match="needs separate backbones"):
+        L.make_train_step(ModuleNetConfig.smoke("grasp"), L.TrainConfig.smoke(terms=("critic",),
+                                                                               only_terms_networks=True))

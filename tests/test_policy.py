@@ -100,6 +100,28 @@ def test_grasp_score_is_mean_c2_and_in_unit_interval(nets):
                                atol=1e-5)
 
 
+def test_a_staged_module_ranks_by_its_affordance_net_and_scores_by_its_critic():
+    """Separate backbones (--schedule staged) in the policy: a changed critic changes the scores
+    alone (same candidate points, same proposals), a changed affordance net the ranking alone."""
+    from mjx_preafford.networks import NETWORKS
+    g = ModuleNetConfig.smoke("grasp", separate_backbones=True)
+    pg = init_params(g, jax.random.key(0))
+
+    def changed(network):
+        out = dict(pg["params"])
+        for name in NETWORKS[network]:
+            out[name] = jax.tree_util.tree_map(lambda x: x * 1.5 + 0.05, out[name])
+        return {**pg, "params": out}
+
+    pts, key = _clouds(4), jax.random.key(6)
+    run = jax.jit(lambda params: propose(g, params, pts, key, CFG))
+    base, critic, aff = (host(run(p)) for p in (pg, changed("critic"), changed("affordance")))
+    for a, b in ((base.idx, critic.idx), (base.affordance, critic.affordance), (base.actions, critic.actions)):
+        np.testing.assert_array_equal(a, b)
+    assert np.abs(critic.scores - base.scores).max() > 1e-3
+    assert np.abs(aff.affordance - base.affordance).max() > 1e-3
+
+
 def test_push_baselines(nets):
     _, (p, pp) = nets
     pts, key = _clouds(3), jax.random.key(7)
