@@ -1,8 +1,15 @@
 """`python -m mjx_preafford.train`: train one PreAfford module on a collected dataset.
 
 Imperative shell around pure, jit-compiled pieces: batches from `samples` (render + frames),
-`losses.make_train_step` (backbone, critic, cVAE proposal and affordance jointly), orbax
-checkpoints from `checkpoint`. The host picks record indices; everything else runs on device.
+`losses.make_train_step`, orbax checkpoints from `checkpoint`. The host picks record indices;
+everything else runs on device. Two schedules (--schedule):
+
+  joint   one backbone shared by the critic, the cVAE proposal and the affordance, all trained
+          together from the first step (as where2act does);
+  staged  the authors' released code: each network with its own backbone and encoders, trained
+          one after the other (critic, then proposal, then affordance; --stage-steps), each stage
+          with a fresh Adam and step-size schedule and the earlier networks frozen, so the
+          affordance learns from a trained critic and proposal net. One program per stage.
 
   python -m mjx_preafford.train --task grasp --data runs/grasp --out runs/train_grasp
   python -m mjx_preafford.train --task pregrasp --data runs/pregrasp --relay runs/relay --out runs/train_push
@@ -40,7 +47,8 @@ from mjx_preafford.cache import LRUCache
 from mjx_preafford import cli
 from mjx_preafford.distributed import data_parallel, on_local_device
 from mjx_preafford.errors import PreAffordError, check_flags, check_seeds
-from mjx_preafford.losses import TrainConfig, init_train_state, make_loss_fn, make_train_step, weighted_mean
+from mjx_preafford.losses import (TrainConfig, init_train_state, make_loss_fn, make_optimizer, make_train_step,
+                                  weighted_mean)
 from mjx_preafford.networks import ModuleNetConfig, ModuleNets
 from mjx_preafford.pointnet2 import gather_points
 
@@ -78,6 +86,12 @@ class TrainRunConfig:
     """The step size is multiplied by this every --lr-decay-every steps (the authors' StepLR)."""
     lr_decay_every: int = 5000
     """Steps between step-size decays (0: constant step size)."""
+    schedule: Literal["joint", "staged"] = "joint"
+    """joint: one shared backbone, every network trained from the first step; staged: the
+    authors' order, separate backbones, critic -> proposal -> affordance (module docstring)."""
+    stage_steps: tuple[int, ...] = ()
+    """--schedule staged: steps of the critic stage and of the proposal stage (the affordance
+    stage takes the rest of --steps); empty: --steps in thirds (the last takes the remainder)."""
     affordance_points: int = 4
     """Random object points per cloud at which the affordance also trains, besides the record's
     contact point (the authors' loader: 4)."""
@@ -123,8 +137,25 @@ class TrainRunConfig:
         if self.task == "pregrasp" and self.relay is None:
             raise PreAffordError("--task pregrasp needs relay targets: run `python -m mjx_preafford.relay` on the "
                                  "pre-grasp dataset first and pass its output with --relay")
+        if self.schedule == "joint" and self.stage_steps:
+            raise PreAffordError(f"--stage-steps {' '.join(map(str, self.stage_steps))} is only for --schedule staged")
+        if self.schedule == "staged":
+            if len(self.stage_steps) not in (0, 2) or any(n < 1 for n in self.stage_steps):
+                raise PreAffordError("--stage-steps takes two step counts >= 1 (critic, proposal), got "
+                                     f"{' '.join(map(str, self.stage_steps)) or 'none'}")
+            if self.steps < 3 or sum(self.stage_steps) >= self.steps:
+                raise PreAffordError(f"--steps {self.steps} leaves no step to the affordance stage after "
+                                     f"--stage-steps {' '.join(map(str, self.stage_steps)) or '(thirds)'}")
         self.sample_config()  # its own checks
         return self
+
+    def stage_starts(self) -> dict[str, int]:
+        """The step at which each stage begins: {"all": 0} (joint), else critic / proposal /
+        affordance (staged)."""
+        if self.schedule == "joint":
+            return {"all": 0}
+        critic, proposal = self.stage_steps or (self.steps // 3, self.steps // 3)
+        return {"critic": 0, "proposal": critic, "affordance": critic + proposal}
 
     def sample_config(self) -> samples.SampleConfig:
         return samples.SampleConfig(points=self.points, resolution=self.resolution,
@@ -135,9 +166,10 @@ class TrainRunConfig:
         action = samples.KINDS[self.task]
         opt = dict(learning_rate=self.learning_rate, lr_decay=self.lr_decay, lr_decay_every=self.lr_decay_every,
                    affordance_topk=self.affordance_topk, affordance_points=self.affordance_points)
+        separate = self.schedule == "staged"
         if self.smoke_sized_nets:
-            return ModuleNetConfig.smoke(action), TrainConfig.smoke(**opt)
-        return ModuleNetConfig(action=action), TrainConfig(**opt)
+            return ModuleNetConfig.smoke(action, separate_backbones=separate), TrainConfig.smoke(**opt)
+        return ModuleNetConfig(action=action, separate_backbones=separate), TrainConfig(**opt)
 
 
 PRESETS = {
@@ -194,7 +226,8 @@ def aggregate_validation(rows: list[dict]) -> dict:
 
 
 def compiled(net: ModuleNetConfig, train: TrainConfig):
-    """Jitted (train step with params / opt_state donated, eval fn), built once per config."""
+    """Jitted (train step with params / opt_state donated, eval fn), built once per config
+    (a stage of --schedule staged is its own `train`: its terms, the others frozen)."""
     key = (net, train)
     if key not in _COMPILED:
         _COMPILED[key] = (jax.jit(make_train_step(net, train), donate_argnums=(0, 1)),
@@ -207,7 +240,7 @@ def resume_key(cfg: TrainRunConfig, rec: samples.Records, batch: int) -> dict:
     d = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg) if f.name not in _RUN_ONLY}
     relay = str(Path(cfg.relay).resolve()) if cfg.relay else None
     d.update(batch=batch, data=str(Path(cfg.data).resolve()), relay=relay, dataset_records=len(rec),
-             relay_records=rec.relay_records)
+             relay_records=rec.relay_records, stage_starts=cfg.stage_starts())  # thirds move with --steps
     return json.loads(json.dumps(d, default=str))
 
 
@@ -256,7 +289,12 @@ def train(cfg: TrainRunConfig) -> dict:
     _prepare_out(out)
     maker = samples.BatchMaker(rec, cfg.sample_config(), sharding=shardings and shardings[0])
     sampler = samples.Sampler(train_idx, batch, cfg.seed)
-    step_fn, eval_fn = compiled(net, tcfg)
+    _, eval_fn = compiled(net, tcfg)  # validation: every term
+    starts = cfg.stage_starts()
+    stage_of = lambda s: max((k for k in starts if starts[k] <= s), key=starts.get)  # noqa: E731 (step s)
+    step_fns = {stage: compiled(net, tcfg if stage == "all" else
+                                dataclasses.replace(tcfg, terms=(stage,), only_terms_networks=True))[0]
+                for stage in starts}
     k_init, k_step, k_cloud, k_val, k_eval = jax.random.split(jax.random.key(cfg.seed), 5)
     key = resume_key(cfg, rec, batch)
     metrics_path = out / "metrics.jsonl"
@@ -278,13 +316,18 @@ def train(cfg: TrainRunConfig) -> dict:
         params, opt_state = init_train_state(net, k_init, tcfg)
         step = 0
         metrics_path.write_text("")
-    if shardings is not None:  # every device holds the whole state; steps keep it replicated
-        params, opt_state = jax.device_put((params, opt_state), shardings[1])
-    else:  # committed, as a checkpoint restores it: jit keys programs on placement, so a resumed
-        params, opt_state = on_local_device((params, opt_state))  # run reuses a fresh run's program
+
+    def place(tree):
+        if shardings is not None:  # every device holds the whole state; steps keep it replicated
+            return jax.device_put(tree, shardings[1])
+        # Committed, as a checkpoint restores it: jit keys programs on placement, so a resumed
+        return on_local_device(tree)  # run reuses a fresh run's program
+
+    params, opt_state = place((params, opt_state))
     print(f"{cfg.task}: {len(rec)} records ({len(train_idx)} train, {len(val_idx)} validation on held-out "
           f"{held}; excluded {rec.excluded or 'none'}), clouds {'stored' if maker.stored else 'rendered'}, "
-          f"batch {batch}{f' over {jax.local_device_count()} devices' if shardings else ''}, "
+          f"batch {batch}{f' over {jax.local_device_count()} devices' if shardings else ''}, {cfg.schedule} "
+          f"schedule{'' if cfg.schedule == 'joint' else ' (stages from steps ' + str(starts) + ')'}, "
           f"{'resuming at step ' + str(step) if step else 'from scratch'} -> {out}")
 
     log = open(metrics_path, "a")
@@ -297,8 +340,8 @@ def train(cfg: TrainRunConfig) -> dict:
         if not pending:
             return
         rate = n_flush * batch / max(time.perf_counter() - t_flush, 1e-9)
-        rows = [{"step": s, "split": "train", **{k: float(v) for k, v in m.items()}}
-                for s, m in jax.device_get(pending)]
+        rows = [{"step": s, "split": "train", **({"stage": stage_of(s - 1)} if cfg.schedule == "staged" else {}),
+                 **{k: float(v) for k, v in m.items()}} for s, m in jax.device_get(pending)]
         rows[-1]["samples_per_s"] = rate  # over the steps since the last flush
         for row in rows:
             masked["samples"] += batch
@@ -309,7 +352,8 @@ def train(cfg: TrainRunConfig) -> dict:
         log.flush()
         if bar is not None:
             bar.update(pending[-1][0] - bar.n)
-            bar.set_postfix(samples_s=f"{rate:.1f}", **{k: f"{history[-1][k]:.3f}" for k in ("loss", "critic")})
+            bar.set_postfix(samples_s=f"{rate:.1f}", **{k: f"{history[-1][k]:.3f}" for k in ("loss", "critic")
+                                                        if k in history[-1]})  # a stage logs its own terms
         pending.clear()
         t_flush, n_flush = time.perf_counter(), 0
 
@@ -320,6 +364,10 @@ def train(cfg: TrainRunConfig) -> dict:
 
     try:
         while step < cfg.steps:
+            stage = stage_of(step)
+            if step == starts[stage] and step > 0:  # a new stage: a fresh optimiser (also on a resume here)
+                opt_state = place(make_optimizer(tcfg).init(params))
+            step_fn = step_fns[stage]
             idx = sampler.next()
             b, info = maker(idx, jax.random.fold_in(k_cloud, step))
             params, opt_state, m = step_fn(params, opt_state, b, jax.random.fold_in(k_step, step))

@@ -9,6 +9,7 @@ import dataclasses
 import json
 import os
 import pathlib
+import shutil
 import subprocess
 import sys
 
@@ -102,6 +103,40 @@ def test_resumed_training_equals_an_uninterrupted_run(data, full_run, tmp_path):
         train(_cfg(data, tmp_path / "part", seed=1, learning_rate=1e-3))
     longer = train(_cfg(data, tmp_path / "part", steps=7, eval_every=1))  # --steps and cadence may change
     assert longer["step"] == 7
+
+
+def test_staged_training_runs_the_authors_stages_and_resumes_at_a_stage_boundary(data, tmp_path):
+    """--schedule staged: separate backbones; steps 1-2 train the critic, 3-4 the proposal, 5-6
+    the affordance, each network frozen once its stage ends, each stage logging its own terms.
+    A run killed right after the proposal stage's last checkpoint (step 4) resumes into the
+    affordance stage with a fresh optimiser, exactly as the uninterrupted run went on."""
+    from mjx_preafford.networks import NETWORKS
+    cfg = _cfg(data, tmp_path / "staged", schedule="staged", stage_steps=(2, 2), checkpoint_every=2)
+    assert cfg.stage_starts() == {"critic": 0, "proposal": 2, "affordance": 4}
+    full = train(cfg)
+    rows = [r for r in _lines(tmp_path / "staged" / "metrics.jsonl") if r["split"] == "train"]
+    assert [r["stage"] for r in rows] == ["critic"] * 2 + ["proposal"] * 2 + ["affordance"] * 2
+    terms = {"critic": {"critic"}, "proposal": {"geometric", "kl"}, "affordance": {"affordance"}}
+    for r in rows:
+        assert {"critic", "geometric", "kl", "affordance"} & set(r) == terms[r["stage"]], r
+    net, params, _ = checkpoint.load_module(full["final"])
+    assert net.separate_backbones and net == ModuleNetConfig.smoke("grasp", separate_backbones=True)
+    like = jax.eval_shape(lambda k: losses.init_train_state(net, k, cfg.nets()[1]), jax.random.key(0))
+    at4 = checkpoint.load_train_state(tmp_path / "staged" / "state" / "000000004", like).params["params"]
+    for name, value in params["params"].items():  # the last stage moved the affordance network alone
+        same = all(np.array_equal(a, b) for a, b in zip(jax.tree_util.tree_leaves(value),
+                                                         jax.tree_util.tree_leaves(at4[name])))
+        assert same == (name not in NETWORKS["affordance"]), name
+    killed = tmp_path / "killed"
+    shutil.copytree(tmp_path / "staged", killed)
+    shutil.rmtree(killed / "state" / "000000006")
+    shutil.rmtree(killed / "final")
+    resumed = train(dataclasses.replace(cfg, out=killed))
+    assert [h["step"] for h in resumed["history"]] == [5, 6]
+    _assert_trees_close(resumed["params"], full["params"])
+    _assert_trees_close(resumed["opt_state"], full["opt_state"])
+    with pytest.raises(PreAffordError, match="stage_starts: checkpoint .*'affordance': 4.*now .*'affordance': 5"):
+        train(dataclasses.replace(cfg, out=killed, stage_steps=(2, 3), steps=7))
 
 
 TWO_DEVICES = """
@@ -240,6 +275,11 @@ def test_two_local_devices_train_and_relay_as_one(data, full_run, tmp_path):
     (["--lr-decay-every", "-1"], "--lr-decay-every must be >= 0, got -1"),
     (["--affordance-points", "-1"], "--affordance-points must be >= 0, got -1"),
     (["--split-seed", str(2**32)], "--split-seed must lie in 0 .. 4294967295, got 4294967296"),
+    (["--stage-steps", "2", "2"], "--stage-steps 2 2 is only for --schedule staged"),
+    (["--schedule", "staged", "--stage-steps", "3"], r"--stage-steps takes two step counts >= 1 \(critic, proposal\), "
+                                                      "got 3"),
+    (["--schedule", "staged", "--steps", "4", "--stage-steps", "2", "2"],
+     "--steps 4 leaves no step to the affordance stage after --stage-steps 2 2"),
 ])
 def test_bad_inputs_are_clear_errors(data, tmp_path, args, message):
     argv = ["--preset", "smoke", "--data", f"{data}/grasp", "--out", str(tmp_path / "o"), "--no-progress"]
