@@ -7,6 +7,10 @@ What is timed (both frameworks, same layer sizes and ball-query semantics):
   affordance A2 (L1 to the mean critic over ``--n-aff`` sampled proposals),
   plus the Adam update.  ``samples/s`` = batch / median step time.
 * ``infer``: backbone forward + whole-cloud affordance map ``(B, N)``.
+* with ``--staged`` also (JAX only) the separate-backbone layout of ``train
+  --schedule staged``: each stage's step (``critic``, ``proposal``,
+  ``affordance``: its terms alone, the other networks frozen) and ``infer3``,
+  the three backbones' forward + the map; the joint rows are its baseline.
 
 Timing: compile / warm-up steps first, then ``--steps`` individually timed
 steps (``jax.block_until_ready`` / ``torch.cuda.synchronize``), median reported.
@@ -90,18 +94,23 @@ def time_train_step(cfg, train, params, opt_state, batch, steps, warmup):
     return compile_s, times, params, metrics, compiled
 
 
-def bench_jax(cfg, train, batch_np, steps, warmup):
-    dev = jax.devices()[0]
+def bench_staged(cfg, train, batch_np, steps, warmup):
+    """Rows of the separate-backbone layout: one per stage's train step, then ``infer3``."""
+    import dataclasses
+    cfg = dataclasses.replace(cfg, separate_backbones=True)
     batch = {k: jnp.asarray(v) for k, v in batch_np.items()}
-    params, opt_state = L.init_train_state(cfg, jax.random.PRNGKey(0), train)
-    compile_s, times, params, metrics, compiled = time_train_step(cfg, train, params, opt_state, batch, steps, warmup)
-    stats = dev.memory_stats() or {}
-    peak = stats.get("peak_bytes_in_use")
-    rows = [dict(framework="jax", what="train", median_ms=_median_ms(times),
-                 compile_s=compile_s, loss=float(metrics["loss"]),
-                 peak_gib=None if peak is None else peak / GiB,
-                 xla_temp_gib=_mem_analysis(compiled))]
+    rows = []
+    for stage in ("critic", "proposal", "affordance"):
+        t = dataclasses.replace(train, terms=(stage,), only_terms_networks=True)
+        params, opt_state = L.init_train_state(cfg, jax.random.PRNGKey(0), t)
+        compile_s, times, params, metrics, compiled = time_train_step(cfg, t, params, opt_state, batch, steps, warmup)
+        rows.append(dict(framework="jax", what=stage, median_ms=_median_ms(times), compile_s=compile_s,
+                         loss=float(metrics["loss"]), peak_gib=None, xla_temp_gib=_mem_analysis(compiled)))
+    rows.append(dict(_time_infer(cfg, params, batch, steps, warmup), what="infer3"))
+    return rows
 
+
+def _time_infer(cfg, params, batch, steps, warmup) -> dict:
     model = ModuleNets(cfg)
 
     def infer(p, xyz, flag):
@@ -117,9 +126,23 @@ def bench_jax(cfg, train, batch_np, steps, warmup):
         jax.block_until_ready(c_inf(params, batch["xyz"], batch["flag"]))
         if i >= warmup:
             times.append(time.perf_counter() - t0)
-    rows.append(dict(framework="jax", what="infer", median_ms=_median_ms(times),
-                     compile_s=compile_s, loss=None, peak_gib=None,
-                     xla_temp_gib=_mem_analysis(c_inf)))
+    return dict(framework="jax", what="infer", median_ms=_median_ms(times), compile_s=compile_s, loss=None,
+                peak_gib=None, xla_temp_gib=_mem_analysis(c_inf))
+
+
+def bench_jax(cfg, train, batch_np, steps, warmup):
+    dev = jax.devices()[0]
+    batch = {k: jnp.asarray(v) for k, v in batch_np.items()}
+    params, opt_state = L.init_train_state(cfg, jax.random.PRNGKey(0), train)
+    compile_s, times, params, metrics, compiled = time_train_step(cfg, train, params, opt_state, batch, steps, warmup)
+    stats = dev.memory_stats() or {}
+    peak = stats.get("peak_bytes_in_use")
+    rows = [dict(framework="jax", what="train", median_ms=_median_ms(times),
+                 compile_s=compile_s, loss=float(metrics["loss"]),
+                 peak_gib=None if peak is None else peak / GiB,
+                 xla_temp_gib=_mem_analysis(compiled))]
+
+    rows.append(_time_infer(cfg, params, batch, steps, warmup))
     return rows, f"{dev.platform}:{dev.device_kind}"
 
 
@@ -220,6 +243,8 @@ def main(argv=None):
     ap.add_argument("--no-torch", action="store_true")
     ap.add_argument("--components", action="store_true",
                     help="also time the JAX FPS / ball query / 3-NN primitives alone")
+    ap.add_argument("--staged", action="store_true",
+                    help="also time the separate-backbone stages of train --schedule staged (JAX)")
     ap.add_argument("--json", default=None, help="also write the results here")
     args = ap.parse_args(argv)
 
@@ -246,6 +271,8 @@ def main(argv=None):
             traceback.print_exc()
             torch_note = f"torch failed: {type(e).__name__}: {str(e).splitlines()[0][:200]}"
     j_rows, devices["jax"] = bench_jax(cfg, train, batch_np, args.steps, args.warmup)
+    if args.staged:
+        j_rows += bench_staged(cfg, train, batch_np, args.steps, args.warmup)
     rows = j_rows + rows
     for r in rows:
         r["samples_per_s"] = args.batch / (r["median_ms"] / 1e3)
@@ -255,12 +282,12 @@ def main(argv=None):
     print(f"grasp module, batch {args.batch} x {args.points} points, "
           f"{args.n_aff} proposals/affordance target, median of {args.steps} steps"
           + (" [SMOKE sizes]" if args.smoke else ""))
-    hdr = f"{'framework':<9} {'timed':<6} {'median ms':>10} {'samples/s':>10} " \
+    hdr = f"{'framework':<9} {'timed':<10} {'median ms':>10} {'samples/s':>10} " \
           f"{'peak GiB':>9} {'XLA tmp GiB':>11} {'compile s':>9} {'loss':>8}"
     print(hdr)
     print("-" * len(hdr))
     for r in rows:
-        print(f"{r['framework']:<9} {r['what']:<6} {r['median_ms']:>10.2f} "
+        print(f"{r['framework']:<9} {r['what']:<10} {r['median_ms']:>10.2f} "
               f"{r['samples_per_s']:>10.1f} {_fmt(r['peak_gib'], '9.2f')} "
               f"{_fmt(r['xla_temp_gib'], '11.2f')} {_fmt(r['compile_s'], '9.1f')} "
               f"{_fmt(r['loss'], '8.3f')}")
