@@ -55,6 +55,8 @@ from mjx_preafford.pointnet2 import gather_points
 GPU_BATCH, CPU_BATCH = 64, 8
 # Fields that change nothing in the trained parameters: free to differ on resume.
 _RUN_ONLY = ("out", "steps", "eval_every", "checkpoint_every", "log_every", "val_batches", "progress")
+# What a training state written before --schedule existed was trained with (it resumes as such).
+_BEFORE_SCHEDULES = {"schedule": "joint", "stage_steps": [], "stage_starts": {"all": 0}}
 _COMPILED = LRUCache(maxsize=4)  # (net, train) -> jitted (train step, eval): tests and notebooks reuse them
 
 
@@ -302,8 +304,9 @@ def train(cfg: TrainRunConfig) -> dict:
     latest = checkpoint.latest_train_state(out / "state")
     if latest is not None:
         info = checkpoint.read_train_state_info(latest)
-        if diffs := [f"{k}: checkpoint {info['config'].get(k)!r}, now {key.get(k)!r}"
-                     for k in sorted(set(key) | set(info["config"])) if info["config"].get(k) != key.get(k)]:
+        stored = {**_BEFORE_SCHEDULES, **info["config"]}
+        if diffs := [f"{k}: checkpoint {stored.get(k)!r}, now {key.get(k)!r}"
+                     for k in sorted(set(key) | set(stored)) if stored.get(k) != key.get(k)]:
             raise PreAffordError(f"{out} holds a training state of another config ({latest}); differing fields: "
                                  + "; ".join(diffs) + ". Use another --out, or the same settings to resume")
         like = jax.eval_shape(lambda k: init_train_state(net, k, tcfg), k_init)

@@ -139,6 +139,22 @@ def test_staged_training_runs_the_authors_stages_and_resumes_at_a_stage_boundary
         train(dataclasses.replace(cfg, out=killed, stage_steps=(2, 3), steps=7))
 
 
+def test_a_training_state_from_before_the_schedules_resumes_as_joint(data, full_run, tmp_path):
+    """States written before --schedule existed lack its fields in their config: they were joint
+    runs, and resume as such (an old run must not be refused over fields it could not know)."""
+    full_dir, _ = full_run
+    old = tmp_path / "old"
+    shutil.copytree(full_dir, old)
+    for state in (old / "state").iterdir():
+        doc = json.loads((state / checkpoint.STATE_JSON).read_text())
+        assert doc["config"].pop("stage_starts") == {"all": 0}
+        assert doc["config"].pop("schedule") == "joint" and doc["config"].pop("stage_steps") == []
+        (state / checkpoint.STATE_JSON).write_text(json.dumps(doc))
+    assert train(_cfg(data, old, steps=7))["step"] == 7
+    with pytest.raises(PreAffordError, match="differing fields: schedule: checkpoint 'joint', now 'staged'"):
+        train(_cfg(data, old, steps=8, schedule="staged"))
+
+
 TWO_DEVICES = """
 import pathlib, sys
 import jax, numpy as np
