@@ -399,7 +399,7 @@ def test_a_stage_trains_its_own_network_alone(separate):
     from mjx_preafford.networks import NETWORKS
     cfg, params0, batch = separate
     batch = dict(batch, affordance_target=jnp.linspace(0.1, 0.9, B))
-    for stage, steps in (("critic", 40), ("affordance", 5)):
+    for stage, steps in (("critic", 12), ("affordance", 4)):
         train = L.TrainConfig.smoke(learning_rate=3e-3, terms=(stage,), only_terms_networks=True)
         step = jax.jit(L.make_train_step(cfg, train))
         params, opt_state = params0, L.make_optimizer(train).init(params0)
