@@ -141,7 +141,6 @@ def bench_jax(cfg, train, batch_np, steps, warmup):
                  compile_s=compile_s, loss=float(metrics["loss"]),
                  peak_gib=None if peak is None else peak / GiB,
                  xla_temp_gib=_mem_analysis(compiled))]
-
     rows.append(_time_infer(cfg, params, batch, steps, warmup))
     return rows, f"{dev.platform}:{dev.device_kind}"
 

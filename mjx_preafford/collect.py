@@ -340,15 +340,16 @@ def collect(cfg: CollectConfig) -> dict:
     """
     cfg = cfg.validate()
     distributed.initialize(cfg.coordinator, cfg.num_processes, cfg.process_id)
-    asked = "--batch 0 (automatic)" if cfg.batch == 0 else None
-    if cfg.batch == 0:
+    what = "--batch"
+    if cfg.batch == 0:  # the error below names the automatic batch as such: the user never typed it
+        what = "--batch 0 (automatic) ="
         cfg = dataclasses.replace(cfg, batch=default_batch())
     n_dev = jax.device_count()
     if cfg.batch % n_dev:
         n_proc = jax.process_count()
         where = f"{n_dev} devices of {n_proc} processes" if n_proc > 1 else f"{n_dev} local devices"
-        what = f"{asked} = {cfg.batch}" if asked else f"--batch {cfg.batch}"
-        raise PreAffordError(f"{what} is not divisible by the {where}; use --batch with a multiple of {n_dev}")
+        raise PreAffordError(f"{what} {cfg.batch} is not divisible by the {where}; use --batch with a multiple of "
+                             f"{n_dev}")
     categories = cfg.category_list()
     cols = columns(cfg)
     from mjx_preafford.dataset import check_resumable  # another config in --out: said before the objects are built

@@ -220,7 +220,7 @@ class ModuleNets(nn.Module):
         """The network's part of the features, its encoding of the point (and of the action):
         ``f_s (..., F), p (..., 3), action (..., A) -> [(..., F / 3 or F), (..., E), (..., E)]``."""
         if self.config.separate_backbones:
-            i, f = ("critic", "proposal", "affordance").index(network), self.config.backbone.feat_dim
+            i, f = list(NETWORKS).index(network), self.config.backbone.feat_dim  # features' order
             f_s = f_s[..., i * f:(i + 1) * f]
             point_encoder = getattr(self, f"point_encoder_{network}")
             action_encoder = getattr(self, f"action_encoder_{network}", None)  # none for the affordance
@@ -239,8 +239,7 @@ class ModuleNets(nn.Module):
             flag = flag[..., None]
         x = jnp.concatenate([xyz, flag], axis=-1)
         if self.config.separate_backbones:
-            return jnp.concatenate([self.backbone_critic(xyz, x, valid), self.backbone_proposal(xyz, x, valid),
-                                    self.backbone_affordance(xyz, x, valid)], axis=-1)
+            return jnp.concatenate([getattr(self, f"backbone_{n}")(xyz, x, valid) for n in NETWORKS], axis=-1)
         return self.backbone(xyz, x, valid)
 
     # -- affordance ----------------------------------------------------------

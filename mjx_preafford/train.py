@@ -139,15 +139,16 @@ class TrainRunConfig:
         if self.task == "pregrasp" and self.relay is None:
             raise PreAffordError("--task pregrasp needs relay targets: run `python -m mjx_preafford.relay` on the "
                                  "pre-grasp dataset first and pass its output with --relay")
+        given = " ".join(map(str, self.stage_steps))
         if self.schedule == "joint" and self.stage_steps:
-            raise PreAffordError(f"--stage-steps {' '.join(map(str, self.stage_steps))} is only for --schedule staged")
+            raise PreAffordError(f"--stage-steps {given} is only for --schedule staged")
         if self.schedule == "staged":
             if len(self.stage_steps) not in (0, 2) or any(n < 1 for n in self.stage_steps):
                 raise PreAffordError("--stage-steps takes two step counts >= 1 (critic, proposal), got "
-                                     f"{' '.join(map(str, self.stage_steps)) or 'none'}")
+                                     f"{given or 'none'}")
             if self.steps < 3 or sum(self.stage_steps) >= self.steps:
                 raise PreAffordError(f"--steps {self.steps} leaves no step to the affordance stage after "
-                                     f"--stage-steps {' '.join(map(str, self.stage_steps)) or '(thirds)'}")
+                                     f"--stage-steps {given or '(thirds)'}")
         self.sample_config()  # its own checks
         return self
 
@@ -158,6 +159,11 @@ class TrainRunConfig:
             return {"all": 0}
         critic, proposal = self.stage_steps or (self.steps // 3, self.steps // 3)
         return {"critic": 0, "proposal": critic, "affordance": critic + proposal}
+
+    def stage_of(self, step: int) -> str:
+        """The stage that step `step` (counted from 0) belongs to (a key of `stage_starts`)."""
+        starts = self.stage_starts()
+        return max((k for k in starts if starts[k] <= step), key=starts.get)
 
     def sample_config(self) -> samples.SampleConfig:
         return samples.SampleConfig(points=self.points, resolution=self.resolution,
@@ -293,7 +299,6 @@ def train(cfg: TrainRunConfig) -> dict:
     sampler = samples.Sampler(train_idx, batch, cfg.seed)
     _, eval_fn = compiled(net, tcfg)  # validation: every term
     starts = cfg.stage_starts()
-    stage_of = lambda s: max((k for k in starts if starts[k] <= s), key=starts.get)  # noqa: E731 (step s)
     step_fns = {stage: compiled(net, tcfg if stage == "all" else
                                 dataclasses.replace(tcfg, terms=(stage,), only_terms_networks=True))[0]
                 for stage in starts}
@@ -343,7 +348,7 @@ def train(cfg: TrainRunConfig) -> dict:
         if not pending:
             return
         rate = n_flush * batch / max(time.perf_counter() - t_flush, 1e-9)
-        rows = [{"step": s, "split": "train", **({"stage": stage_of(s - 1)} if cfg.schedule == "staged" else {}),
+        rows = [{"step": s, "split": "train", **({"stage": cfg.stage_of(s - 1)} if cfg.schedule == "staged" else {}),
                  **{k: float(v) for k, v in m.items()}} for s, m in jax.device_get(pending)]
         rows[-1]["samples_per_s"] = rate  # over the steps since the last flush
         for row in rows:
@@ -367,7 +372,7 @@ def train(cfg: TrainRunConfig) -> dict:
 
     try:
         while step < cfg.steps:
-            stage = stage_of(step)
+            stage = cfg.stage_of(step)
             if step == starts[stage] and step > 0:  # a new stage: a fresh optimiser (also on a resume here)
                 opt_state = place(make_optimizer(tcfg).init(params))
             step_fn = step_fns[stage]
