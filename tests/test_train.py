@@ -111,7 +111,8 @@ def test_staged_training_runs_the_authors_stages_and_resumes_at_a_stage_boundary
     A run killed right after the proposal stage's last checkpoint (step 4) resumes into the
     affordance stage with a fresh optimiser, exactly as the uninterrupted run went on."""
     from mjx_preafford.networks import NETWORKS
-    cfg = _cfg(data, tmp_path / "staged", schedule="staged", stage_steps=(2, 2), checkpoint_every=2)
+    # No validation split: one program less to compile (the stages' programs are what is tested).
+    cfg = _cfg(data, tmp_path / "staged", schedule="staged", stage_steps=(2, 2), checkpoint_every=2, val_fraction=0.0)
     assert cfg.stage_starts() == {"critic": 0, "proposal": 2, "affordance": 4}
     full = train(cfg)
     rows = [r for r in _lines(tmp_path / "staged" / "metrics.jsonl") if r["split"] == "train"]
