@@ -49,6 +49,7 @@ from mjx_preafford.objects import table_mismatches
 from mjx_preafford.placement import FEATURES
 from mjx_preafford.stats import wilson
 from mjx_preafford.groups import Group, Groups, signature_groups
+from mjx_preafford.sim import resolve_engine
 from mjx_preafford.world import load_objects
 
 GPU_BATCH, CPU_BATCH = 4096, 16
@@ -362,7 +363,8 @@ def collect(cfg: CollectConfig) -> dict:
             # The objects simulated together (one program each, groups.py): what a re-run needs.
             "program_groups": [ids.tolist() for ids in program_groups],
             "scenes": list(cfg.scenes), "categories": list(categories), "features": list(FEATURES),
-            "device": str(jax.devices()[0]), "devices": n_dev, "processes": jax.process_count()}
+            "device": str(jax.devices()[0]), "devices": n_dev, "processes": jax.process_count(),
+            "engine": resolve_engine(cfg.engine)}
     # Only process 0 touches the dataset; the others get its resume state.
     writer = distributed.on_main(lambda: _open_writer(cfg, cols, meta), f"open --out {cfg.out}")
     state = distributed.broadcast_json(None if writer is None else
@@ -445,7 +447,7 @@ def _open_writer(cfg: CollectConfig, cols: dict, meta: dict):
             raise PreAffordError(f"{cfg.out} holds records of other objects than this version builds from the "
                                  "same config; resuming would mix them: " + "; ".join(changed))
 
-    hosts = {k: meta[k] for k in ("device", "devices", "processes")}  # a resume may run on other devices
+    hosts = {k: meta[k] for k in ("device", "devices", "processes", "engine")}  # a resume may run on others
     return DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta, check_resume=same_objects,
                          session=hosts)
 

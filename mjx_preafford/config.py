@@ -70,6 +70,10 @@ class CollectConfig:
     objects (groups.py), each batch simulated by one group, so a phone is not simulated padded
     to a mug's 8 boxes; it costs one more compile per extra signature. False: one program, every
     object padded to the largest."""
+    engine: Literal["auto", "mjx", "c"] = "auto"
+    """Physics engine: mjx (MJX, the GPU engine), c (MuJoCo C on every CPU core: the same
+    episodes, samplers and labels), auto = mjx where JAX has a GPU, else c. Each session of a
+    dataset records the engine that wrote it."""
     max_contacts: int = MAX_CONTACTS
     """MJX contacts sent to the solver per episode (the deepest ones; 0 = all candidate slots):
     see scene.MAX_CONTACTS. Keep it above the most contacts ever active (48 measured)."""
@@ -154,7 +158,9 @@ class CollectConfig:
         folder, the progress bar, the give-up limit and the process layout, plus the physics
         (`scene.physics_key`)."""
         d = dataclasses.asdict(self)
-        for k in ("out", "progress", "max_batches", "coordinator", "num_processes", "process_id"):
+        # The engine is not part of it: like the devices, it may change between sessions (each
+        # session records its own), and the engines' labels agree (tests/test_engines.py).
+        for k in ("out", "progress", "max_batches", "coordinator", "num_processes", "process_id", "engine"):
             d.pop(k)
         d["categories"] = list(self.category_list())
         d["scenes"] = list(self.scenes)

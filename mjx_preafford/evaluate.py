@@ -94,6 +94,9 @@ class EvalConfig:
     grasp_pinch: float = 0.75
     """Share of the sampler grasper's grasps of a flat object drawn as rim pinches (Table IV;
     as collect --grasp-pinch, whose default it shares)."""
+    engine: Literal["auto", "mjx", "c"] = "auto"
+    """Physics engine of the rollouts (as collect --engine): mjx, c (MuJoCo C on every core),
+    auto = mjx where JAX has a GPU, else c. results.json names it."""
     representation: Literal["boxes", "hulls"] = "boxes"
     signature: int = 0
     """Collision boxes per object program (as collect --signature; 0 = the smallest that fits)."""
@@ -108,6 +111,8 @@ class EvalConfig:
     seed: int = 0
     out: pathlib.Path | None = None
     """Folder for results.json and tables.md (optional)."""
+    progress: bool = True
+    """Show a tqdm progress bar (batches of the whole sweep, with its ETA)."""
 
     def validate(self, paths: bool = True) -> "EvalConfig":
         """Raises a PreAffordError naming a bad value; paths=False leaves out the checkpoints'
@@ -337,7 +342,8 @@ def cell_streams(seed: int, split: str, scene: str):
 
 
 def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
-    """Every (table row) cell: one dict per (table, split, scene, method, grasper), with the
+    """progress: called with a message after every batch (None: a tqdm bar if cfg.progress).
+    Every (table row) cell: one dict per (table, split, scene, method, grasper), with the
     success rate over the method's valid episodes and `paired_*` over the episodes valid for
     every method of its table (the methods meet the same objects, poses and cameras)."""
     cfg = cfg.validate()
@@ -358,12 +364,18 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
                              first_instance=cfg.first_instance, shapenet_root=cfg.shapenet_root,
                              shapenet_limit=cfg.instances, scenes=cfg.scenes, seed=cfg.seed,
                              representation=cfg.representation, signature=cfg.signature,
-                             grasp_pinch=cfg.grasp_pinch).validate()
+                             grasp_pinch=cfg.grasp_pinch, engine=cfg.engine).validate()
         objects = load_objects(ccfg, cats)
         check_unseen_objects(cfg, metas, split, objects)
         splits.append((split, cats, ccfg, objects))
     nets = load_nets(cfg)
     rows = []
+    bar = None
+    if progress is None and cfg.progress:
+        from tqdm import tqdm
+        total = len(splits) * len(cfg.scenes) * len(runs) * math.ceil(cfg.episodes / batch)
+        bar = tqdm(total=total, desc="evaluate", unit="batch", file=sys.stderr)
+        progress = lambda msg: (bar.update(1), bar.set_postfix_str(msg))  # noqa: E731
     for split, cats, ccfg, objects in splits:
         worlds = build_worlds(ccfg, objects, cats)  # one rollout program for all scenes
         for scene in cfg.scenes:
@@ -391,13 +403,16 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
                                  mean_pushes=float(r["pushes"][valid].mean()) if n else None,
                                  fell=int(r["fell"][valid].sum()), lost=int(r["lost"][valid].sum()),
                                  blocked_grasps=int(r["blocked_grasp"][valid].sum()),
-                                 points=cfg.points, resolution=cfg.resolution, first_instance=cfg.first_instance))
+                                 points=cfg.points, resolution=cfg.resolution, first_instance=cfg.first_instance,
+                                 engine=world.sim.engine))
             for row in rows[len(rows) - len(runs):]:  # this scene's rows
                 common = np.logical_and.reduce([v for (tb, _), v in valid_of.items() if tb == row["table"]])
                 n = int(common.sum())
                 k = int(success_of[row["table"], row["method"]][common].sum())
                 row.update(paired_valid=n, paired_successes=k, paired_success_rate=k / n if n else None,
                            paired_ci95=wilson(k, n))
+    if bar is not None:
+        bar.close()
     return rows
 
 
@@ -432,11 +447,8 @@ def parse(argv=None) -> EvalConfig:
 
 
 def main(argv=None) -> None:
-    from tqdm import tqdm
     cfg = cli.run(lambda: parse(argv).validate())
-    bar = tqdm(desc="evaluate", unit="batch", file=sys.stderr)
-    rows = cli.run(lambda: sweep(cfg, progress=lambda msg: (bar.update(1), bar.set_postfix_str(msg))))
-    bar.close()
+    rows = cli.run(lambda: sweep(cfg))
     print(write_results(rows, cfg.out))
 
 

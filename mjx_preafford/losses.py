@@ -227,6 +227,12 @@ class TrainConfig:
                              f"got {self.affordance_topk}")
 
     @classmethod
+    def cpu(cls, **kw) -> "TrainConfig":
+        """20 proposals per affordance target (the paper's 100 cost 5x the critic passes)."""
+        kw.setdefault("n_affordance_samples", 20)
+        return cls(**kw)
+
+    @classmethod
     def smoke(cls, **kw) -> "TrainConfig":
         kw.setdefault("n_affordance_samples", 8)
         return cls(**kw)

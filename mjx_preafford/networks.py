@@ -151,6 +151,11 @@ class ModuleNetConfig:
         return self.backbone.feat_dim * (3 if self.separate_backbones else 1)
 
     @classmethod
+    def cpu(cls, action: str = "grasp", **kw) -> "ModuleNetConfig":
+        """CPU-trainable sizes (BackboneConfig.cpu; heads halved, the paper's 32-d latent)."""
+        return cls(action=action, backbone=BackboneConfig.cpu(), enc_dim=16, latent_dim=32, hidden_dim=64, **kw)
+
+    @classmethod
     def smoke(cls, action: str = "grasp", **kw) -> "ModuleNetConfig":
         """Tiny sizes for CPU tests (use with ~128-point clouds)."""
         return cls(action=action, backbone=BackboneConfig.smoke(),

@@ -18,13 +18,15 @@ Each stage's settings are that module's own config, nested here (`--grasp-data.b
 (the push data's) are set by the pipeline and cannot be overridden. The evaluation takes the
 push data's --shapenet-root unless given its own. `--stages` runs a subset (their inputs must exist).
 
-  python -m mjx_preafford.pipeline --preset smoke --out runs/pipeline_smoke    # CPU, tens of minutes
+  python -m mjx_preafford.pipeline --preset smoke --out runs/pipeline_smoke    # CPU: checks the chain, minutes
+  python -m mjx_preafford.pipeline --preset cpu --out runs/cpu                  # CPU: a real result, ~2 h on 2 cores
   python -m mjx_preafford.pipeline --out runs/preafford                         # GPU defaults
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 import pathlib
 import time
 from typing import Literal
@@ -94,7 +96,27 @@ def _smoke() -> PipelineConfig:
                                      points=0, resolution=0))  # the clouds the modules were trained on
 
 
-PRESETS = {"default": PipelineConfig(), "smoke": _smoke()}
+def _cpu() -> PipelineConfig:
+    """A real, smaller experiment for a 2-core CPU (docs/cpu-preset.md gives the measurements
+    that sized it): MuJoCo C physics, the edge and slot scenes, the hard categories, CPU-sized
+    networks on 1024-point clouds, 200 evaluation episodes per (method, scene, split)."""
+    from mjx_preafford.objects import categories
+    scenes = ("edge", "slot")
+    hard = tuple(categories("train", "hard"))
+    data = dict(scenes=scenes, categories=hard, engine="c", batch=256, successes=1500, failures=4500)
+    nets = dict(net_size="cpu", points=1024, resolution=128, batch=16, steps=2000, lr_decay_every=1000,
+                eval_every=250, val_batches=16, checkpoint_every=250, log_every=10)
+    return PipelineConfig(
+        grasp_data=CollectConfig(task="grasp", **data),
+        grasp_model=TrainRunConfig(task="grasp", **nets),
+        push_data=CollectConfig(task="pregrasp", **data),
+        relay=RelayRunConfig(batch=32),
+        push_model=TrainRunConfig(task="pregrasp", **nets),
+        evaluate=EvalConfig(scenes=scenes, splits=("seen", "unseen"), tables=("2",), episodes=200, batch=50,
+                            engine="c", points=0, resolution=0))
+
+
+PRESETS = {"default": PipelineConfig(), "smoke": _smoke(), "cpu": _cpu()}
 
 
 def run(cfg: PipelineConfig, log=print) -> list[dict]:
@@ -102,10 +124,12 @@ def run(cfg: PipelineConfig, log=print) -> list[dict]:
     cfg = cfg.resolved()
     check(cfg)
     rows: list[dict] = []
+    record = RunRecord(cfg.out / "pipeline_runs.jsonl")
     for stage in STAGES:
         if stage not in cfg.stages:
             continue
         t0 = time.perf_counter()
+        record.start(stage)
         log(f"== {stage} -> {cfg.out / stage}")
         sub = getattr(cfg, stage)
         if stage in ("grasp_data", "push_data"):
@@ -117,8 +141,54 @@ def run(cfg: PipelineConfig, log=print) -> list[dict]:
         else:
             rows = evaluation.sweep(sub)
             log(evaluation.write_results(rows, sub.out))
+        record.done(stage, time.perf_counter() - t0)
         log(f"== {stage} done in {time.perf_counter() - t0:.0f} s")
     return rows
+
+
+class RunRecord:
+    """Appends one JSON line per stage event to `path` (what ran, where, from which commit and
+    how long each stage took), so a resumed run's stages keep the record of every session."""
+
+    def __init__(self, path: pathlib.Path):
+        import platform
+        import subprocess
+        import sys
+        from mjx_preafford.versions import package_versions
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        try:
+            commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10,
+                                    cwd=pathlib.Path(__file__).parent).stdout.strip() or None
+            dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                                        text=True, timeout=10, cwd=pathlib.Path(__file__).parent).stdout.strip())
+        except (OSError, subprocess.SubprocessError):
+            commit, dirty = None, None
+        import jax
+        self.session = dict(command=" ".join(sys.argv), commit=commit, dirty=dirty, host=platform.node(),
+                            cpu=_cpu_name(), cores=os.cpu_count(), device=str(jax.devices()[0]),
+                            versions=package_versions(("jax", "mujoco", "mujoco-mjx", "flax")))
+
+    def _write(self, **entry):
+        import json
+        with open(self.path, "a") as f:
+            f.write(json.dumps(dict(time=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **entry)) + "\n")
+
+    def start(self, stage: str):
+        self._write(event="start", stage=stage, **self.session)
+
+    def done(self, stage: str, seconds: float):
+        self._write(event="done", stage=stage, seconds=round(seconds, 1))
+
+
+def _cpu_name() -> str | None:
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
 
 
 def check(cfg: PipelineConfig) -> None:

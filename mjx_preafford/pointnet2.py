@@ -281,6 +281,19 @@ class BackboneConfig:
             raise ValueError("3-NN interpolation needs >= 3 centres per level")
 
     @classmethod
+    def cpu(cls) -> "BackboneConfig":
+        """A 2-core CPU's backbone for ~1024-point clouds: a quarter of the centres, 16
+        neighbours, the MLPs halved, 64-d features (25.8 train samples/s at batch 16 with 20
+        proposals per affordance target on 2 cores, against 1.1 for the paper's: MJX-NOTES)."""
+        return cls(
+            n_centres=(256, 64, 16, 8),
+            n_neighbours=(16, 16, 16, 16),
+            sa_mlps=((16, 16, 32), (32, 32, 64), (64, 64, 128), (128, 128, 256)),
+            fp_mlps=((64, 64, 64), (128, 64), (128, 128), (128, 128)),
+            feat_dim=64,
+        )
+
+    @classmethod
     def smoke(cls) -> "BackboneConfig":
         """Tiny sizes for CPU tests: ~128-point clouds in a unit box."""
         return cls(

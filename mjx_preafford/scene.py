@@ -104,6 +104,10 @@ def scene_path(scene: str) -> pathlib.Path:
 
 
 ENV_CONTYPE = 1  # the scenery's collision bit (common.xml)
+# The gripper-scenery contact sensors (build_spec(contact_sensors=True)): fields "found" and
+# "dist" (a bit mask of mjtConDataField), of the one deepest contact (reduce "mindist" = 1).
+_TOUCH_FIELDS = (1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)) | (1 << int(mujoco.mjtConDataField.mjCONDATA_DIST))
+_TOUCH_MINDIST = 1
 # Where padding geoms are parked: below the floor, far from anything that moves.
 PARKED_Z = -5.0
 
@@ -131,7 +135,8 @@ def _quat_from_yaw(yaw: float) -> np.ndarray:
 
 def build_spec(scene: str, obj: ObjectAsset, representation: str = "boxes", *, k: int | None = None,
                object_pos=(0.0, 0.0), object_yaw: float = 0.0, visual: bool = False,
-               env_slots: int | None = None, max_contacts: int | None = MAX_CONTACTS) -> mujoco.MjSpec:
+               env_slots: int | None = None, max_contacts: int | None = MAX_CONTACTS,
+               contact_sensors: bool = False) -> mujoco.MjSpec:
     """The MjSpec of `scene` with the gripper and `obj` resting on the table at object_pos (x, y).
 
     k: box count for "boxes" (default: the smallest signature that fits the object).
@@ -142,6 +147,10 @@ def build_spec(scene: str, obj: ObjectAsset, representation: str = "boxes", *, k
       scenery's geometry becomes data, like the objects'). A parked box has its contact slots
       (paid every step) but never touches anything.
     max_contacts: MJX's contact cap (None or 0: every slot goes to the solver); see MAX_CONTACTS.
+    contact_sensors: add, per scenery box (in model order, parked boxes included), a contact
+      sensor between the gripper's subtree and that box reporting (found, deepest dist): how the
+      MuJoCo C engine sees gripper-scenery contacts (`unsafe`), which its state trajectories
+      do not hold. Sensors change no dynamics; MJX models are built without them.
     """
     if representation not in REPRESENTATIONS:
         raise SceneError(f"unknown collision representation {representation!r}; expected one of {REPRESENTATIONS}")
@@ -157,6 +166,14 @@ def build_spec(scene: str, obj: ObjectAsset, representation: str = "boxes", *, k
                                     material="feature_mat")
     for key in list(spec.keys):
         spec.delete(key)
+    if contact_sensors:
+        for g in spec.worldbody.geoms:
+            if g.contype == ENV_CONTYPE:
+                if not g.name:
+                    raise SceneError(f"scene {scene!r} has an unnamed scenery geom: contact sensors need names")
+                spec.add_sensor(name=f"gripper_touch_{g.name}", type=mujoco.mjtSensor.mjSENS_CONTACT,
+                                objtype=mujoco.mjtObj.mjOBJ_XBODY, objname="gripper",
+                                reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=g.name, intprm=[_TOUCH_FIELDS, _TOUCH_MINDIST, 1])
     if max_contacts:
         spec.add_numeric(name="max_contact_points", data=[float(max_contacts)])
     pos = np.array([object_pos[0], object_pos[1], table_top + obj.rest_height(representation)])

@@ -56,7 +56,8 @@ GPU_BATCH, CPU_BATCH = 64, 8
 # Fields that change nothing in the trained parameters: free to differ on resume.
 _RUN_ONLY = ("out", "steps", "eval_every", "checkpoint_every", "log_every", "val_batches", "progress")
 # What a training state written before --schedule existed was trained with (it resumes as such).
-_BEFORE_SCHEDULES = {"schedule": "joint", "stage_steps": [], "stage_starts": {"all": 0}}
+# ... and before --net-size existed (the paper's sizes, or --smoke-sized-nets).
+_BEFORE_SCHEDULES = {"schedule": "joint", "stage_steps": [], "stage_starts": {"all": 0}, "net_size": "paper"}
 _COMPILED = LRUCache(maxsize=4)  # (net, train) -> jitted (train step, eval): tests and notebooks reuse them
 
 
@@ -100,7 +101,7 @@ class TrainRunConfig:
     affordance_topk: int = 0
     """Affordance target: 0 = mean critic score over all proposals at the point (eq. 10);
     k > 0 = over the k best of them (the authors' code's --topk; at most the 100 proposals
-    drawn, 8 with --smoke-sized-nets)."""
+    drawn, 20 with --net-size cpu, 8 with smoke)."""
     contact_tolerance: float = 0.02
     """m: samples whose contact point is farther from every object point are masked out."""
     val_fraction: float = 0.2
@@ -110,7 +111,12 @@ class TrainRunConfig:
     stored_clouds: bool = True
     """Use the dataset's stored clouds when it has them (else render)."""
     smoke_sized_nets: bool = False
-    """Tiny networks (networks.ModuleNetConfig.smoke, losses.TrainConfig.smoke) for CPU runs."""
+    """Tiny networks (networks.ModuleNetConfig.smoke, losses.TrainConfig.smoke) for pipeline
+    checks; the same as --net-size smoke."""
+    net_size: Literal["paper", "cpu", "smoke"] = "paper"
+    """Network sizes: paper (PointNet++ of 1024/256/64/16 centres, 160-d features, 100 proposals
+    per affordance target: a GPU's), cpu (256/64/16/8 centres, 64-d, 20 proposals: ~25 samples/s
+    on 2 cores, for ~1024-point clouds), smoke (tiny: checks the chain, learns nothing)."""
     eval_every: int = 500
     """Validation loss and critic accuracy (grasp) / L1 (pregrasp) every this many steps."""
     val_batches: int = 32
@@ -130,7 +136,8 @@ class TrainRunConfig:
         if not 0 < self.lr_decay <= 1:
             raise PreAffordError(f"--lr-decay must lie in (0, 1], got {self.lr_decay}")
         check_flags(self, lr_decay_every=0, affordance_points=0)
-        n = (TrainConfig.smoke() if self.smoke_sized_nets else TrainConfig()).n_affordance_samples
+        size = "smoke" if self.smoke_sized_nets else self.net_size
+        n = {"smoke": TrainConfig.smoke, "cpu": TrainConfig.cpu, "paper": TrainConfig}[size]().n_affordance_samples
         if not 0 <= self.affordance_topk <= n:
             raise PreAffordError(f"--affordance-topk must lie in 0 .. {n} (the proposals drawn per point), "
                                  f"got {self.affordance_topk}")
@@ -175,8 +182,11 @@ class TrainRunConfig:
         opt = dict(learning_rate=self.learning_rate, lr_decay=self.lr_decay, lr_decay_every=self.lr_decay_every,
                    affordance_topk=self.affordance_topk, affordance_points=self.affordance_points)
         separate = self.schedule == "staged"
-        if self.smoke_sized_nets:
+        size = "smoke" if self.smoke_sized_nets else self.net_size
+        if size == "smoke":
             return ModuleNetConfig.smoke(action, separate_backbones=separate), TrainConfig.smoke(**opt)
+        if size == "cpu":
+            return ModuleNetConfig.cpu(action, separate_backbones=separate), TrainConfig.cpu(**opt)
         return ModuleNetConfig(action=action, separate_backbones=separate), TrainConfig(**opt)
 
 
@@ -291,7 +301,7 @@ def train(cfg: TrainRunConfig) -> dict:
     net, tcfg = cfg.nets()
     if cfg.points < net.backbone.n_centres[0]:
         raise PreAffordError(f"--points {cfg.points} is below the {net.backbone.n_centres[0]} centres of the "
-                             "backbone's first level; use more points or --smoke-sized-nets")
+                             "backbone's first level; use more points or a smaller --net-size")
     shardings = data_parallel(batch)
     out = Path(cfg.out)
     _prepare_out(out)

@@ -26,7 +26,7 @@ from mjx_preafford.objects import ObjectAsset, load_shapenet, make_object
 from mjx_preafford.placement import point_bank, sample_pose
 from mjx_preafford.pointcloud import CloudConfig, render_clouds
 from mjx_preafford.scene import SIGNATURES, ModelIndex, SceneFeatures, build_model, env_geom_count, signature_for
-from mjx_preafford.sim import Episodes, Simulator, SimulatorView
+from mjx_preafford.sim import Episodes, Simulator, SimulatorView, resolve_engine
 
 SURFACE_SAMPLES = 512  # per object, for action sampling
 _CACHE = LRUCache(maxsize=8)  # recent worlds (jitted samplers) for reuse
@@ -302,7 +302,8 @@ class SceneMix:
     def compile_jobs(self, batch: int) -> dict:
         """Callables that compile the sampler and the simulator for batches of `batch` episodes
         on inputs placed as `sample` and `simulate` place theirs (jax then reuses the compiled
-        programs at those calls). -> {"sampler": f, "simulator": f}."""
+        programs at those calls). -> {"sampler": f, "simulator": f} ("simulator" with the mjx
+        engine only)."""
         w, a = self.first, 6 if self.first.task == "grasp" else 5
         ids = jnp.asarray(np.zeros(batch, np.int32))
         key = jax.random.fold_in(jax.random.key(0), 0)
@@ -310,8 +311,10 @@ class SceneMix:
                       np.zeros((batch, a), np.float32))
         part = distributed.local_slice(batch)
         mine = w.shard(jax.tree_util.tree_map(lambda x: x[part], ep))
-        return {"sampler": lambda: self._sampler.lower(key, ids, ids).compile(),
-                "simulator": lambda: w.sim.shared.compile("grasp" if w.task == "grasp" else "push", mine)}
+        jobs = {"sampler": lambda: self._sampler.lower(key, ids, ids).compile()}
+        if w.sim.shared.engine == "mjx":  # MuJoCo C compiles nothing
+            jobs["simulator"] = lambda: w.sim.shared.compile("grasp" if w.task == "grasp" else "push", mine)
+        return jobs
 
     def simulate(self, ep: Episodes, scene_ids: np.ndarray):
         """The task's primitive on episodes of several scenes (object ids the objects' own)."""
@@ -346,7 +349,7 @@ def build_worlds(cfg: CollectConfig, objects: list[ObjectAsset], categories: tup
     """
     scenes = tuple(cfg.scenes if scenes is None else scenes)
     sim_key = (scenes, tuple(o.name for o in objects), tuple(o.source for o in objects), cfg.representation,
-               cfg.signature, jax.local_device_count(), cfg.max_contacts)
+               cfg.signature, jax.local_device_count(), cfg.max_contacts, resolve_engine(cfg.engine))
     key = (*sim_key, cfg.task, cfg.grasp_pinch)
     if key in _CACHE:
         return _CACHE[key]
@@ -384,7 +387,11 @@ def _build_simulator(cfg: CollectConfig, objects: list[ObjectAsset], scenes: tup
     kw["max_contacts"] = cfg.max_contacts
     if len(scenes) > 1:
         kw["env_slots"] = max(env_geom_count(s) for s in scenes)
-    models = {s: [build_model(s, o, cfg.representation, **kw) for o in objects] for s in scenes}
+    engine = resolve_engine(cfg.engine)
+    # The MuJoCo C models carry contact sensors (unsafe contacts), which MJX does not take: the
+    # mjx engine simulates models built without them and keeps these as its C reference.
+    models = {s: [build_model(s, o, cfg.representation, contact_sensors=True, **kw) for o in objects]
+              for s in scenes}
     indices = {s: ModelIndex.from_model(models[s][0], s) for s in scenes}
     first = models[scenes[0]][0]
     shared_fields = ("gripper_qpos", "finger_qpos", "gripper_act", "finger_act", "object_qpos", "object_geoms",
@@ -397,5 +404,10 @@ def _build_simulator(cfg: CollectConfig, objects: list[ObjectAsset], scenes: tup
     for i, s in enumerate(scenes):
         unsafe[i * len(objects):(i + 1) * len(objects), indices[s].feature_geoms] = True
     flat = [m for s in scenes for m in models[s]]
-    bank = stack_models(flat, [f"{s}/{o.name}" for s in scenes for o in objects])
-    return Simulator(first, bank, indices[scenes[0]], unsafe_geoms=unsafe), models, indices
+    bank = None
+    if engine == "mjx":
+        plain = [build_model(s, o, cfg.representation, **kw) for s in scenes for o in objects]
+        bank = stack_models(plain, [f"{s}/{o.name}" for s in scenes for o in objects])
+        first = plain[0]
+    sim = Simulator(first, bank, indices[scenes[0]], unsafe_geoms=unsafe, engine=engine, c_models=flat)
+    return sim, models, indices

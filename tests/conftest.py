@@ -114,9 +114,11 @@ class SimCase:
         from mjx_preafford.sim import Simulator
 
         self.scene, self.objects = scene, objects
-        self.models = [build_model(scene, o, "boxes") for o in objects]
+        # MuJoCo C models carry the contact sensors of the c engine; MJX's bank is built without.
+        self.models = [build_model(scene, o, "boxes", contact_sensors=True) for o in objects]
+        plain = [build_model(scene, o, "boxes") for o in objects]
         self.index = ModelIndex.from_model(self.models[0], scene)
-        self.sim = Simulator(self.models[0], stack_models(self.models, [o.name for o in objects]), self.index)
+        self.sim = Simulator(plain[0], stack_models(plain, [o.name for o in objects]), self.index)
 
 
 @pytest.fixture(scope="session")

@@ -1,6 +1,7 @@
-"""Batched push and grasp primitives in MJX, outcome labels, and the MuJoCo C reference."""
+"""Batched push and grasp primitives, outcome labels, and their two engines: MJX and MuJoCo C."""
 
 from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig
-from mjx_preafford.sim.rollout import Episodes, GraspOutcome, PushOutcome, Simulator, SimulatorView
+from mjx_preafford.sim.rollout import ENGINES, Episodes, GraspOutcome, PushOutcome, Simulator, SimulatorView, resolve_engine
 
-__all__ = ["Episodes", "GraspConfig", "GraspOutcome", "OutcomeConfig", "PushConfig", "PushOutcome", "Simulator", "SimulatorView"]
+__all__ = ["ENGINES", "Episodes", "GraspConfig", "GraspOutcome", "OutcomeConfig", "PushConfig", "PushOutcome", "Simulator", "SimulatorView",
+           "resolve_engine"]

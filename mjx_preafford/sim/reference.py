@@ -1,12 +1,19 @@
-"""The same episodes in MuJoCo C (`mujoco.rollout`, multi-threaded): the reference for label
-agreement tests and the CPU baseline of the benchmarks.
+"""The same episodes in MuJoCo C (`mujoco.rollout`, multi-threaded): the `c` engine of the
+Simulator, the reference of the label-agreement tests and the CPU baseline of the benchmarks.
 
-Each episode runs as in MJX: the object is placed and settles with the gripper parked (one
-rollout), the action is carried along with the object, the gripper is put at the primitive's
-start and the primitive's controls (`Simulator.controls`, the MJX simulator's own) are
-replayed (a second rollout). Labels come from the same `push_labels` / `grasp_labels`.
-MuJoCo C state trajectories hold no contacts, so the C trace reports `unsafe` as False:
-compare success, fell and poses, not the wall/slope-contact flag.
+Each episode runs as in MJX (`Simulator.episode`): the object is placed and settles with the
+gripper parked (one rollout), the action is carried along with the object, the gripper is put at
+the primitive's start and the primitive's controls (`Simulator.controls`, the MJX simulator's
+own) are replayed (a second rollout). Labels come from the same `push_labels` / `grasp_labels`.
+What the episode definition leaves to the engine is only the stepping: plans, controls, carried
+actions and labels are the Simulator's jitted functions, so the two engines cannot drift apart.
+
+MuJoCo C state trajectories hold no contacts, so the C models carry contact sensors
+(`scene.build_spec(contact_sensors=True)`): per scenery box, whether a contact between the
+gripper's subtree and it was found and its deepest distance, at every step. `unsafe` is a found
+contact with negative distance with one of the episode's unsafe geoms (wall, slope) during the
+primitive, as MJX reads it from its contact slots. MuJoCo C has no contact cap, so `saturated`
+is always False.
 """
 
 from __future__ import annotations
@@ -21,10 +28,12 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from mjx_preafford.errors import PreAffordError
 from mjx_preafford.scene import HOME_GRIPPER
 from mjx_preafford.sim.rollout import MAX_SPEED, Episodes, GraspOutcome, PushOutcome, Simulator, Trace, carry_action
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+TOUCH_PREFIX = "gripper_touch_"  # scene.build_spec's contact sensor names
 
 
 def _get_state(m, d) -> np.ndarray:
@@ -38,12 +47,34 @@ def _contacts(d, a: set, b: set) -> list:
             or ({int(c.geom[1])} & a and {int(c.geom[0])} & b)]
 
 
+def touch_sensors(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """The gripper-scenery contact sensors of a C model: (geom ids (S,), sensordata addresses
+    (S,) of each sensor's (found, dist) pair). A model built without them is a clear error:
+    the C engine would not see `unsafe` contacts."""
+    ids = [i for i in range(m.nsensor)
+           if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i) or "").startswith(TOUCH_PREFIX)]
+    if not ids:
+        raise PreAffordError("the MuJoCo C engine needs models built with scene.build_model(..., contact_sensors=True): "
+                             "without them it cannot see gripper-wall/slope contacts (unsafe)")
+    return np.asarray(m.sensor_refid[ids]), np.asarray(m.sensor_adr[ids])
+
+
+_POOLS: dict[int, mujoco.rollout.Rollout] = {}
+
+
+def _pool(nthread: int) -> mujoco.rollout.Rollout:
+    """A persistent rollout thread pool per thread count (starting threads costs per call)."""
+    if nthread not in _POOLS:
+        _POOLS[nthread] = mujoco.rollout.Rollout(nthread=nthread)
+    return _POOLS[nthread]
+
+
 def _rollout(models, states, controls, nthread, clock: list):
     datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
     t0 = time.perf_counter()
-    out, _ = mujoco.rollout.rollout(models, datas, np.stack(states), controls)
+    out, sensors = _pool(nthread).rollout(models, datas, np.stack(states), controls)
     clock.append(time.perf_counter() - t0)
-    return out
+    return out, sensors
 
 
 def _reset(out: np.ndarray, dt: float) -> np.ndarray:
@@ -56,15 +87,20 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
              nthread: int | None = None, timings: dict | None = None) -> tuple[Trace, np.ndarray]:
     """Traces (leading axis B) of the episodes `ep` in MuJoCo C, and the executed actions.
 
-    models: the bank's MjModels, indexed by ep.object_id. kind: "push" or "grasp".
-    timings: if given, receives "rollout_s", the wall time of the multi-threaded rollouts alone.
+    models: MjModels with contact sensors, indexed by ep.object_id (the simulator's bank order).
+    kind: "push" or "grasp". timings: if given, receives "rollout_s", the wall time of the
+    multi-threaded rollouts alone.
     """
     if kind not in ("push", "grasp"):
         raise ValueError(f"kind must be 'push' or 'grasp', got {kind!r}")
     nthread = nthread or os.cpu_count() or 1
     idx = sim.index
-    batch_models = [models[i] for i in np.asarray(ep.object_id)]
+    object_id = np.asarray(ep.object_id)
+    batch_models = [models[i] for i in object_id]
     n = len(batch_models)
+    touch_geoms, touch_adr = touch_sensors(batch_models[0])
+    # Per episode and sensor: is that sensor's scenery box one the gripper must not touch.
+    unsafe_mask = np.asarray(sim.unsafe_geoms)[object_id][:, touch_geoms]
     obj, gripper = set(idx.object_geoms.tolist()), set(idx.gripper_geoms.tolist())
     scenery = set(idx.env_geoms.tolist()) | {idx.floor_geom}
     pos0, quat0 = np.asarray(ep.object_pos, np.float64), np.asarray(ep.object_quat, np.float64)
@@ -82,7 +118,7 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
         penetration.append(max([0.0] + [-float(c.dist) for c in _contacts(d, obj, scenery)]))
         states.append(_get_state(m, d))
     ctrl_home = np.broadcast_to(np.asarray(sim.home_ctrl(), np.float64), (n, sim.settle_steps, sim.nu))
-    settle = _rollout(batch_models, states, ctrl_home, nthread, clock)
+    settle, _ = _rollout(batch_models, states, ctrl_home, nthread, clock)
     nq, nv = sim.nq, batch_models[0].nv
     settled = settle[:, -1]
     o = idx.object_qpos
@@ -106,7 +142,7 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
         gripper_contact.append(any(c.dist < 0 for c in _contacts(d, gripper, scenery | obj)))
         qpos_start.append(d.qpos.copy())
         states2.append(_get_state(m, d))
-    out = _rollout(batch_models, states2, controls, nthread, clock)
+    out, sensors = _rollout(batch_models, states2, controls, nthread, clock)
     if timings is not None:
         timings["rollout_s"] = sum(clock)
     qpos, qvel = out[:, :, 1:1 + nq], out[:, :, 1 + nq:1 + nq + nv]
@@ -115,16 +151,21 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
     finite = (np.isfinite(out).all(axis=(1, 2)) & np.isfinite(settle).all(axis=(1, 2)) & ~np.array(bad_start)
               & ~_reset(out, sim.dt) & ~_reset(settle, sim.dt))
     speeds = np.concatenate([np.abs(settle[:, :, 1 + nq:1 + nq + nv]), np.abs(qvel)], axis=1)
+    # Sensors at step t report the contacts of the state that step started from, as MJX's
+    # contact slots do: a touch is a found contact (count > 0) that penetrates (dist < 0).
+    found, dist = sensors[:, :, touch_adr] > 0, sensors[:, :, touch_adr + 1]
+    touching = (found & (dist < 0)).any(axis=1)  # (B, S)
     trace = Trace(snapshots=snapshots.astype(np.float32), nonfinite=~finite,
                   unstable=~(np.nan_to_num(speeds, nan=np.inf) <= MAX_SPEED).all(axis=(1, 2)),
-                  unsafe=np.zeros(n, bool), penetration=np.array(penetration, np.float32),
+                  unsafe=(touching & unsafe_mask).any(axis=1), penetration=np.array(penetration, np.float32),
                   gripper_contact=np.array(gripper_contact), saturated=np.zeros(n, bool))
     return trace, action
 
 
 def c_outcomes(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: str,
                nthread: int | None = None, timings: dict | None = None) -> PushOutcome | GraspOutcome:
-    """Outcomes of the episodes in MuJoCo C, labelled by the simulator's own label functions."""
+    """Outcomes (numpy, leading axis B) of the episodes in MuJoCo C, labelled by the
+    simulator's own label functions."""
     trace, action = c_traces(sim, models, ep, kind, nthread, timings)
     return jax.tree_util.tree_map(np.asarray, _labels(sim, kind, trace, action))
 

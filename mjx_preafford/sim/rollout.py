@@ -28,6 +28,20 @@ from mjx_preafford.sim import primitives as prim
 from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig, steps
 from mjx_preafford.sim.kinematics import euler_zyx_to_mat, mat_to_euler_zyx, quat_angle, quat_to_mat
 
+# The physics engines behind one set of episode definitions: "mjx" (MJX's JAX implementation,
+# the GPU engine) and "c" (MuJoCo C through mujoco.rollout on every core, the CPU engine).
+ENGINES = ("mjx", "c")
+
+
+def resolve_engine(engine: str) -> str:
+    """The engine a flag names: "auto" is mjx where JAX has a GPU, else c (on a CPU MuJoCo C
+    ran these episodes 30-100x faster than MJX: BENCHMARKS.md)."""
+    if engine == "auto":
+        return "mjx" if jax.default_backend() in ("gpu", "cuda", "rocm") else "c"
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be auto or one of {ENGINES}, got {engine!r}")
+    return engine
+
 # A joint speed above this (m/s or rad/s) is a physics blow-up, not motion: the gripper
 # moves at < 0.5 m/s and a falling object reaches 4 m/s after a 0.75 m drop.
 MAX_SPEED = 100.0
@@ -137,21 +151,29 @@ class Simulator:
         different scenes of one structure (scene.build_spec's env_slots; see `SimulatorView`).
     """
 
-    def __init__(self, mj_model: mujoco.MjModel, bank: ObjectBank, index: ModelIndex,
+    def __init__(self, mj_model: mujoco.MjModel, bank: ObjectBank | None, index: ModelIndex,
                  push: PushConfig = PushConfig(), grasp: GraspConfig = GraspConfig(),
-                 outcome: OutcomeConfig = OutcomeConfig(), unsafe_geoms: np.ndarray | None = None):
-        self.bank, self.index = bank, index
+                 outcome: OutcomeConfig = OutcomeConfig(), unsafe_geoms: np.ndarray | None = None,
+                 engine: str = "mjx", c_models: list[mujoco.MjModel] | None = None):
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+        if engine == "mjx" and bank is None:
+            raise ValueError("the mjx engine needs an ObjectBank")
+        if engine == "c" and c_models is None:
+            raise ValueError("the c engine needs the bank's MjModels with contact sensors (c_models)")
+        self.bank, self.index, self.engine, self.c_models = bank, index, engine, c_models
+        self.size = bank.size if bank is not None else len(c_models)
         if unsafe_geoms is None:
-            unsafe_geoms = np.zeros((bank.size, mj_model.ngeom), bool)
+            unsafe_geoms = np.zeros((self.size, mj_model.ngeom), bool)
             unsafe_geoms[:, index.feature_geoms] = True
-        if np.shape(unsafe_geoms) != (bank.size, mj_model.ngeom):
-            raise ValueError(f"unsafe_geoms has shape {np.shape(unsafe_geoms)}, expected {(bank.size, mj_model.ngeom)}")
+        if np.shape(unsafe_geoms) != (self.size, mj_model.ngeom):
+            raise ValueError(f"unsafe_geoms has shape {np.shape(unsafe_geoms)}, expected {(self.size, mj_model.ngeom)}")
         self.unsafe_geoms = jnp.asarray(unsafe_geoms, bool)
         self.push_cfg, self.grasp_cfg, self.outcome_cfg = push, grasp, outcome
         self.dt = float(mj_model.opt.timestep)
         self.nq, self.nu = mj_model.nq, mj_model.nu
         # On this process's device: MJX would pick jax.devices()[0], process 0's in a multi-host run.
-        self._data0 = mjx.make_data(mj_model, device=jax.local_devices()[0])
+        self._data0 = mjx.make_data(mj_model, device=jax.local_devices()[0]) if engine == "mjx" else None
         self.traces = {"push": 0, "grasp": 0}  # Python-side trace counts (recompilation checks)
         dt = self.dt
         self.settle_steps = steps(outcome.settle_time, dt)
@@ -166,16 +188,28 @@ class Simulator:
         self.grasp_program = jax.jit(self._grasp_batch)
 
     def push(self, ep: Episodes) -> PushOutcome:
-        """Push rollouts of a batch (leading axis B), one compiled program per batch shape."""
+        """Push rollouts of a batch (leading axis B): mjx, one compiled program per batch shape
+        (jax arrays); c, MuJoCo C on every core (numpy arrays)."""
+        if self.engine == "c":
+            return self._c_outcomes(ep, "push")
         return self.push_program(on_local_device(ep))
 
     def grasp(self, ep: Episodes) -> GraspOutcome:
-        """Grasp rollouts of a batch (leading axis B), one compiled program per batch shape."""
+        """Grasp rollouts of a batch (leading axis B), as `push`."""
+        if self.engine == "c":
+            return self._c_outcomes(ep, "grasp")
         return self.grasp_program(on_local_device(ep))
+
+    def _c_outcomes(self, ep: Episodes, kind: str):
+        from mjx_preafford.sim.reference import c_outcomes  # it imports this module
+        return c_outcomes(self, self.c_models, jax.tree_util.tree_map(np.asarray, ep), kind)
 
     def compile(self, kind: str, ep: Episodes):
         """Compiles (ahead of time) the program that `push` or `grasp` (kind) runs on batches like
-        ep, placed as those calls place it; their calls then reuse it. -> the jax Compiled."""
+        ep, placed as those calls place it; their calls then reuse it. -> the jax Compiled
+        (None for the c engine, which compiles nothing)."""
+        if self.engine == "c":
+            return None
         program = self.push_program if kind == "push" else self.grasp_program
         return program.lower(on_local_device(ep)).compile()
 
