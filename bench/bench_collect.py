@@ -42,7 +42,7 @@ from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
 def run(task: str, args) -> tuple[dict, list[dict]]:
     out = tempfile.mkdtemp(prefix=f"bench_{task}_")
-    cfg = CollectConfig(task=task, out=pathlib.Path(out), batch=args.batch, successes=args.successes,
+    cfg = CollectConfig(engine="mjx", task=task, out=pathlib.Path(out), batch=args.batch, successes=args.successes,
                         failures=args.failures, scenes=tuple(args.scenes), instances=args.instances, progress=False,
                         max_batches=args.max_batches, max_contacts=args.max_contacts,
                         split_signatures=not args.one_program)
@@ -207,7 +207,7 @@ def estimate_from(path: str) -> None:
     import json
     rows = json.load(open(path))["rows"]
     for task in [r for r in rows if "batch" in r]:
-        cfg = CollectConfig(task=task["task"], scenes=tuple(CollectConfig.scenes))
+        cfg = CollectConfig(engine="mjx", task=task["task"], scenes=tuple(CollectConfig.scenes))
         quotas = C.Quotas(cfg, cfg.category_list())
         counts = counts_from_rows(quotas, [r for r in rows if r.get("task") == task["task"] and "cell" in r])
         one = task.get("programs", "one") == "one"  # rows without it come from before the groups

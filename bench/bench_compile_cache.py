@@ -30,7 +30,7 @@ import jax, jax.numpy as jnp
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.world import build_world, load_objects
 cats = ("phone",)
-cfg = CollectConfig(task="pregrasp", categories=cats, instances=2, scenes=("edge",), signature=1)
+cfg = CollectConfig(engine="mjx", task="pregrasp", categories=cats, instances=2, scenes=("edge",), signature=1)
 world = build_world("edge", load_objects(cfg, cats), cfg, cats)
 ep, *_ = world.sample(jax.random.key(0), jnp.zeros(int(sys.argv[1]), jnp.int32))
 t = time.perf_counter()

@@ -68,7 +68,7 @@ def main(argv=None):
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     info = header(f"collector stages, {args.task}, batch {args.batch}, precompile threads {args.precompile}")
-    cfg = CollectConfig(task=args.task, batch=args.batch, instances=args.instances, progress=False,
+    cfg = CollectConfig(engine="mjx", task=args.task, batch=args.batch, instances=args.instances, progress=False,
                         split_signatures=not args.one_program).validate()
     cats = cfg.category_list()
     jax.monitoring.register_event_duration_secs_listener(_listen)

@@ -41,7 +41,7 @@ def build(geoms: int, representation: str, instances: int, primitive: str, categ
     its samplers (placements free or overhanging the edge; grasps on the surface, pushes)."""
     cat = category or CATEGORY_FOR_GEOMS[geoms]
     n = instances if representation == "boxes" else 1
-    cfg = CollectConfig(task="grasp" if primitive == "grasp" else "pregrasp", scenes=("edge",), categories=(cat,),
+    cfg = CollectConfig(engine="mjx", task="grasp" if primitive == "grasp" else "pregrasp", scenes=("edge",), categories=(cat,),
                         instances=n, representation=representation, signature=geoms, max_contacts=max_contacts)
     objs = [make_object(cat, s) for s in range(n)]
     return build_world("edge", objs, cfg, (cat,))

@@ -75,7 +75,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     settings = [_setting(s) for s in args.settings]
     info = header(f"simulator settings, {args.task}, batch {args.batch}")
-    base = CollectConfig(task=args.task, batch=args.batch, instances=args.instances, progress=False).validate()
+    base = CollectConfig(engine="mjx", task=args.task, batch=args.batch, instances=args.instances, progress=False).validate()
     cats = base.category_list()
     objects = W.load_objects(base, cats)
     quotas = Quotas(base, cats)

@@ -159,7 +159,7 @@ class CollectConfig:
         (`scene.physics_key`)."""
         d = dataclasses.asdict(self)
         # The engine is not part of it: like the devices, it may change between sessions (each
-        # session records its own), and the engines' labels agree (tests/test_engines.py).
+        # session records its own), and the engines' labels agree (tests/test_sim.py, tests/test_collect.py).
         for k in ("out", "progress", "max_batches", "coordinator", "num_processes", "process_id", "engine"):
             d.pop(k)
         d["categories"] = list(self.category_list())

@@ -360,7 +360,7 @@ def build_worlds(cfg: CollectConfig, objects: list[ObjectAsset], categories: tup
     cat_of = np.array([names.index(o.category) for o in objects])
     worlds = {}
     for i, s in enumerate(scenes):
-        sim = SimulatorView(shared, i * len(objects), indices[s])
+        sim = SimulatorView(shared, i * len(objects), indices[s], len(objects))
         world = World(scene=s, objects=objects, sim=sim, features=SceneFeatures.from_model(models[s][0], s),
                       category_names=names, category_of=cat_of,
                       objects_of={c: np.flatnonzero(cat_of == j) for j, c in enumerate(names)}, task=cfg.task,

@@ -12,6 +12,7 @@ import shutil
 import subprocess
 import sys
 
+import jax
 import numpy as np
 import pytest
 
@@ -24,7 +25,7 @@ from mjx_preafford.scene import scenes_dir
 from mjx_preafford.stats import wilson
 from tests.compiles import backend_compiles
 
-TINY = CollectConfig(task="grasp", batch=8, successes=2, failures=4, scenes=("edge",), categories=("phone", "book"),
+TINY = CollectConfig(engine="mjx", task="grasp", batch=8, successes=2, failures=4, scenes=("edge",), categories=("phone", "book"),
                      instances=2, signature=1, max_batches=3, progress=False)
 
 
@@ -115,11 +116,60 @@ def test_resumed_run_equals_uninterrupted(grasp_run, tmp_path):
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
+def test_collector_grasps_get_the_same_labels_from_both_engines(grasp_run):
+    """The MJX program of the tiny collection and MuJoCo C (the c engine's code path, contact
+    sensors included) on 32 collector grasps of phones and books at the edge, half of them rim
+    pinches: success and invalid agree on >= 95 % (31 of 32), and both engines lift some."""
+    from mjx_preafford.groups import Groups
+    from mjx_preafford.sim.reference import c_outcomes
+    from mjx_preafford.world import load_objects
+    objects = load_objects(TINY, TINY.category_list())
+    mix = Groups(TINY, objects, TINY.category_list()).groups[0].mix
+    sim = mix.first.sim.shared
+    assert sim.engine == "mjx"
+    agree, successes = {"success": 0, "invalid": 0}, []
+    for k in range(4):  # batches of 8: the compiled program of the run
+        ep, _, _ = mix.sample(jax.random.key(100 + k), np.zeros(8, np.int32), np.arange(8, dtype=np.int32) % 4)
+        out = mix.simulate(ep, np.zeros(8, np.int32))
+        ref = c_outcomes(sim, sim.c_models, ep, "grasp")
+        for f in agree:
+            agree[f] += int((np.asarray(getattr(out, f)) == getattr(ref, f)).sum())
+        successes.append((int(np.asarray(out.success).sum()), int(ref.success.sum())))
+    assert all(n >= 31 for n in agree.values()), agree
+    assert sum(m for m, _ in successes) >= 2 and sum(c for _, c in successes) >= 2, successes
+
+
+def test_a_c_engine_collection_records_its_engine_and_is_read_like_an_mjx_one(grasp_run, tmp_path):
+    """--engine c: the same episodes (placements, actions, cameras) as the MJX run's first batch,
+    every column of the same dtype and shape, the engine named in the manifest's meta and
+    session, and the training loader reads it unchanged."""
+    from mjx_preafford import samples
+    out_mjx, _ = grasp_run
+    out = tmp_path / "c"
+    collect(dataclasses.replace(TINY, out=out, engine="c", max_batches=1))
+    ds, ref = open_dataset(out), open_dataset(out_mjx)
+    assert ds.manifest["meta"]["engine"] == "c" and [s["engine"] for s in ds.manifest["sessions"]] == ["c"]
+    assert ref.manifest["meta"]["engine"] == "mjx"
+    a, b = _columns(out), _columns(out_mjx)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k].dtype == b[k].dtype and a[k].shape[1:] == b[k].shape[1:], k
+    # The first batch's episodes are the same whatever the engine (sampling is engine-free).
+    first = b["batch"] == 0
+    both = np.intersect1d(a["episode"], b["episode"][first])
+    assert len(both) >= 4
+    ia, ib = (np.searchsorted(x, both) for x in (a["episode"], b["episode"][first]))
+    for k in ("object", "placed_pos", "placed_quat", "action_sampled"):
+        np.testing.assert_array_equal(a[k][ia], b[k][first][ib], err_msg=k)
+    rec = samples.load_records(out, task="grasp")
+    assert len(rec) == len(ds)
+
+
 def test_a_label_is_given_up_when_even_the_wilson_upper_rate_cannot_fill_it_in_budget():
     """Quotas against the hand-computed rule: 250 successes + 750 failures per cell, budget
     10 x 1000 episodes; with no success in n episodes the Wilson upper rate is z^2 / (n + z^2),
     so successes are given up once n + 250 (n + z^2) / z^2 > 10,000; failures go on to 750."""
-    cfg = CollectConfig(task="grasp", categories=("phone",), scenes=("edge",), successes=250, failures=750)
+    cfg = CollectConfig(engine="mjx", task="grasp", categories=("phone",), scenes=("edge",), successes=250, failures=750)
     q = Quotas(cfg, ("phone",))
     assert q.target == {"success": 250, "failure": 750} and q.budget == 10_000
     z2 = 1.96 ** 2
@@ -152,7 +202,7 @@ def test_what_given_up_cells_leave_missing_raises_the_cells_that_can_fill_it():
     grasp dataset (shares 250 / 750, budget 10 x 1000 episodes): a phone with no success in 200
     tries gives its successes up (200 >= 148, the test above), so the bowl's target rises to 500
     (0 + max(40, L) >= 500) and the totals still hold; the failures stay at 750 each."""
-    cfg = CollectConfig(task="grasp", categories=("phone", "bowl"), scenes=("edge",), successes=500, failures=1500)
+    cfg = CollectConfig(engine="mjx", task="grasp", categories=("phone", "bowl"), scenes=("edge",), successes=500, failures=1500)
     q = Quotas(cfg, ("phone", "bowl"))
     counts = q.empty()
     _cell(counts, "phone/edge", 200, {"success": 0, "failure": 200}, {"success": 0, "failure": 200})
@@ -180,7 +230,7 @@ def test_the_level_is_the_smallest_that_makes_up_the_total():
     level), the mug 100: max(500, L) + max(100, L) >= 900 first at L = 400, so the mug's target
     is 400 (1000 + 300 / 0.12 episodes: within budget) and the bowl, above it, needs nothing more."""
     cats = ("phone", "bowl", "mug")
-    cfg = CollectConfig(task="grasp", categories=cats, scenes=("edge",), successes=900, failures=3000)
+    cfg = CollectConfig(engine="mjx", task="grasp", categories=cats, scenes=("edge",), successes=900, failures=3000)
     q = Quotas(cfg, cats)
     assert q.target == {"success": 300, "failure": 1000} and q.budget == 13_000
     counts = q.empty()
@@ -202,7 +252,7 @@ def test_totals_the_cells_do_not_divide_are_stored_exactly():
     most; what comes after is surplus. Fed by hand-made episodes, every cell both labels."""
     import types
     cats = ("phone", "book", "mug")
-    q = Quotas(CollectConfig(task="grasp", categories=cats, scenes=("edge",), successes=4, failures=5), cats)
+    q = Quotas(CollectConfig(engine="mjx", task="grasp", categories=cats, scenes=("edge",), successes=4, failures=5), cats)
     assert q.target == {"success": 2, "failure": 2}
     groups = types.SimpleNamespace(category_of=list(cats), scenes=["edge"])
     counts = q.empty()
@@ -225,7 +275,7 @@ def test_a_total_the_cells_do_not_divide_leaves_no_cell_behind_in_the_last_batch
     first cell), so the can gets its record and the book's second is surplus."""
     import types
     cats = ("phone", "book", "mug", "can")
-    q = Quotas(CollectConfig(task="pregrasp", categories=cats, scenes=("edge",), successes=0, failures=5), cats)
+    q = Quotas(CollectConfig(engine="mjx", task="pregrasp", categories=cats, scenes=("edge",), successes=0, failures=5), cats)
     assert q.target == {"record": 2}
     assert [q.plan(q.empty())["targets"][f"{c}/edge"]["record"] for c in cats] == [2, 1, 1, 1]
     groups = types.SimpleNamespace(category_of=list(cats), scenes=["edge"])
@@ -272,7 +322,7 @@ def test_a_batch_is_shared_by_the_episodes_each_cell_still_needs():
     counts 2 episodes a record (200); a bowl with 9 successes and 89 failures in 98 tries is
     missing 91 successes at (98 + 2) / (9 + 1) = 10 episodes each (910), more than its 11
     failures need; a full cell needs none."""
-    cfg = CollectConfig(task="grasp", categories=("phone", "bowl", "mug"), scenes=("edge",), successes=300,
+    cfg = CollectConfig(engine="mjx", task="grasp", categories=("phone", "bowl", "mug"), scenes=("edge",), successes=300,
                         failures=300)
     q = Quotas(cfg, ("phone", "bowl", "mug"))
     counts = q.empty()
@@ -284,7 +334,7 @@ def test_a_batch_is_shared_by_the_episodes_each_cell_still_needs():
 def test_a_batch_spreads_over_the_cells_of_every_scene(tmp_path):
     """Two scenes in one program: the first batch already holds records of both, each placed at
     its own scene's feature (edge: feature 0; wall: feature 1)."""
-    cfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"),
+    cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"),
                         batch=8, successes=4, failures=4, max_batches=3, progress=False, out=tmp_path / "mix")
     counts = collect(cfg)
     ds = open_dataset(cfg.out)
@@ -423,11 +473,11 @@ def test_the_physics_key_ignores_comments_and_layout_of_the_scene_xmls(tmp_path,
 def test_signature_zero_pads_objects_to_the_smallest_signature_that_fits_them_all():
     from mjx_preafford.world import build_worlds, load_objects
     for cats, boxes in ((("phone",), 1), (("phone", "laptop"), 4)):  # laptops have 2 parts
-        cfg = CollectConfig(task="pregrasp", categories=cats, instances=1, scenes=("edge",))
+        cfg = CollectConfig(engine="mjx", task="pregrasp", categories=cats, instances=1, scenes=("edge",))
         assert cfg.signature == 0
         world = build_worlds(cfg, load_objects(cfg, cats), cats)["edge"]
         assert len(world.sim.index.object_geoms) == boxes
-    cfg = CollectConfig(task="pregrasp", categories=("laptop",), instances=1, scenes=("edge",), signature=1)
+    cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("laptop",), instances=1, scenes=("edge",), signature=1)
     with pytest.raises(PreAffordError, match="laptop_000 has 2 parts, more than --signature 1"):
         build_worlds(cfg, load_objects(cfg, ("laptop",)), ("laptop",))
 
@@ -529,6 +579,7 @@ assert jax.process_count() == 2 and jax.device_count() == 4 and jax.local_device
 print("COUNTS", json.dumps(counts, sort_keys=True))
 # Clouds of a batch that both processes hold: each renders its own half (the spy counts the
 # episodes it renders), and every process gets the whole batch's clouds.
+import jax
 import numpy as np
 from mjx_preafford import world as world_module
 from mjx_preafford.camera import Camera

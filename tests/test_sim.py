@@ -186,7 +186,7 @@ def test_scenes_share_one_program_and_each_keeps_its_own_unsafe_geoms():
     from mjx_preafford.config import CollectConfig
     from mjx_preafford.world import build_worlds, load_objects
 
-    cfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"))
+    cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"))
     worlds = build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",))
     wall, edge = worlds["wall"], worlds["edge"]
     assert wall.sim.shared is edge.sim.shared and (wall.sim.offset, edge.sim.offset) == (1, 0)
@@ -208,9 +208,65 @@ def test_scenes_share_one_program_and_each_keeps_its_own_unsafe_geoms():
     np.testing.assert_allclose(np.asarray(out_edge.object_displacement)[4:],
                                np.asarray(out_wall.object_displacement)[4:], atol=0.01)
     assert (np.asarray(out_wall.object_displacement)[4:, 0] > 0.02).all()
-    # The padded wall model in MuJoCo C: the same displacements.
+    # The padded wall model in MuJoCo C: the same displacements, and the same unsafe pushes from
+    # its contact sensors (none in the edge scene, whose wall slot holds a parked box).
     ref = c_outcomes(wall.sim, wall.models, ep, "push")
     np.testing.assert_allclose(ref.object_displacement, np.asarray(out_wall.object_displacement), atol=0.01)
+    np.testing.assert_array_equal(ref.unsafe, unsafe)
+    assert not c_outcomes(edge.sim, edge.models, ep, "push").unsafe.any()
+
+
+def test_the_c_engine_is_mujoco_c_behind_the_simulators_interface():
+    """build_worlds with engine c: no MJX program at all (no bank, nothing traced), and
+    `sim.push` is exactly the MuJoCo C reference on the same models; the same batch twice gives
+    the same outcomes (MuJoCo C is deterministic); a model without the contact sensors is a
+    clear error rather than a silently safe push."""
+    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.errors import PreAffordError
+    from mjx_preafford.scene import build_model
+    from mjx_preafford.world import build_worlds, load_objects
+
+    cfg = CollectConfig(engine="c", task="pregrasp", categories=("phone",), instances=1, signature=1,
+                        scenes=("edge", "wall"))
+    wall = build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",))["wall"]
+    assert wall.sim.engine == "c" and wall.sim.shared.bank is None
+    T, L = (wall.objects[0].extents[i] for i in (2, 0))
+    act = [[-0.22, 0.05, TOP + 0.01, -0.15, 0.0], [-L / 2, 0.0, TOP + T / 2, 0.08, 0.0]]  # into the wall; away
+    ep = Episodes(jnp.zeros(2, jnp.int32), jnp.tile(jnp.array([0.0, 0.0, TOP]), (2, 1)),
+                  jnp.tile(jnp.array([1.0, 0, 0, 0]), (2, 1)), jnp.asarray(act, jnp.float32))
+    out, again = wall.sim.push(ep), wall.sim.push(ep)
+    ref = c_outcomes(wall.sim, wall.models, ep, "push")
+    for a, b, c in zip(out, again, ref):
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, c)
+    assert out.unsafe.tolist() == [True, False] and wall.sim.traces == {"push": 0, "grasp": 0}
+    plain = [build_model("wall", o, "boxes") for o in wall.objects]
+    with pytest.raises(PreAffordError, match="contact_sensors=True"):
+        c_outcomes(wall.sim, plain, ep, "push")
+
+
+def test_collector_pushes_get_the_same_labels_from_both_engines():
+    """32 collector pushes of a phone in the edge and wall scenes (the shared program of the
+    tests above, batches of 8), toward and away from the features, in MJX and in the c engine:
+    fell, unsafe and invalid agree on >= 95 % (31 of 32) each; displacements agree to a
+    centimetre where the phone stays on the table."""
+    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.world import SceneMix, build_worlds, load_objects
+
+    base = dict(task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"))
+    mixes = {e: SceneMix(build_worlds(CollectConfig(engine=e, **base), load_objects(CollectConfig(**base), ("phone",)),
+                                      ("phone",))) for e in ("mjx", "c")}
+    agree, err = {"fell": 0, "unsafe": 0, "invalid": 0}, []
+    scene_ids, ids = np.arange(8) % 2, np.zeros(8, np.int32)
+    for k in range(4):
+        ep, *_ = mixes["mjx"].sample(jax.random.key(20 + k), scene_ids, ids)
+        out = {e: jax.tree_util.tree_map(np.asarray, m.simulate(ep, scene_ids)) for e, m in mixes.items()}
+        for f in agree:
+            agree[f] += int((getattr(out["mjx"], f) == getattr(out["c"], f)).sum())
+        stay = ~(out["mjx"].fell | out["c"].fell | out["mjx"].invalid | out["c"].invalid)
+        err += np.linalg.norm(out["mjx"].object_displacement - out["c"].object_displacement, axis=1)[stay].tolist()
+    assert all(n >= 31 for n in agree.values()), agree
+    assert len(err) >= 24 and np.median(err) < 0.01, err
 
 
 def test_a_batch_mixing_scenes_equals_each_scene_run_alone():
@@ -220,7 +276,7 @@ def test_a_batch_mixing_scenes_equals_each_scene_run_alone():
     from mjx_preafford.config import CollectConfig
     from mjx_preafford.world import SceneMix, build_worlds, load_objects
 
-    cfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"))
+    cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"))
     worlds = build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",))
     mix = SceneMix(worlds)
     scene_ids, ids = np.arange(8) % 2, np.zeros(8, np.int32)
@@ -260,7 +316,7 @@ def test_capped_contacts_of_8_box_objects_agree_with_uncapped_mujoco_c():
     from mjx_preafford.scene import MAX_CONTACTS
     from mjx_preafford.world import build_worlds, load_objects
 
-    cfg = CollectConfig(task="pregrasp", categories=("bowl",), instances=2, signature=8, scenes=("slot",))
+    cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("bowl",), instances=2, signature=8, scenes=("slot",))
     world = build_worlds(cfg, load_objects(cfg, ("bowl",)), ("bowl",))["slot"]
     assert world.models[0].numeric("max_contact_points").data[0] == MAX_CONTACTS
     ep, *_ = world.sample(jax.random.key(7), jnp.arange(8, dtype=jnp.int32) % 2)
@@ -283,7 +339,7 @@ def test_a_saturated_contact_cap_makes_the_episode_invalid():
     from mjx_preafford.config import CollectConfig
     from mjx_preafford.world import build_worlds, load_objects
 
-    cfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge",),
+    cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge",),
                         max_contacts=2)
     world = build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",))["edge"]
     ep, *_ = world.sample(jax.random.key(0), jnp.zeros(4, jnp.int32))
@@ -300,7 +356,7 @@ def test_collector_pushes_start_clear_of_a_caps_brim():
     from mjx_preafford.sim.reference import c_traces
     from mjx_preafford.world import build_worlds, load_objects
 
-    cfg = CollectConfig(task="pregrasp", categories=("cap",), instances=4, signature=8, scenes=("edge",))
+    cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("cap",), instances=4, signature=8, scenes=("edge",))
     world = build_worlds(cfg, load_objects(cfg, ("cap",)), ("cap",))["edge"]
     ids = jnp.arange(48, dtype=jnp.int32) % 4
     ep, feature, _ = world.sample(jax.random.key(1), ids)
@@ -322,7 +378,7 @@ def wall_pushes():
     from mjx_preafford.world import build_worlds, load_objects
 
     cats = ("phone", "book")
-    cfg = CollectConfig(task="pregrasp", categories=cats, instances=2, signature=1, scenes=("wall",))
+    cfg = CollectConfig(engine="mjx", task="pregrasp", categories=cats, instances=2, signature=1, scenes=("wall",))
     world = build_worlds(cfg, load_objects(cfg, cats), cats)["wall"]
     ids = jnp.arange(192, dtype=jnp.int32) % 4
     return (world, ids, *world.sample(jax.random.key(1), ids))

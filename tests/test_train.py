@@ -185,7 +185,7 @@ try:
                                        instances=1, signature=1))
 except PreAffordError as exc:
     print("SWEEP ERROR:", exc)
-ccfg = CollectConfig(task="pregrasp", categories=("phone",), instances=1, scenes=("edge",), signature=1)
+ccfg = CollectConfig(engine="mjx", task="pregrasp", categories=("phone",), instances=1, scenes=("edge",), signature=1)
 world = build_world("edge", load_objects(ccfg, ("phone",)), ccfg, ("phone",))
 try:
     evaluate.run_episodes(world, None, evaluate.EvalConfig(), "preafford", "module", jax.random.key(0),
