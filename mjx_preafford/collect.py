@@ -78,7 +78,7 @@ def columns(cfg: CollectConfig) -> dict:
         cols.update(success=Column("bool"), lift=Column("float32"), drift=Column("float32"), pinch=Column("bool"))
     else:
         cols.update(object_displacement=Column("float32", (3,)), gripper_displacement=Column("float32", (3,)),
-                    toward_feature=Column("bool"))
+                    object_push_displacement=Column("float32", (3,)), toward_feature=Column("bool"))
     if cfg.clouds:
         names = ["cloud"] if cfg.task == "grasp" else ["cloud_before", "cloud_after"]
         for n in names:
@@ -318,7 +318,8 @@ def run_batch(group: Group, cfg: CollectConfig, key: jax.Array, scene_ids: np.nd
                    pinch=np.asarray(mode))
     else:
         rec.update(object_displacement=np.asarray(out.object_displacement),
-                   gripper_displacement=np.asarray(out.gripper_displacement), toward_feature=np.asarray(mode))
+                   gripper_displacement=np.asarray(out.gripper_displacement),
+                   object_push_displacement=np.asarray(out.object_push_displacement), toward_feature=np.asarray(mode))
     if cfg.clouds:
         k_cloud = jax.random.fold_in(key, 2)
         view = dict(n_points=cfg.cloud_points, resolution=cfg.camera_resolution)

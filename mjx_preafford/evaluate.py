@@ -238,7 +238,8 @@ def push_step(params, cloud, key, method_id, *, net, pcfg):
 def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str, key, ids) -> dict:
     """One batch of one method. -> numpy (B,): success, invalid, unsound (the invalid ones voided
     by physics in a push or the grasp, not by an unseen object), pushes, fell, lost (a push
-    carried the object out of the camera's view, still on the table: a failure), blocked_grasp
+    carried the object out of the camera's view, still on the table: a failure), unsafe (the
+    gripper touched the wall or slope in a push or the grasp: a failure), blocked_grasp
     (the gripper started the grasp in contact: a failure), moved (m, the object's xy travel),
     score_before / score_after (the grasp module's score at the first and last decision).
 
@@ -271,7 +272,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     pcfg = cfg.policy
     step_cfg = pcfg.sampling_only()
     b = len(ids)
-    invalid, fell, lost = np.zeros(b, bool), np.zeros(b, bool), np.zeros(b, bool)
+    invalid, fell, lost, unsafe = np.zeros(b, bool), np.zeros(b, bool), np.zeros(b, bool), np.zeros(b, bool)
     pushes = np.zeros(b, np.int32)
     active = np.full(b, method != "no_pregrasp")
     steps = min(1, pcfg.max_pushes) if method == "open_loop" else pcfg.max_pushes  # --max-pushes 0: none
@@ -300,7 +301,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
         # the open loop checks only once.
         if t == 0 or method != "open_loop":
             active &= score < pcfg.necessity_threshold
-        active &= ~(invalid | fell | lost)
+        active &= ~(invalid | fell | lost | unsafe)
         if t == steps or not active.any():
             break  # the push module runs only where a push will be executed
         push = push_step(params_p, cloud, k_p, push_id, net=net_p, pcfg=step_cfg)
@@ -309,6 +310,8 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
         # A push that starts with the gripper touching something is the policy's doing, not
         # the simulator's: it counts as executed. Only unsound physics drops the episode.
         invalid |= active & np.asarray(out.invalid & ~out.start_contact)
+        # The gripper touching the wall or slope is a failure (paper Sec. III-A), pushed no further.
+        unsafe |= active & np.asarray(out.unsafe) & ~invalid
         pushes += active
         moved_now = active.copy()
         pos = jnp.where(act[:, None], out.object_pos_after, pos)
@@ -317,14 +320,15 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     if grasper == "sampler":
         grasp = world.grasp_actions(jax.random.fold_in(k_loop, 10_000), ids, pos, quat)
     out = world.sim.grasp(world.shard(Episodes(jnp.asarray(ids, jnp.int32), pos, quat, grasp)))
-    failed = fell | lost  # decided before the grasp: its physics cannot void them
+    failed = fell | lost | unsafe  # decided before the grasp: its physics cannot void them
     # A grasp whose gripper starts in contact is a failed grasp (out.success is False then).
     invalid |= np.asarray(out.invalid & ~out.start_contact) & ~failed
-    success = np.asarray(out.success) & ~failed & ~invalid
+    unsafe |= np.asarray(out.unsafe) & ~failed & ~invalid  # a grasp that hits the wall or slope fails too
+    success = np.asarray(out.success) & ~failed & ~invalid & ~unsafe
     moved = np.linalg.norm(np.asarray(pos)[:, :2] - np.asarray(ep.object_pos)[:, :2], axis=1)
     return dict(success=success, invalid=invalid, unsound=invalid & ~unseen, pushes=pushes, fell=fell, lost=lost,
-                score_before=score0, score_after=score, blocked_grasp=np.asarray(out.start_contact) & ~failed,
-                moved=moved)
+                unsafe=unsafe, score_before=score0, score_after=score,
+                blocked_grasp=np.asarray(out.start_contact) & ~failed, moved=moved)
 
 
 def default_batch() -> int:
@@ -369,7 +373,7 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
         check_unseen_objects(cfg, metas, split, objects)
         splits.append((split, cats, ccfg, objects))
     nets = load_nets(cfg)
-    rows = []
+    rows, calibration = [], []
     bar = None
     if progress is None and cfg.progress:
         from tqdm import tqdm
@@ -383,18 +387,22 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
             valid_of, success_of = {}, {}
             for table, method, grasper in runs:
                 rng, cell_key = cell_streams(cfg.seed, split, scene)  # the same episodes for every method
-                acc = {k: [] for k in ("success", "invalid", "unsound", "pushes", "fell", "lost", "blocked_grasp")}
+                acc = {k: [] for k in ("success", "invalid", "unsound", "pushes", "fell", "lost", "unsafe",
+                                       "blocked_grasp", "score_before", "ids")}
                 for b in range(math.ceil(cfg.episodes / batch)):
                     ids = rng.choice(len(objects), size=batch).astype(np.int32)
                     key = jax.random.fold_in(cell_key, b)
-                    res = run_episodes(world, nets, cfg, method, grasper, key, ids)
+                    res = dict(run_episodes(world, nets, cfg, method, grasper, key, ids), ids=ids)
                     for k in acc:
-                        acc[k].append(res[k])
+                        acc[k].append(np.asarray(res[k]))
                     if progress:
                         progress(f"table {table} {split} {scene} {method}/{grasper} batch {b}")
                 r = {k: np.concatenate(v)[:cfg.episodes] for k, v in acc.items()}
                 valid = ~r["invalid"]
                 valid_of[table, method], success_of[table, method] = valid, r["success"]
+                if method == "no_pregrasp" and grasper == "module":  # the direct grasp: calibration
+                    calibration.append(calibration_row(split, scene, r["score_before"][valid], r["success"][valid],
+                                                       cfg.necessity_threshold))
                 n, k = int(valid.sum()), int(r["success"][valid].sum())
                 rows.append(dict(table=table, split=split, scene=scene, method=method, grasper=grasper,
                                  episodes=int(len(valid)), valid=n, invalid=int((~valid).sum()),
@@ -402,6 +410,9 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
                                  success_rate=k / n if n else None, ci95=wilson(k, n),
                                  mean_pushes=float(r["pushes"][valid].mean()) if n else None,
                                  fell=int(r["fell"][valid].sum()), lost=int(r["lost"][valid].sum()),
+                                 unsafe=int(r["unsafe"][valid].sum()),
+                                 pregrasp_rate=float((r["pushes"][valid] > 0).mean()) if n else None,
+                                 by_category=_by_category(world, r, valid),
                                  blocked_grasps=int(r["blocked_grasp"][valid].sum()),
                                  points=cfg.points, resolution=cfg.resolution, first_instance=cfg.first_instance,
                                  engine=world.sim.engine))
@@ -413,32 +424,92 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
                            paired_ci95=wilson(k, n))
     if bar is not None:
         bar.close()
-    return rows
+    return rows + calibration
+
+
+CALIBRATION_BINS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+
+
+def calibration_row(split: str, scene: str, score, success, threshold: float) -> dict:
+    """The necessity score's reliability in one cell: the grasp module's score (mean C2 over its
+    proposals) on the first cloud, binned, against whether the direct grasp succeeded. A
+    calibrated score has each bin's success rate inside it; a threshold no score reaches makes
+    the closed loop always spend its pushes. -> a results.json row (table "calibration")."""
+    score, success = np.asarray(score, float), np.asarray(success, bool)
+    bins = []
+    for lo, hi in zip(CALIBRATION_BINS[:-1], CALIBRATION_BINS[1:]):
+        sel = (score >= lo) & ((score < hi) if hi < 1.0 else (score <= hi))
+        n, k = int(sel.sum()), int(success[sel].sum())
+        bins.append(dict(lo=lo, hi=hi, episodes=n, direct_successes=k, success_rate=k / n if n else None,
+                         ci95=wilson(k, n), mean_score=float(score[sel].mean()) if n else None))
+    return dict(table="calibration", split=split, scene=scene, threshold=threshold, episodes=int(len(score)),
+                mean_score=float(score.mean()) if len(score) else None,
+                above_threshold=int((score >= threshold).sum()), bins=bins)
+
+
+def _by_category(world: World, r: dict, valid: np.ndarray) -> dict:
+    """Per category of the valid episodes: episodes, successes, and the pre-grasping rate (the
+    share in which at least one push was made)."""
+    cats = np.asarray(world.category_names)[world.category_of[r["ids"]]]
+    out = {}
+    for c in world.category_names:
+        sel = valid & (cats == c)
+        n = int(sel.sum())
+        out[c] = dict(valid=n, successes=int(r["success"][sel].sum()),
+                      pregrasp_rate=float((r["pushes"][sel] > 0).mean()) if n else None)
+    return out
 
 
 def format_tables(rows: list[dict]) -> str:
     """Markdown: per table and split, methods as rows, scenes as columns (success % (valid n))."""
     out = []
+    calibration = [r for r in rows if r["table"] == "calibration"]
+    rows = [r for r in rows if r["table"] != "calibration"]
     for table in sorted({r["table"] for r in rows}):
         for split in dict.fromkeys(r["split"] for r in rows if r["table"] == table):
             sub = [r for r in rows if r["table"] == table and r["split"] == split]
             scenes = list(dict.fromkeys(r["scene"] for r in sub))
             title = "Table II: grasp success %" if table == "2" else "Table IV: pre-grasping before a geometric grasp sampler"
             out.append(f"### {title} ({split} categories)\n")
-            out.append("| method | " + " | ".join(scenes) + " |")
-            out.append("|---|" + "---|" * len(scenes))
+            out.append("| method | " + " | ".join(scenes) + " | Avg |")
+            out.append("|---|" + "---|" * (len(scenes) + 1))
             for key in dict.fromkeys((r["method"], r["grasper"]) for r in sub):
                 cells = []
-                for s in scenes:
-                    r = next(x for x in sub if (x["method"], x["grasper"]) == key and x["scene"] == s)
-                    rate = "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f}"
-                    cells.append(f"{rate} (n={r['valid']}{', ' + str(r['invalid']) + ' invalid' if r['invalid'] else ''})")
+                mine = [next(x for x in sub if (x["method"], x["grasper"]) == key and x["scene"] == s) for s in scenes]
+                for r in mine:
+                    cells.append(_cell(r["successes"], r["valid"], r["invalid"]))
+                # Avg: the mean of the scenes' rates (the paper's), its interval from the pooled counts.
+                rates = [r["success_rate"] for r in mine if r["success_rate"] is not None]
+                k, n = sum(r["successes"] for r in mine), sum(r["valid"] for r in mine)
+                lo, hi = wilson(k, n)
+                cells.append("-" if not rates else f"{100 * np.mean(rates):.1f} [{100 * lo:.1f}, {100 * hi:.1f}]")
                 out.append(f"| {key[0]}{'' if key[1] == 'module' else ' + sampler'} | " + " | ".join(cells) + " |")
+            out.append("\nCells: success % [95 % Wilson interval] (valid episodes). Failures include objects "
+                       "pushed off the table or out of view and grippers touching the wall or slope.")
             if any(r.get("paired_valid", r["valid"]) != r["valid"] for r in sub):
                 out.append("\nThe methods lost different episodes to unsound physics: results.json's "
                            "`paired_success_rate` scores each on the episodes valid for all of them.")
             out.append("")
+    if calibration:
+        out.append("### Necessity score against the direct grasp (calibration)\n")
+        out.append("| split | scene | episodes | mean score | >= threshold | "
+                   + " | ".join(f"{b['lo']:.1f}-{b['hi']:.1f}" for b in calibration[0]["bins"]) + " |")
+        out.append("|---|---|---|---|---|" + "---|" * len(calibration[0]["bins"]))
+        for c in calibration:
+            bins = [f"{b['direct_successes']}/{b['episodes']}" for b in c["bins"]]
+            mean = "-" if c["mean_score"] is None else f"{c['mean_score']:.2f}"
+            out.append(f"| {c['split']} | {c['scene']} | {c['episodes']} | {mean} | {c['above_threshold']} | "
+                       + " | ".join(bins) + " |")
+        out.append("\nBins of the grasp module's score on the first cloud: direct-grasp successes / episodes "
+                   f"(threshold {calibration[0]['threshold']}).\n")
     return "\n".join(out)
+
+
+def _cell(k: int, n: int, invalid: int) -> str:
+    if not n:
+        return f"- (n=0{', ' + str(invalid) + ' invalid' if invalid else ''})"
+    lo, hi = wilson(k, n)
+    return f"{100 * k / n:.1f} [{100 * lo:.1f}, {100 * hi:.1f}] (n={n}{', ' + str(invalid) + ' invalid' if invalid else ''})"
 
 
 def parse(argv=None) -> EvalConfig:

@@ -109,9 +109,11 @@ def _cpu() -> PipelineConfig:
     return PipelineConfig(
         grasp_data=CollectConfig(task="grasp", **data),
         grasp_model=TrainRunConfig(task="grasp", **nets),
-        push_data=CollectConfig(task="pregrasp", **data),
+        # 12,000 random pushes, of which the relay finds a few hundred successes (graspability up
+        # by > 40 %); the push module trains on up to 1,000 of them and 3 failures each.
+        push_data=CollectConfig(task="pregrasp", **dict(data, successes=3000, failures=9000)),
         relay=RelayRunConfig(batch=32),
-        push_model=TrainRunConfig(task="pregrasp", **nets),
+        push_model=TrainRunConfig(task="pregrasp", push_successes=1000, push_failures=3000, **nets),
         evaluate=EvalConfig(scenes=scenes, splits=("seen", "unseen"), tables=("2",), episodes=200, batch=50,
                             engine="c", points=0, resolution=0))
 
@@ -223,7 +225,7 @@ def check_evaluation_objects(cfg: PipelineConfig) -> None:
 
 
 def parse(argv=None) -> PipelineConfig:
-    """`--preset NAME` picks the defaults (default, smoke); every other flag overrides them."""
+    """`--preset NAME` picks the defaults (default, smoke, cpu); every other flag overrides them."""
     return cli.parse(PipelineConfig, PRESETS, argv, prog="python -m mjx_preafford.pipeline", doc=__doc__)
 
 

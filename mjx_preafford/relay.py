@@ -8,17 +8,18 @@ its top-affordance proposals) is taken on the cloud before the push (c2_before) 
 
 with the penalties, each in [0, 1] (RelayConfig):
   p_d = exp(-|Delta x_go in xy| / displacement_scale), Delta x_go = the object's displacement
-        relative to the gripper's motion during the push (object_displacement -
+        relative to the gripper's motion, both over the push phase (object_push_displacement -
         gripper_displacement): an object that slides on past the gripper, or that the gripper
         slides past, is pushed unpredictably, one carried along with the gripper is not;
-  p_r = exp(-rotation / rotation_scale), rotation = the object's turn (rad): pushes that
-        flip or spin the object are unpredictable;
+  p_r = exp(-rotation / rotation_scale), rotation = the object's turn (rad), only with
+        --penalty.rotation (the authors' code has no such term; RelayConfig says why);
   p_s = 0 if the object fell off the table or the gripper touched the wall or slope (unsafe),
         else 1.
 
 `python -m mjx_preafford.relay --pregrasp DIR --grasp CKPT --out DIR` writes a relay dataset
 (dataset.py format) with one record per usable push record: `record` (its row in the
-pre-grasp dataset), `target`, the two scores and three penalties, and `valid`. A push whose
+pre-grasp dataset), `target`, the two scores and three penalties, `success` (the paper's
+successful push: graspability up by more than 40 %, `push_success`) and `valid`. A push whose
 p_s is 0 has target 0 whatever the grasp module makes of the cloud after it: an object that fell
 off the table is usually out of the camera's view then, and such a record is valid as long as
 the cloud before the push saw the object (the push is chosen on that cloud). A safe push whose
@@ -50,23 +51,47 @@ from mjx_preafford.policy import PolicyConfig, grasp_score
 
 @dataclasses.dataclass(frozen=True)
 class RelayConfig:
-    """Penalty scales: displacement_scale (m) and rotation_scale (rad)."""
+    """Penalty scales and the push-success rule.
 
-    displacement_scale: float = 0.5
+    displacement_scale (m): p_d's scale; 0.15, the authors' released code's.
+    rotation: whether p_r is applied at all (the paper's text has it, the authors' code does
+      not; off by default: it would discount the slot's tip (0.64 for 40 deg) and the slope's
+      rise against the edge's flat overhang, mechanisms the paper treats alike).
+    rotation_scale (rad): p_r's scale where it is on.
+    success_gain, success_floor: a push is a success (paper Sec. III-F: graspability up by more
+      than 40 %) when it is safe and c2_after - c2_before > success_gain x max(c2_before,
+      success_floor). The floor makes "40 % more" mean something near c2_before = 0: from any
+      score up to 0.25 a success must gain at least 0.1 (a rise from 0.01 to 0.015 is noise).
+    """
+
+    displacement_scale: float = 0.15
+    rotation: bool = False
     rotation_scale: float = 1.5707963
+    success_gain: float = 0.4
+    success_floor: float = 0.25
 
     def __post_init__(self):
         if self.displacement_scale <= 0 or self.rotation_scale <= 0:
             raise ValueError(f"penalty scales must be positive, got {self.displacement_scale}, {self.rotation_scale}")
+        if self.success_gain <= 0 or not 0 < self.success_floor <= 1:
+            raise ValueError(f"success_gain must be > 0 and success_floor in (0, 1], got {self.success_gain}, "
+                             f"{self.success_floor}")
 
 
 def penalties(go, rotation, fell, unsafe, cfg: RelayConfig = RelayConfig()):
-    """go (..., 3) m: Delta x_go, the object's displacement relative to the gripper's motion;
-    rotation (...) rad; fell/unsafe (...) bool -> p_d, p_r, p_s (...)."""
+    """go (..., 3) m: Delta x_go, the object's displacement relative to the gripper's motion
+    over the push phase; rotation (...) rad; fell/unsafe (...) bool -> p_d, p_r, p_s (...)."""
     p_d = jnp.exp(-jnp.linalg.norm(go[..., :2], axis=-1) / cfg.displacement_scale)
-    p_r = jnp.exp(-jnp.abs(rotation) / cfg.rotation_scale)
+    p_r = jnp.exp(-jnp.abs(rotation) / cfg.rotation_scale) if cfg.rotation else jnp.ones_like(rotation)
     p_s = jnp.where(fell | unsafe, 0.0, 1.0)
     return p_d, p_r, p_s
+
+
+def push_success(score_before, score_after, p_s, cfg: RelayConfig = RelayConfig()):
+    """(...) bool: the push raised the graspability by more than cfg.success_gain relative to
+    max(score_before, cfg.success_floor), and was safe (p_s > 0). NaN scores are no success."""
+    gain = score_after - score_before
+    return (p_s > 0) & (gain > cfg.success_gain * jnp.maximum(score_before, cfg.success_floor))
 
 
 def relay_target(score_before, score_after, go, rotation, fell, unsafe, cfg: RelayConfig = RelayConfig()):
@@ -115,14 +140,14 @@ class RelayRunConfig:
         return PolicyConfig(top_points=self.top_points, proposals=self.proposals)
 
 
-RELAY_VERSION = 4
+RELAY_VERSION = 5
 
 # What the relay reads of each push record besides its cloud inputs.
-PUSH_COLUMNS = ("pos_after", "quat_after", "object_displacement", "gripper_displacement", "rotation", "fell",
+PUSH_COLUMNS = ("pos_after", "quat_after", "object_push_displacement", "gripper_displacement", "rotation", "fell",
                 "unsafe")
 COLUMNS = {name: Column(dtype) for name, dtype in (
     ("record", "int64"), ("target", "float32"), ("score_before", "float32"), ("score_after", "float32"),
-    ("p_d", "float32"), ("p_r", "float32"), ("p_s", "float32"), ("valid", "bool"))}
+    ("p_d", "float32"), ("p_r", "float32"), ("p_s", "float32"), ("success", "bool"), ("valid", "bool"))}
 
 
 @functools.partial(jax.jit, static_argnames=("net", "pcfg", "intrinsics", "cloud", "mesh"))
@@ -173,13 +198,15 @@ def relay(cfg: RelayRunConfig) -> dict:
                 # 2: a p_s = 0 push whose after cloud misses the object is valid with target 0 (was
                 # invalid); 3: p_d of the object's displacement relative to the gripper's (was the
                 # object's alone); 4: a safe push that leaves the object out of view scores c2_after = 0
-                # (was invalid). A relay written by an older version is not resumed with these rows.
+                # (was invalid); 5: Delta x_go over the push phase for the object too (was its whole
+                # episode), the authors' penalty defaults, a success column (push_success).
+                # A relay written by an older version is not resumed with these rows.
                 "relay_version": RELAY_VERSION}
     writer = DatasetWriter(cfg.out, key_json, COLUMNS, seed=cfg.seed, meta={"task": "relay"})
     try:  # the folder lock is released however the run ends
         ds, n = rec.dataset, len(rec)
         cols = {k: ds[k] for k in PUSH_COLUMNS}
-        go = cols["object_displacement"] - cols["gripper_displacement"]  # Delta x_go
+        go = cols["object_push_displacement"] - cols["gripper_displacement"]  # Delta x_go, one window
         n_batches = -(-n // batch)
         bar = None
         if cfg.progress:
@@ -210,10 +237,13 @@ def relay(cfg: RelayRunConfig) -> dict:
                 before, np.where(seen_after, after, 0.0), go[idx], cols["rotation"][idx], cols["fell"][idx],
                 cols["unsafe"][idx], cfg.penalty))
             valid = seen_before & np.isfinite(target)
+            success = np.asarray(push_success(before, np.where(seen_after, after, 0.0), p_s, cfg.penalty)) & valid
             counts = {"records": counts["records"] + k, "valid": counts["valid"] + int(valid.sum()),
-                      "target_sum": counts["target_sum"] + float(target[valid].sum())}
+                      "target_sum": counts["target_sum"] + float(target[valid].sum()),
+                      "successes": counts.get("successes", 0) + int(success.sum())}
             writer.append(b, dict(record=idx.astype(np.int64), target=target.astype(np.float32),
-                                  score_before=before, score_after=after, p_d=p_d, p_r=p_r, p_s=p_s, valid=valid), counts)
+                                  score_before=before, score_after=after, p_d=p_d, p_r=p_r, p_s=p_s, success=success,
+                                  valid=valid), counts)
             if bar is not None:
                 bar.update(k)
         if bar is not None:
@@ -233,7 +263,8 @@ def parse(argv=None) -> RelayRunConfig:
 
 def main(argv=None) -> None:
     summary = cli.run(lambda: relay(parse(argv)))
-    print(f"relay: {summary['records']} records, {summary['valid']} valid, mean target {summary['mean_target']:+.4f}")
+    print(f"relay: {summary['records']} records, {summary['valid']} valid, {summary.get('successes', 0)} successes "
+          f"(graspability up > {100 * RelayConfig().success_gain:.0f} %), mean target {summary['mean_target']:+.4f}")
 
 
 if __name__ == "__main__":

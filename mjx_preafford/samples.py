@@ -41,7 +41,7 @@ from mjx_preafford.objects import VISUAL_FINGERPRINT, table_mismatches
 from mjx_preafford.pointcloud import CloudConfig, render_clouds
 
 __all__ = ["KINDS", "TRACES", "Records", "SampleConfig", "Sampler", "BatchMaker", "collect_config",
-           "eval_batches", "load_records", "make_batch", "split_by_object"]
+           "balance", "eval_batches", "load_records", "make_batch", "split_by_object"]
 
 KINDS = {"grasp": "grasp", "pregrasp": "push"}  # dataset task -> network action kind
 FOVY = 35.0  # degrees: the collector's camera (world.World.clouds)
@@ -109,6 +109,8 @@ class Records:
     columns: object (R,) int, scene (R,) int, pos_before (R, 3) m, quat_before (R, 4) wxyz,
     camera_rotation (R, 3, 3), camera_position (R, 3) m, action (R, A) world (see frames).
     target (R,) float32: grasp success in {0, 1} / relay target (NaN where there is none).
+    good (R,) bool: a successful action, what the proposal network (cVAE) learns from: a grasp
+    success / a successful push (the relay's `success`: graspability up by more than 40 %).
     excluded: counts of records left out before sampling, by reason.
     """
 
@@ -126,6 +128,7 @@ class Records:
     cloud_column: str | None  # stored clouds (R, N, 4) float16, or None
     relay: Path | None = None
     relay_records: int = 0
+    good: np.ndarray | None = None
 
     @property
     def kind(self) -> str:
@@ -172,9 +175,11 @@ def load_records(data, relay=None, *, task: str | None = None, need_targets: boo
         if relay is not None:
             raise PreAffordError("--relay is only for the pre-grasp task; the grasp task trains on success labels")
         rec.target = ds["success"].astype(np.float32)
+        rec.good = ds["success"].astype(bool)
         return rec
     if relay is None and not need_targets:
         rec.target = np.full(n, np.nan, np.float32)
+        rec.good = np.zeros(n, bool)
         return rec
     if relay is None:
         raise PreAffordError(f"{ds.path} is a pre-grasp dataset: its targets come from the relay; run "
@@ -187,6 +192,9 @@ def _join_relay(rec: Records, relay: Path) -> None:
     rd = open_dataset(relay)
     if missing := sorted({"record", "target", "valid"} - set(rd.columns)):
         raise PreAffordError(f"{relay} is not a relay dataset: it lacks columns {missing}")
+    if "success" not in rd.columns:
+        raise PreAffordError(f"{relay} has no push-success column (a relay of an older version): run "
+                             "`python -m mjx_preafford.relay` again into another --out")
     r, t, ok = rd["record"].astype(np.int64), rd["target"].astype(np.float32), rd["valid"].astype(bool)
     n = len(rec)
     if (bad := r[(r < 0) | (r >= n)]).size:
@@ -198,6 +206,8 @@ def _join_relay(rec: Records, relay: Path) -> None:
     ok &= np.isfinite(t)
     rec.target = np.full(n, np.nan, np.float32)
     rec.target[r[ok]] = t[ok]
+    rec.good = np.zeros(n, bool)
+    rec.good[r[ok]] = rd["success"].astype(bool)[ok]
     rec.usable = np.sort(r[ok])
     rec.excluded = {"no relay row": int(n - len(r)), "relay invalid": int((~ok).sum())}
     rec.relay, rec.relay_records = relay, len(rd)
@@ -222,6 +232,25 @@ def split_by_object(rec: Records, val_fraction: float, seed: int = 0) -> tuple[n
         held += rng.permutation(ids)[:k].tolist()
     is_val = np.isin(rec.columns["object"][rec.usable], held)
     return rec.usable[~is_val], rng.permutation(rec.usable[is_val]), [rec.objects[i].name for i in sorted(held)]
+
+
+def balance(rec: Records, idx: np.ndarray, successes: int, failures: int, seed: int) -> tuple[np.ndarray, dict]:
+    """The paper's balanced training set (Sec. III-F: 10,000 successes and 30,000 failures):
+    of the records idx, at most `successes` good ones and `failures` others, drawn at random
+    (seeded). Where fewer (but some) successes exist, the failures are cut to keep the asked
+    ratio, so a short supply of successes does not tilt the set toward failures; with none at
+    all, the critic still gets up to `failures` records. -> (indices in a seeded
+    random order, {"successes": n, "failures": m, "available_successes": .., "available_failures": ..})."""
+    idx = np.asarray(idx, np.int64)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xBA1A]))
+    good, bad = idx[rec.good[idx]], idx[~rec.good[idx]]
+    n_good = min(successes, len(good))
+    # No success at all leaves the critic its failures (and the proposal network nothing).
+    keep_ratio = 0 < n_good < successes
+    n_bad = min(len(bad), round(n_good * failures / successes) if keep_ratio else failures)
+    out = np.concatenate([rng.permutation(good)[:n_good], rng.permutation(bad)[:n_bad]])
+    return rng.permutation(out), dict(successes=int(n_good), failures=int(n_bad), available_successes=int(len(good)),
+                                      available_failures=int(len(bad)))
 
 
 class Sampler:
@@ -285,7 +314,8 @@ def make_batch(object_bank, scene_bank, inputs: dict, keys, *, kind: str, intrin
 
     inputs (B leading): object, scene (B,) int32; pos (B, 3) m and quat (B, 4) wxyz: the object
     before the action; cam_rotation (B, 3, 3), cam_position (B, 3): world -> camera; action
-    (B, 5 | 6) world; target (B,); real (B,) float32 (0 = padding); optional points (B, N, 4)
+    (B, 5 | 6) world; target (B,); good (B,) float32 (1 = a successful action, the cVAE's
+    samples); real (B,) float32 (0 = padding); optional points (B, N, 4)
     stored clouds (cloud frame; then `cloud` is only used for the frame). keys (B,) PRNG keys.
     -> batch: xyz (B, N, 3) m and flag (B, N) in the cloud frame, contact_idx (B,) int32,
     action (B, 2 | 6) cloud frame, target, weight, proposal_weight (B,); info: contact_dist (B,)
@@ -314,8 +344,9 @@ def make_batch(object_bank, scene_bank, inputs: dict, keys, *, kind: str, intrin
     target = jnp.where(ok, inputs["target"], 0.0)
     batch = dict(xyz=points[..., :3], flag=points[..., 3], contact_idx=jnp.where(ok, idx, 0),
                  action=jnp.where(ok[:, None], act, placeholder), target=target, weight=weight,
-                 # the cVAE learns from good actions: grasp successes, pushes with a positive relay target
-                 proposal_weight=weight * (target > 0))
+                 # the cVAE learns from successful actions only (paper Sec. III-F): grasp successes,
+                 # pushes that raised the graspability by more than 40 % (the relay's `success`)
+                 proposal_weight=weight * inputs["good"])
     info = dict(contact_dist=dist, cloud_valid=pc.valid, rotation=rot, origin=origin,
                 n_invalid_cloud=jnp.sum(real & ~pc.valid), n_far_contact=jnp.sum(real & pc.valid & (dist > tolerance)))
     return batch, info
@@ -367,7 +398,7 @@ class BatchMaker:
         out = dict(object=c["object"][idx].astype(np.int32), scene=c["scene"][idx].astype(np.int32),
                    pos=c["pos_before"][idx], quat=c["quat_before"][idx], cam_rotation=c["camera_rotation"][idx],
                    cam_position=c["camera_position"][idx], action=c["action"][idx].astype(np.float32),
-                   target=self.rec.target[idx],
+                   target=self.rec.target[idx], good=self.rec.good[idx].astype(np.float32),
                    real=np.ones(len(idx), np.float32) if real is None else np.asarray(real, np.float32))
         if self.stored:
             out["points"] = _gather_rows(self.rec.dataset, self.rec.cloud_column, idx).astype(np.float32)

@@ -57,7 +57,9 @@ GPU_BATCH, CPU_BATCH = 64, 8
 _RUN_ONLY = ("out", "steps", "eval_every", "checkpoint_every", "log_every", "val_batches", "progress")
 # What a training state written before --schedule existed was trained with (it resumes as such).
 # ... and before --net-size existed (the paper's sizes, or --smoke-sized-nets).
-_BEFORE_SCHEDULES = {"schedule": "joint", "stage_steps": [], "stage_starts": {"all": 0}, "net_size": "paper"}
+# (--push-successes / --push-failures change nothing for the grasp task.)
+_BEFORE_SCHEDULES = {"schedule": "joint", "stage_steps": [], "stage_starts": {"all": 0}, "net_size": "paper",
+                     "push_successes": 10_000, "push_failures": 30_000}
 _COMPILED = LRUCache(maxsize=4)  # (net, train) -> jitted (train step, eval): tests and notebooks reuse them
 
 
@@ -102,6 +104,12 @@ class TrainRunConfig:
     """Affordance target: 0 = mean critic score over all proposals at the point (eq. 10);
     k > 0 = over the k best of them (the authors' code's --topk; at most the 100 proposals
     drawn, 20 with --net-size cpu, 8 with smoke)."""
+    push_successes: int = 10_000
+    """pregrasp: at most this many successful pushes (the relay's `success`) in the training
+    set, and ... (the paper's balance, Sec. III-F; `samples.balance`)."""
+    push_failures: int = 30_000
+    """... at most this many other pushes; with fewer successes than asked, as many as keep the
+    asked ratio. The proposal network learns from the successes alone."""
     contact_tolerance: float = 0.02
     """m: samples whose contact point is farther from every object point are masked out."""
     val_fraction: float = 0.2
@@ -135,7 +143,9 @@ class TrainRunConfig:
             raise PreAffordError(f"--learning-rate must be > 0, got {self.learning_rate}")
         if not 0 < self.lr_decay <= 1:
             raise PreAffordError(f"--lr-decay must lie in (0, 1], got {self.lr_decay}")
-        check_flags(self, lr_decay_every=0, affordance_points=0)
+        check_flags(self, lr_decay_every=0, affordance_points=0, push_successes=0, push_failures=0)
+        if self.push_successes + self.push_failures == 0:
+            raise PreAffordError("--push-successes and --push-failures are both 0: no push to train on")
         size = "smoke" if self.smoke_sized_nets else self.net_size
         n = {"smoke": TrainConfig.smoke, "cpu": TrainConfig.cpu, "paper": TrainConfig}[size]().n_affordance_samples
         if not 0 <= self.affordance_topk <= n:
@@ -293,6 +303,12 @@ def train(cfg: TrainRunConfig) -> dict:
     cfg = cfg.validate()
     rec = samples.load_records(cfg.data, cfg.relay, task=cfg.task)
     train_idx, val_idx, held = samples.split_by_object(rec, cfg.val_fraction, cfg.split_seed)
+    if cfg.task == "pregrasp":  # validation keeps the same balance, so its losses read like training's
+        train_idx, balanced = samples.balance(rec, train_idx, cfg.push_successes, cfg.push_failures, cfg.split_seed)
+        val_idx, _ = samples.balance(rec, val_idx, cfg.push_successes, cfg.push_failures, cfg.split_seed + 1)
+        print(f"push training set: {balanced['successes']} successes of {balanced['available_successes']}, "
+              f"{balanced['failures']} failures of {balanced['available_failures']} (asked "
+              f"{cfg.push_successes}/{cfg.push_failures}); validation {len(val_idx)} records", file=sys.stderr)
     batch = cfg.batch or default_batch()
     if batch > len(train_idx):
         raise PreAffordError(f"--batch {batch} is larger than the {len(train_idx)} usable training records of "

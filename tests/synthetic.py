@@ -74,7 +74,8 @@ def make_records(cfg: CollectConfig, n: int, *, seed: int = 0, off_object=(), lo
         if cfg.task == "grasp":
             row.update(success=bool(i % 2 == 0), lift=0.2 * (i % 2 == 0), drift=0.0, pinch=False)
         else:
-            row.update(object_displacement=np.zeros(3), gripper_displacement=np.zeros(3), toward_feature=False)
+            row.update(object_displacement=np.zeros(3), gripper_displacement=np.zeros(3),
+                       object_push_displacement=np.zeros(3), toward_feature=False)
         for k in rec:
             if k in row:
                 rec[k].append(row[k])
@@ -103,9 +104,13 @@ def write_dataset(path, cfg: CollectConfig, records: dict | None) -> None:
             w.append(0, records, {})
 
 
-def write_relay(path, records, target, valid) -> None:
-    """A relay dataset: record (int64) row indices into the pre-grasp dataset, target, valid."""
-    cols = {"record": Column("int64"), "target": Column("float32"), "valid": Column("bool")}
+def write_relay(path, records, target, valid, success=None) -> None:
+    """A relay dataset: record (int64) row indices into the pre-grasp dataset, target, valid,
+    success (default: target > 0.3, as if every gain were from c2_before <= 0.25 up)."""
+    cols = {"record": Column("int64"), "target": Column("float32"), "success": Column("bool"),
+            "valid": Column("bool")}
+    target = np.asarray(target, np.float32)
+    success = target > 0.3 if success is None else np.asarray(success, bool)
     with DatasetWriter(path, {"relay": True}, cols, seed=0) as w:
-        w.append(0, {"record": np.asarray(records, np.int64), "target": np.asarray(target, np.float32),
+        w.append(0, {"record": np.asarray(records, np.int64), "target": target, "success": success,
                      "valid": np.asarray(valid, bool)}, {})

@@ -22,7 +22,7 @@ BASE = evaluate.EvalConfig(random_init=True, resolution=64, points=256, top_poin
 @pytest.fixture(scope="module")
 def setup():
     cats = ("phone",)
-    ccfg = CollectConfig(task="pregrasp", categories=cats, instances=2, scenes=("edge",), signature=1)
+    ccfg = CollectConfig(engine="mjx", task="pregrasp", categories=cats, instances=2, scenes=("edge",), signature=1)
     world = build_world("edge", load_objects(ccfg, cats), ccfg, cats)
     nets = evaluate.load_nets(BASE)
     ids = np.arange(B, dtype=np.int32) % len(world.objects)
@@ -270,19 +270,32 @@ def test_clouds_follow_what_the_modules_were_trained_on(setup, tmp_path):
 
 
 def test_tables_format():
-    rows = [dict(table="2", split="seen", scene=s, method=m, grasper="module", valid=10, invalid=i,
-                 success_rate=r) for s in ("edge", "wall") for m, i, r in (("no_pregrasp", 0, 0.0), ("preafford", 2, 0.5))]
-    rows.append(dict(table="4", split="seen", scene="edge", method="preafford", grasper="sampler", valid=4, invalid=0,
-                     success_rate=None))
+    """Cells: rate [Wilson 95 %] (n); Avg: the mean of the scenes' rates with the pooled counts'
+    interval (hand-computed: 5/10 -> [23.7, 76.3], 0/10 -> [0.0, 27.8], 10/20 -> [29.9, 70.1])."""
+    rows = [dict(table="2", split="seen", scene=s, method=m, grasper="module", valid=10, invalid=i, successes=k,
+                 success_rate=k / 10) for s in ("edge", "wall") for m, i, k in (("no_pregrasp", 0, 0), ("preafford", 2, 5))]
+    rows.append(dict(table="4", split="seen", scene="edge", method="preafford", grasper="sampler", valid=0, invalid=4,
+                     successes=0, success_rate=None))
     text = evaluate.format_tables(rows)
-    assert "| method | edge | wall |" in text
-    assert "| preafford | 50.0 (n=10, 2 invalid) | 50.0 (n=10, 2 invalid) |" in text
-    assert "| no_pregrasp | 0.0 (n=10) | 0.0 (n=10) |" in text
-    assert "preafford + sampler | - (n=4)" in text
+    assert "| method | edge | wall | Avg |" in text
+    assert "| preafford | 50.0 [23.7, 76.3] (n=10, 2 invalid) | 50.0 [23.7, 76.3] (n=10, 2 invalid) | 50.0 [29.9, 70.1] |" in text
+    assert "| no_pregrasp | 0.0 [0.0, 27.8] (n=10) | 0.0 [0.0, 27.8] (n=10) | 0.0 [0.0, 16.1] |" in text
+    assert "preafford + sampler | - (n=0, 4 invalid) | - |" in text
     assert "paired_success_rate" not in text  # no paired counts given: nothing to say
     for r in rows[:4]:
         r["paired_valid"] = 8  # preafford lost 2 episodes no_pregrasp kept
     assert "results.json's `paired_success_rate`" in evaluate.format_tables(rows)
+
+
+def test_calibration_bins_the_necessity_score_against_the_direct_grasp():
+    score = np.array([0.05, 0.1, 0.3, 0.85, 0.9, 1.0])
+    success = np.array([False, True, False, True, True, False])
+    row = evaluate.calibration_row("seen", "edge", score, success, 0.8)
+    assert row["table"] == "calibration" and row["above_threshold"] == 3 and row["episodes"] == 6
+    assert [(b["episodes"], b["direct_successes"]) for b in row["bins"]] == [(2, 1), (1, 0), (0, 0), (0, 0), (3, 2)]
+    assert row["bins"][4]["success_rate"] == pytest.approx(2 / 3) and row["bins"][2]["success_rate"] is None
+    text = evaluate.format_tables([row])
+    assert "| seen | edge | 6 | 0.53 | 3 | 1/2 | 0/1 | 0/0 | 0/0 | 2/3 |" in text
 
 
 def test_config_errors(tmp_path):

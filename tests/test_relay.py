@@ -33,12 +33,14 @@ def inputs(tmp_path_factory):
     rec = make_records(cfg, N, seed=3, look_away=(BLIND,))
     rec["pos_after"][STILL], rec["quat_after"][STILL] = rec["pos_before"][STILL], rec["quat_before"][STILL]
     rec["fell"][FELL] = True
-    rec["object_displacement"][FAR] = [0.3, 0.4, 0.0]
+    rec["object_push_displacement"][FAR] = [0.03, 0.04, 0.0]
+    rec["object_displacement"][FAR] = [0.3, 0.4, 0.0]  # the whole episode's: not p_d's window
     rec["rotation"][FAR] = math.pi / 2
-    # p_d reads the object's displacement relative to the gripper's (Delta x_go): the gripper
-    # pushed FAR's object 0.1 m along -y, so it moved (0.3, 0.5) relative to it; CARRIED moved with it.
+    # p_d reads the object's displacement relative to the gripper's over the push phase (Delta
+    # x_go): the gripper pushed FAR's object 0.1 m along -y, so it moved (0.03, 0.14) relative
+    # to it; CARRIED moved with it.
     rec["gripper_displacement"][FAR] = [0.0, -0.1, 0.0]
-    rec["object_displacement"][CARRIED] = rec["gripper_displacement"][CARRIED] = [0.2, 0.1, 0.0]
+    rec["object_push_displacement"][CARRIED] = rec["gripper_displacement"][CARRIED] = [0.2, 0.1, 0.0]
     # 3 m below the table: no camera sees the object after the push (fallen, or not).
     rec["fell"][FELL_AWAY] = True
     for i in (FELL_AWAY, HIDDEN):
@@ -98,9 +100,15 @@ def test_targets_follow_the_relay_formula_with_independent_scores(inputs, tmp_pa
                                atol=1e-7)
     assert got["target"][STILL] == 0.0 and got["score_after"][STILL] == got["score_before"][STILL]
     assert got["p_s"][FELL] == 0.0 and got["target"][FELL] == 0.0
-    np.testing.assert_allclose([got["p_d"][FAR], got["p_r"][FAR]], [math.exp(-math.hypot(0.3, 0.5) / 0.5),
-                                                                     math.exp(-1.0)], rtol=1e-5)
-    assert got["p_d"][CARRIED] == 1.0
+    # The authors' constants: p_d's scale 0.15 m, no rotation term.
+    np.testing.assert_allclose([got["p_d"][FAR], got["p_r"][FAR]], [math.exp(-math.hypot(0.03, 0.14) / 0.15), 1.0],
+                               rtol=1e-5)
+    assert got["p_d"][CARRIED] == 1.0 and (got["p_r"] == 1.0).all()
+    # A success raised the graspability by more than 40 % of max(c2_before, 0.25), safely.
+    gain = after - got["score_before"]
+    expect_success = ok & (got["p_s"] > 0) & (gain > 0.4 * np.maximum(got["score_before"], 0.25))
+    np.testing.assert_array_equal(got["success"], expect_success)
+    assert summary["successes"] == int(expect_success.sum())
     # Out of view after the push: a fallen object's push is still worth 0 (p_s), not dropped; an
     # unfallen one lost its whole graspability (target -p_d p_r c2_before < 0, valid); a push
     # whose cloud before missed the object is invalid.
@@ -175,3 +183,23 @@ def test_pregrasp_module_trains_on_the_relay(inputs, tmp_path):
           "--no-progress"])
     net, _, meta = checkpoint.load_module(tmp_path / "push" / "final")
     assert net.action == "push" and meta["step"] == 3
+
+
+def test_push_success_and_penalties_hand_computed():
+    """The paper's successful push (graspability up by > 40 %, here of max(c2_before, 0.25)) and
+    the authors' penalties (p_d scale 0.15 m, p_r only behind its flag), against hand numbers."""
+    before = np.array([0.1, 0.1, 0.5, 0.5, 0.1, np.nan])
+    after = np.array([0.35, 0.19, 0.71, 0.69, 0.9, 0.9])
+    p_s = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 1.0])
+    # gains 0.25 > 0.1; 0.09 < 0.1; 0.21 > 0.2; 0.19 < 0.2; unsafe; no score before.
+    assert np.asarray(relay.push_success(before, after, p_s)).tolist() == [True, False, True, False, False, False]
+    go = np.array([[0.09, 0.12, 0.5]])  # |xy| = 0.15 m: p_d = exp(-1); z is ignored
+    rot, no = np.array([math.pi / 2]), np.array([False])
+    p_d, p_r, p_s = (np.asarray(x) for x in relay.penalties(go, rot, no, no))
+    np.testing.assert_allclose([p_d[0], p_r[0], p_s[0]], [math.exp(-1.0), 1.0, 1.0], rtol=1e-6)
+    on = relay.RelayConfig(rotation=True)
+    np.testing.assert_allclose(np.asarray(relay.penalties(go, rot, no, no, on)[1]), [math.exp(-1.0)], rtol=1e-6)
+    target = relay.relay_target(np.array([0.2]), np.array([0.6]), go, rot, no, no)[0]
+    np.testing.assert_allclose(np.asarray(target), [0.4 * math.exp(-1.0)], rtol=1e-6)
+    # A fall is worth nothing whatever the scores.
+    assert float(relay.relay_target(np.array([0.2]), np.array([0.9]), go, rot, np.array([True]), no)[0][0]) == 0.0

@@ -41,7 +41,9 @@ def pregrasp(tmp_path_factory):
     raw = make_records(cfg, 6, seed=1)
     write_dataset(root / "ds", cfg, raw)
     # Rows out of order, record 3 absent, record 2 invalid.
-    write_relay(root / "relay", [4, 0, 2, 5, 1], [0.5, -0.25, 0.9, 0.0, 0.75], [True, True, False, True, True])
+    # Record 4 (target 0.5) is a success, record 1 (target 0.75) is not: the cVAE follows `success`.
+    write_relay(root / "relay", [4, 0, 2, 5, 1], [0.5, -0.25, 0.9, 0.0, 0.75], [True, True, False, True, True],
+                success=[True, False, True, False, False])
     return dict(root=root, raw=raw, rec=samples.load_records(root / "ds", root / "relay", task="pregrasp"))
 
 
@@ -178,7 +180,8 @@ def test_pregrasp_joins_relay_targets_on_record(pregrasp):
     b, info = jax.device_get(maker(rec.usable, jax.random.key(1)))
     np.testing.assert_array_equal(b["weight"], np.ones(4))
     np.testing.assert_allclose(b["target"], [-0.25, 0.75, 0.5, 0.0])
-    np.testing.assert_array_equal(b["proposal_weight"], [0, 1, 1, 0])  # target > 0 only
+    # Successful pushes only (records 0, 1, 4, 5): not every positive target.
+    np.testing.assert_array_equal(b["proposal_weight"], [0, 0, 1, 0])
     assert b["action"].shape == (4, 2)
     r, o = info["rotation"], info["origin"]
     a = raw["action"][rec.usable]
@@ -243,3 +246,23 @@ def test_stored_clouds_are_used_in_their_frame(tmp_path):
         samples.BatchMaker(rec, samples.SampleConfig(points=256, resolution=RES))
     rendered = samples.BatchMaker(rec, samples.SampleConfig(points=256, resolution=RES, stored_clouds=False))
     assert rendered([0, 1], jax.random.key(0))[0]["xyz"].shape == (2, 256, 3)
+
+
+def test_the_push_training_set_is_balanced_as_the_paper_keeping_the_ratio_when_successes_are_short():
+    """samples.balance: at most S successes and F failures; fewer successes than S cut the
+    failures to keep F / S; no success at all keeps up to F failures; the same seed, the same set."""
+    import types
+    good = np.zeros(100, bool)
+    good[:10] = True
+    rec = types.SimpleNamespace(good=good)
+    idx = np.arange(100)
+    out, n = samples.balance(rec, idx, 5, 15, seed=0)
+    assert (n["successes"], n["failures"]) == (5, 15) and good[out].sum() == 5 and len(out) == 20
+    out, n = samples.balance(rec, idx, 20, 60, seed=0)  # 10 of the 20 successes: 30 failures, ratio 1:3
+    assert (n["successes"], n["failures"], n["available_successes"], n["available_failures"]) == (10, 30, 10, 90)
+    assert len(set(out.tolist())) == 40
+    out, n = samples.balance(rec, idx[10:], 20, 60, seed=0)  # none at all: the critic keeps its failures
+    assert (n["successes"], n["failures"]) == (0, 60)
+    np.testing.assert_array_equal(samples.balance(rec, idx, 5, 15, seed=3)[0], samples.balance(rec, idx, 5, 15, seed=3)[0])
+    assert not np.array_equal(np.sort(samples.balance(rec, idx, 5, 15, seed=3)[0]),
+                              np.sort(samples.balance(rec, idx, 5, 15, seed=4)[0]))

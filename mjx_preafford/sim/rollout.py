@@ -86,7 +86,8 @@ class PushOutcome(NamedTuple):
     """Per-episode push results, each with leading axis B. Positions m, angles rad.
 
     object_displacement: after - before (3,); gripper_displacement: the TCP's actual motion
-    during the push phase (3,); their difference is the paper's Delta x_go (for p_d);
+    during the push phase (3,); object_push_displacement: the object's motion during that same
+    phase (3,): its difference from gripper_displacement is the paper's Delta x_go (for p_d);
     rotation: angle between the object's orientations before and after (for p_r);
     fell: the object ended below the table; unsafe: the gripper touched the wall or slope (p_s).
     invalid: dropped from datasets (see Simulator.invalid); start_contact: the invalid ones whose
@@ -102,6 +103,7 @@ class PushOutcome(NamedTuple):
     object_quat_after: jnp.ndarray
     object_displacement: jnp.ndarray
     gripper_displacement: jnp.ndarray
+    object_push_displacement: jnp.ndarray
     rotation: jnp.ndarray
     fell: jnp.ndarray
     unsafe: jnp.ndarray
@@ -329,6 +331,7 @@ class Simulator:
             object_pos_after=after[o:o + 3], object_quat_after=after[o + 3:o + 7],
             object_displacement=after[o:o + 3] - before[o:o + 3],
             gripper_displacement=push_end[g] - push_start[g],
+            object_push_displacement=push_end[o:o + 3] - push_start[o:o + 3],
             rotation=quat_angle(before[o + 3:o + 7], after[o + 3:o + 7]),
             fell=fell & ~invalid, unsafe=trace.unsafe & ~invalid, invalid=invalid, action=action,
             start_contact=trace.gripper_contact & ~self.unsound(trace))
@@ -395,8 +398,20 @@ class SimulatorView:
     else (configs, step counts, labels, trace counts) is the shared simulator's.
     """
 
-    def __init__(self, sim: Simulator, offset: int, index: ModelIndex):
+    def __init__(self, sim: Simulator, offset: int, index: ModelIndex, size: int | None = None):
         self.shared, self.offset, self.index = sim, offset, index
+        self.size = sim.size - offset if size is None else size
+
+    @property
+    def unsafe_geoms(self) -> jnp.ndarray:
+        """(size, ngeom) bool: this scene's rows of the shared table (its own object ids)."""
+        return self.shared.unsafe_geoms[self.offset:self.offset + self.size]
+
+    @property
+    def c_models(self) -> list | None:
+        """This scene's MuJoCo C models (its own object ids), as `unsafe_geoms`."""
+        c = self.shared.c_models
+        return None if c is None else c[self.offset:self.offset + self.size]
 
     def shift(self, ep: Episodes) -> Episodes:
         """The episodes with object ids into the shared bank (what `shared.push` takes)."""
