@@ -41,13 +41,15 @@ class View(NamedTuple):
 
 
 def scene_view(scene: str = "edge", category: str = "phone", *, instance: int = 0, instances: int = 1,
-               seed: int = 0, resolution: int = 448, points: int = 8192, signature: int = 0) -> View:
-    """Places object `instance` of `category` as the evaluation does (flat, at a gap from the
-    scene's feature) and renders one cloud from a random camera; `seed` picks both."""
+               seed: int = 0, resolution: int = 448, points: int = 8192, signature: int = 0,
+               first_instance: int = 0) -> View:
+    """Places object `instance` of `category` (procedural seed first_instance + instance) as
+    the evaluation does (flat, at a gap from the scene's feature) and renders one cloud from a
+    random camera; `seed` picks both."""
     if not 0 <= instance < instances:  # a jax gather would clamp it: another object, silently
         raise PreAffordError(f"instance {instance} must lie in 0 .. instances - 1 (instances={instances})")
     ccfg = CollectConfig(task="pregrasp", categories=(category,), instances=instances, scenes=(scene,),
-                         signature=signature)
+                         signature=signature, first_instance=first_instance)
     world = build_world(scene, load_objects(ccfg, (category,)), ccfg, (category,))
     ids = jnp.array([instance], jnp.int32)
     k_place, k_cam, k_cloud = jax.random.split(jax.random.key(seed), 3)

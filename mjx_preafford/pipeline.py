@@ -167,7 +167,9 @@ class RunRecord:
         except (OSError, subprocess.SubprocessError):
             commit, dirty = None, None
         import jax
-        self.session = dict(command=" ".join(sys.argv), commit=commit, dirty=dirty, host=platform.node(),
+        args = sys.argv[1:] if sys.argv[0].endswith("pipeline.py") else None  # python -m mjx_preafford.pipeline
+        command = " ".join(["python -m mjx_preafford.pipeline", *args] if args is not None else sys.argv)
+        self.session = dict(command=command, commit=commit, dirty=dirty, host=platform.node(),
                             cpu=_cpu_name(), cores=os.cpu_count(), device=str(jax.devices()[0]),
                             versions=package_versions(("jax", "mujoco", "mujoco-mjx", "flax")))
 

@@ -1,0 +1,45 @@
+"""report.py: the stage table from pipeline_runs.jsonl and the learning curves, on a hand-made run folder."""
+
+import json
+
+import pytest
+
+from mjx_preafford import report
+from mjx_preafford.errors import PreAffordError
+
+
+def _run(tmp_path):
+    run = tmp_path / "run"
+    events = [dict(time="2026-12-22T06:42:00Z", event="start", stage="grasp_data", command="python -m x --preset cpu",
+                   commit="0123456789abcdef", dirty=False, cpu="AMD EPYC", cores=2, device="cpu:0"),
+              dict(time="2026-12-22T06:45:19Z", event="done", stage="grasp_data", seconds=199.4),
+              dict(time="2026-12-22T06:45:20Z", event="start", stage="grasp_model", command="python -m x --preset cpu",
+                   commit="0123456789abcdef", dirty=True, cpu="AMD EPYC", cores=2, device="cpu:0")]
+    run.mkdir()
+    (run / "pipeline_runs.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
+    for name, metric in (("grasp_model", "accuracy"), ("push_model", "l1")):
+        (run / name).mkdir()
+        lines = [dict(step=s, split="train", loss=3.0 / s) for s in range(1, 41)]
+        lines += [dict(step=s, split="val", loss=2.0 / s, critic=0.5, affordance=0.1, **{metric: 0.8}) for s in (20, 40)]
+        (run / name / "metrics.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+    return run
+
+
+def test_the_stage_table_names_each_stage_its_time_commit_and_machine(tmp_path):
+    text = report.run_table(_run(tmp_path))
+    assert "| grasp_data | 2026-12-22T06:45:19Z" not in text  # the start time, not the end's
+    assert "| grasp_data | 2026-12-22T06:42:00Z | 199 | `python -m x --preset cpu` | 0123456 | AMD EPYC, 2 cores, cpu:0 |" in text
+    assert "| grasp_model | 2026-12-22T06:45:20Z | (interrupted) |" in text
+    with pytest.raises(PreAffordError, match="not a pipeline run folder"):
+        report.run_table(tmp_path)
+
+
+def test_learning_curves_are_drawn_from_both_modules_metrics(tmp_path):
+    path = tmp_path / "curves.png"
+    report.curves(_run(tmp_path), path)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10_000
+
+
+def test_a_run_without_its_evaluation_is_a_clear_error(tmp_path):
+    with pytest.raises(PreAffordError, match="evaluate stage has not finished"):
+        report.report(report.ReportConfig(run=_run(tmp_path), out=tmp_path / "out"))
