@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# One device call of the paper-scale run: advances the pipeline (GPU defaults unless flags say
+# otherwise) in $RUN for at most $BUDGET seconds and hands the whole run folder back under
+# $OUT, so that the next call, carrying it in, resumes where this one stopped. Every stage of
+# the pipeline is resumable (datasets commit per batch, training checkpoints every
+# --checkpoint-every steps), so a call that ends mid-stage loses at most one checkpoint interval.
+#
+#   here, once:       ../shared/tools/device-wheels .whl -- $(cat bench/gpu-wheels.txt)
+#   each device call: carry [".whl", "runs/gpu"], command: bash scripts/gpu_stage.sh [pipeline flags]
+#   back here:        mkdir -p runs/gpu && cp -a FILES_AT/runs/gpu/. runs/gpu/
+#   finally:          python -m mjx_preafford.report --run runs/gpu --out results/gpu
+#
+# The pipeline's own --stages picks a subset (e.g. --stages grasp_model); RUN=runs/gpu_staged
+# keeps a second schedule apart. The wheels (47 MB) and the run folder travel together in the
+# 64 MiB a call may carry: datasets hold no stored clouds, so the folder stays small; the script
+# prints its size so the next call knows whether it still fits.
+set -uo pipefail
+OUT=${OUT:-out}
+RUN=${RUN:-runs/gpu}
+BUDGET=${BUDGET:-540}
+WHEELS=${WHEELS:-.whl}  # WHEELS=none: use the installed packages (a toy run on this machine)
+mkdir -p "$OUT" "$RUN"
+if [ -d "$WHEELS" ]; then
+  if [ ! -f /tmp/site/.installed ]; then
+    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site "$WHEELS"/*.whl \
+      || { echo "wheel install failed"; exit 1; }
+    touch /tmp/site/.installed
+  fi
+  export PYTHONPATH=/tmp/site:$PWD
+else
+  export PYTHONPATH=$PWD
+fi
+export PYTHONUNBUFFERED=1
+command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
+echo "run $RUN before: $(du -sh "$RUN" | cut -f1)"
+# SIGINT first: the stage stops like a Ctrl-C (its last committed batch or checkpoint stands).
+timeout --signal=INT --kill-after=30 "$BUDGET" python3 -m mjx_preafford.pipeline --out "$RUN" "$@" 2>&1 \
+  | tr '\r' '\n' | grep -v "import warp\|import mujoco_warp" | awk 'NR % 20 == 1 || !/it\/s|rec\/s|ep\/s/' > "$OUT/stage.log"
+rc=${PIPESTATUS[0]}
+tail -n 40 "$OUT/stage.log"
+mkdir -p "$OUT/$RUN"
+cp -a "$RUN/." "$OUT/$RUN/"
+echo "pipeline exit $rc (124: stopped at the budget, resume with the same call); run $RUN after: $(du -sh "$RUN" | cut -f1)"
