@@ -11,15 +11,25 @@ camera, then runs one METHOD:
                     render, push with the push module's best proposal; then grasp;
   open_loop         the necessity check, then ONE push module push, then grasp (no re-check);
   random_direction  as preafford, but the push direction is uniform (affordance point kept);
-  center_point      as preafford, but the push contact is the object's centre point.
+  center_point      as preafford, but the push contact is the object's centre point;
+  random_direction_open_loop, center_point_open_loop: those baselines with open_loop's single
+                    push (the paper does not say which loop its baselines ran).
 
-Table II: grasp success rate of each method per scene, for seen (training) and unseen (test)
-hard categories; the objects are instances from --first-instance on (10: past a default
-collection's), and any a module's checkpoint lists as trained on is an error, so "seen" means
-seen categories, unseen shapes. Table IV (compatibility): the pre-grasp module in front of another grasp
-method, a geometric grasp sampler that knows nothing of the networks (actions.sample_grasp on
-the object's surface, as in data collection: rim pinches of flat objects where one is clear of
-the scenery), with and without pre-grasping.
+Episodes: --episodes per (object instance, scene) and method, every instance of a split's
+categories equally often. Table II: grasp success rate of each method per scene, for seen
+(training) and unseen (test) hard categories; the objects are instances from --first-instance on
+(10: past a default collection's), and any a module's checkpoint lists as trained on is an
+error, so "seen" means seen categories, unseen shapes. Table IV (the paper's compatibility
+table): PreAfford on the multi scene with easy (graspable) and hard categories of both splits,
+its pre-grasping rate (episodes with at least one push) and success rate. Table S (this
+project's addition, `--tables sampler`): the pre-grasp module in front of another grasp method,
+a geometric grasp sampler that knows nothing of the networks (actions.sample_grasp on the
+object's surface, as in data collection: rim pinches of flat objects where one is clear of the
+scenery), with and without pre-grasping. A cell both tables hold (Table IV's hard multi cell is
+Table II's preafford multi cell) runs once.
+
+With --out, every finished cell is kept (OUT/cells/, keyed by the configuration and the
+checkpoints): the same command again resumes the sweep at the first unfinished cell.
 
 An episode any of whose rollouts is invalid (non-finite or runaway physics, initial
 penetration) is dropped and counted, never scored. Every stage is a jit-compiled program
@@ -38,7 +48,6 @@ import json
 import math
 import pathlib
 import sys
-import zlib
 from typing import Literal
 
 import jax
@@ -46,17 +55,36 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_preafford import cli, distributed, frames, policy
+from mjx_preafford import cells as sweep_cells
+from mjx_preafford.cells import TABLE_IV_SCENE, Cell, cell_streams, episode_ids, plan_cells  # noqa: F401
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.errors import PreAffordError, check_flags, check_seeds, check_unique
 from mjx_preafford.objects import categories as list_categories
 from mjx_preafford.sim import Episodes
+from mjx_preafford.sim.rollout import resolve_engine
 from mjx_preafford.stats import wilson
+from mjx_preafford.tables import calibration_row, format_tables  # noqa: F401 (evaluate's API)
 from mjx_preafford.world import World, build_worlds, load_objects
 
-METHODS = ("no_pregrasp", "preafford", "open_loop", "random_direction", "center_point")
+METHODS = ("no_pregrasp", "preafford", "open_loop", "random_direction", "center_point",
+           "random_direction_open_loop", "center_point_open_loop")
 GRASPERS = ("module", "sampler")
 TRACES = {"grasp_step": 0, "push_step": 0}  # Python-side trace counts (recompilation checks)
 SCENES = ("edge", "wall", "slope", "slot", "multi")
+TABLES = ("2", "4", "sampler")
+
+
+def method_plan(method: str) -> tuple[str | None, bool]:
+    """-> (the push method of policy.PUSH_METHODS, None for no_pregrasp; whether its loop is open:
+    one push after the necessity check, no re-check)."""
+    if method not in METHODS:
+        raise PreAffordError(f"unknown method {method!r}; choose from {METHODS}")
+    if method == "no_pregrasp":
+        return None, False
+    if method == "open_loop":
+        return "preafford", True
+    base = method.removesuffix("_open_loop")
+    return base, base != method
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,15 +97,24 @@ class EvalConfig:
     """Push-module checkpoint."""
     random_init: bool = False
     """Use untrained smoke-sized networks instead of checkpoints (checks the pipeline only)."""
-    tables: tuple[Literal["2", "4"], ...] = ("2", "4")
+    tables: tuple[Literal["2", "4", "sampler"], ...] = TABLES
+    """2: methods x scenes on hard categories; 4: the paper's compatibility table (multi scene,
+    easy and hard categories, pre-grasping and success rates); sampler: Table S, the push module
+    before a geometric grasp sampler (this project's addition)."""
     scenes: tuple[str, ...] = SCENES
+    """Scenes of Table II and Table S (Table IV is on multi)."""
     splits: tuple[Literal["seen", "unseen"], ...] = ("seen", "unseen")
-    """seen: the hard training categories; unseen: the hard test categories."""
+    """seen: the training categories; unseen: the test categories (hard ones in Tables II / S,
+    easy and hard in Table IV)."""
     categories: tuple[str, ...] = ()
-    """Evaluate these categories (rows labelled "custom") instead of --splits."""
+    """Evaluate these categories (rows labelled "custom", Tables II / S only) instead of --splits."""
     methods: tuple[str, ...] = METHODS
-    episodes: int = 100
-    """Episodes per (method, scene, split), spread over the split's categories."""
+    """Table II's methods (module docstring)."""
+    episodes: int = 40
+    """Episodes per (object instance, scene) and method: a cell of a split with C categories of
+    --instances objects holds C x instances x episodes episodes. The default (40: 200 per
+    category and scene with 5 instances, 1,000 per Table II cell of 5 categories) is sized for
+    one GPU session; the paper ran 1,000 per object-environment pair."""
     batch: int = 0
     """Episodes simulated at once (0: 1024 on a GPU, 8 on a CPU)."""
     instances: int = 5
@@ -127,6 +164,8 @@ class EvalConfig:
         if bad:
             raise PreAffordError(f"unknown categor(y/ies) {bad}; choose from {tuple(list_categories())}")
         check_unique(self, "scenes", "methods", "categories", "splits", "tables")
+        if self.categories and self.tables == ("4",):
+            raise PreAffordError("--categories evaluates Tables II / S only; Table IV is per split (--splits)")
         # Before any world is built or program compiled (the sizes reach the programs' shapes).
         check_flags(self, episodes=1, batch=0, instances=1, first_instance=0, signature=0, resolution=0,
                     points=0, top_points=1, proposals=1, max_pushes=0)
@@ -156,13 +195,14 @@ class EvalConfig:
 
 PRESETS = {
     "default": EvalConfig(),
-    "smoke": EvalConfig(scenes=("edge",), splits=("seen",), episodes=8, batch=8, instances=1, resolution=64,
+    "smoke": EvalConfig(scenes=("edge",), splits=("seen",), episodes=1, batch=8, instances=1, resolution=64,
                         points=512, top_points=4, proposals=4, max_pushes=2),
 }
 
 
-def split_categories(split: str) -> tuple[str, ...]:
-    return tuple(list_categories("train" if split == "seen" else "test", "hard"))
+def split_categories(split: str, difficulty: str = "hard") -> tuple[str, ...]:
+    """The categories of a split ('seen' = train, 'unseen' = test) and difficulty (easy, hard)."""
+    return tuple(list_categories("train" if split == "seen" else "test", difficulty))
 
 
 def module_metas(cfg: EvalConfig) -> dict[str, dict]:
@@ -253,6 +293,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     if method not in METHODS or grasper not in GRASPERS:
         raise PreAffordError(f"run_episodes: method {method!r} / grasper {grasper!r}; choose from {METHODS} / "
                              f"{GRASPERS}")
+    push_method, open_loop = method_plan(method)
     world.batch_sharding(len(ids))  # a batch the devices do not divide fails here, before any compile
     if not (cfg.points and cfg.resolution):  # 0 = "the modules' own": sweep fills them in (cloud_settings)
         raise PreAffordError(f"run_episodes needs the cloud size: points {cfg.points}, resolution {cfg.resolution} "
@@ -275,8 +316,8 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
     invalid, fell, lost, unsafe = np.zeros(b, bool), np.zeros(b, bool), np.zeros(b, bool), np.zeros(b, bool)
     pushes = np.zeros(b, np.int32)
     active = np.full(b, method != "no_pregrasp")
-    steps = min(1, pcfg.max_pushes) if method == "open_loop" else pcfg.max_pushes  # --max-pushes 0: none
-    push_id = np.int32(policy.push_method_id(method if method in policy.PUSH_METHODS else "preafford"))
+    steps = min(1, pcfg.max_pushes) if open_loop else pcfg.max_pushes  # --max-pushes 0: none
+    push_id = np.int32(policy.push_method_id(push_method or "preafford"))
     moved_now = np.ones(b, bool)  # the episodes whose object a push just moved (all, before any)
     score0 = score = grasp = None
     for t in range(steps + 1):
@@ -299,7 +340,7 @@ def run_episodes(world: World, nets, cfg: EvalConfig, method: str, grasper: str,
             grasp = jnp.where(jnp.asarray(fresh)[:, None], grasp_t, grasp)
         # The necessity check (t = 0) and the closed loop's stop both read the grasp score;
         # the open loop checks only once.
-        if t == 0 or method != "open_loop":
+        if t == 0 or not open_loop:
             active &= score < pcfg.necessity_threshold
         active &= ~(invalid | fell | lost | unsafe)
         if t == steps or not active.any():
@@ -335,181 +376,87 @@ def default_batch() -> int:
     return 1024 if jax.default_backend() in ("gpu", "cuda", "rocm") else 8
 
 
-def cell_streams(seed: int, split: str, scene: str):
-    """The randomness of one (split, scene) cell: the host generator of its object ids and the
-    root key of its episodes (batch b uses fold_in(key, b)). Drawn from the seed and the cell's
-    names, not its place in --splits / --scenes: `--scenes wall` alone meets the episodes of
-    the wall cell of a sweep over every scene, and the splits' cells draw apart.
-    -> (numpy Generator, jax key)."""
-    code = zlib.crc32(f"{split}/{scene}".encode()) & 0x7FFFFFFF
-    return np.random.default_rng([seed, code]), jax.random.fold_in(jax.random.key(seed), code)
-
-
 def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
     """progress: called with a message after every batch (None: a tqdm bar if cfg.progress).
-    Every (table row) cell: one dict per (table, split, scene, method, grasper), with the
-    success rate over the method's valid episodes and `paired_*` over the episodes valid for
-    every method of its table (the methods meet the same objects, poses and cameras)."""
+    -> one results.json row per (table, split, difficulty, scene, method, grasper), with the
+    success rate over the cell's valid episodes and `paired_*` over the episodes valid for every
+    method of its table and scene (the methods meet the same objects, poses and cameras), then
+    the calibration rows. With cfg.out, finished cells are kept and reused (module docstring)."""
     cfg = cfg.validate()
     batch = cfg.batch or default_batch()
     distributed.data_parallel(batch)  # the rollouts split every batch over the local devices
     metas = module_metas(cfg)
     cfg = cloud_settings(cfg, metas)
     cfg.policy.check_cloud(cfg.points)  # known only now that the modules' own cloud size is resolved
-    runs = []
-    if "2" in cfg.tables:
-        runs += [("2", m, "module") for m in cfg.methods]
-    if "4" in cfg.tables:
-        runs += [("4", m, "sampler") for m in ("no_pregrasp", "preafford")]
-    groups = [("custom", tuple(cfg.categories))] if cfg.categories else [(s, split_categories(s)) for s in cfg.splits]
-    splits = []
-    for split, cats in groups:  # every split's objects checked before any compile
+    jobs = plan_cells(cfg)
+    cells = list(dict.fromkeys(c for _, c in jobs))
+    groups = {}  # (split, difficulty) -> (categories, collect config, objects); all checked before any compile
+    for c in cells:
+        if (c.split, c.difficulty) in groups:
+            continue
+        cats = tuple(cfg.categories) if c.split == "custom" else split_categories(c.split, c.difficulty)
+        scenes = tuple(dict.fromkeys(x.scene for x in cells if (x.split, x.difficulty) == (c.split, c.difficulty)))
         ccfg = CollectConfig(task="pregrasp", categories=cats, instances=cfg.instances,
                              first_instance=cfg.first_instance, shapenet_root=cfg.shapenet_root,
-                             shapenet_limit=cfg.instances, scenes=cfg.scenes, seed=cfg.seed,
+                             shapenet_limit=cfg.instances, scenes=scenes, seed=cfg.seed,
                              representation=cfg.representation, signature=cfg.signature,
                              grasp_pinch=cfg.grasp_pinch, engine=cfg.engine).validate()
         objects = load_objects(ccfg, cats)
-        check_unseen_objects(cfg, metas, split, objects)
-        splits.append((split, cats, ccfg, objects))
-    nets = load_nets(cfg)
-    rows, calibration = [], []
+        check_unseen_objects(cfg, metas, c.split, objects)
+        groups[c.split, c.difficulty] = (cats, ccfg, objects)
+    store = None
+    if cfg.out is not None:
+        store = pathlib.Path(cfg.out) / "cells" / sweep_cells.fingerprint(cfg, metas, batch)
+        store.mkdir(parents=True, exist_ok=True)
+    done = {c: sweep_cells.load_cell(store, c) for c in cells}
+    done = {c: r for c, r in done.items() if r is not None}
+    order = list(groups)
+    todo = sorted((c for c in cells if c not in done), key=lambda c: order.index((c.split, c.difficulty)))
+    if done and cfg.progress:
+        print(f"evaluate: resuming, {len(done)} of {len(cells)} cells kept in {store}", file=sys.stderr)
+    nets = load_nets(cfg) if todo else None
     bar = None
-    if progress is None and cfg.progress:
+    if progress is None and cfg.progress and todo:
         from tqdm import tqdm
-        total = len(splits) * len(cfg.scenes) * len(runs) * math.ceil(cfg.episodes / batch)
+        total = sum(math.ceil(len(groups[c.split, c.difficulty][2]) * cfg.episodes / batch) for c in todo)
         bar = tqdm(total=total, desc="evaluate", unit="batch", file=sys.stderr)
         progress = lambda msg: (bar.update(1), bar.set_postfix_str(msg))  # noqa: E731
-    for split, cats, ccfg, objects in splits:
-        worlds = build_worlds(ccfg, objects, cats)  # one rollout program for all scenes
-        for scene in cfg.scenes:
-            world = worlds[scene]
-            valid_of, success_of = {}, {}
-            for table, method, grasper in runs:
-                rng, cell_key = cell_streams(cfg.seed, split, scene)  # the same episodes for every method
-                acc = {k: [] for k in ("success", "invalid", "unsound", "pushes", "fell", "lost", "unsafe",
-                                       "blocked_grasp", "score_before", "ids")}
-                for b in range(math.ceil(cfg.episodes / batch)):
-                    ids = rng.choice(len(objects), size=batch).astype(np.int32)
-                    key = jax.random.fold_in(cell_key, b)
-                    res = dict(run_episodes(world, nets, cfg, method, grasper, key, ids), ids=ids)
-                    for k in acc:
-                        acc[k].append(np.asarray(res[k]))
-                    if progress:
-                        progress(f"table {table} {split} {scene} {method}/{grasper} batch {b}")
-                r = {k: np.concatenate(v)[:cfg.episodes] for k, v in acc.items()}
-                valid = ~r["invalid"]
-                valid_of[table, method], success_of[table, method] = valid, r["success"]
-                if method == "no_pregrasp" and grasper == "module":  # the direct grasp: calibration
-                    calibration.append(calibration_row(split, scene, r["score_before"][valid], r["success"][valid],
-                                                       cfg.necessity_threshold))
-                n, k = int(valid.sum()), int(r["success"][valid].sum())
-                rows.append(dict(table=table, split=split, scene=scene, method=method, grasper=grasper,
-                                 episodes=int(len(valid)), valid=n, invalid=int((~valid).sum()),
-                                 unsound=int(r["unsound"].sum()), successes=k,
-                                 success_rate=k / n if n else None, ci95=wilson(k, n),
-                                 mean_pushes=float(r["pushes"][valid].mean()) if n else None,
-                                 fell=int(r["fell"][valid].sum()), lost=int(r["lost"][valid].sum()),
-                                 unsafe=int(r["unsafe"][valid].sum()),
-                                 pregrasp_rate=float((r["pushes"][valid] > 0).mean()) if n else None,
-                                 by_category=_by_category(world, r, valid),
-                                 blocked_grasps=int(r["blocked_grasp"][valid].sum()),
-                                 points=cfg.points, resolution=cfg.resolution, first_instance=cfg.first_instance,
-                                 engine=world.sim.engine))
-            for row in rows[len(rows) - len(runs):]:  # this scene's rows
-                common = np.logical_and.reduce([v for (tb, _), v in valid_of.items() if tb == row["table"]])
-                n = int(common.sum())
-                k = int(success_of[row["table"], row["method"]][common].sum())
-                row.update(paired_valid=n, paired_successes=k, paired_success_rate=k / n if n else None,
-                           paired_ci95=wilson(k, n))
+    worlds = {}
+    for c in todo:
+        cats, ccfg, objects = groups[c.split, c.difficulty]
+        if (c.split, c.difficulty) not in worlds:
+            worlds = {(c.split, c.difficulty): build_worlds(ccfg, objects, cats)}  # one program for its scenes
+        world = worlds[c.split, c.difficulty][c.scene]
+        rng, cell_key = cell_streams(cfg.seed, c.split, c.scene, c.difficulty)  # the same episodes for every method
+        ids_all = episode_ids(rng, len(objects), cfg.episodes, batch)
+        acc = {k: [] for k in sweep_cells.CELL_ARRAYS}
+        for b in range(len(ids_all) // batch):
+            ids = ids_all[b * batch:(b + 1) * batch]
+            res = dict(run_episodes(world, nets, cfg, c.method, c.grasper, jax.random.fold_in(cell_key, b), ids),
+                       ids=ids, category=np.asarray(world.category_names)[world.category_of[ids]])
+            for k in acc:
+                acc[k].append(np.asarray(res[k]))
+            if progress:
+                progress(f"{c.split} {c.difficulty} {c.scene} {c.method}/{c.grasper} batch {b}")
+        done[c] = {k: np.concatenate(v)[:len(objects) * cfg.episodes] for k, v in acc.items()}
+        if store is not None:
+            np.savez(store / f"{c.name}.npz", **done[c])
     if bar is not None:
         bar.close()
+    engine = resolve_engine(cfg.engine)
+    rows = [sweep_cells.row(table, c, done[c], cfg, engine) for table, c in jobs]
+    for row in rows:  # paired: over the episodes valid for every method of the row's table and scene
+        mates = [c for t, c in jobs if t == row["table"] and (c.split, c.difficulty, c.scene) ==
+                 (row["split"], row["difficulty"], row["scene"])]
+        common = np.logical_and.reduce([~done[c]["invalid"] for c in mates])
+        me = next(c for t, c in jobs if t == row["table"] and c.name == row["cell"])
+        n, k = int(common.sum()), int(done[me]["success"][common].sum())
+        row.update(paired_valid=n, paired_successes=k, paired_success_rate=k / n if n else None,
+                   paired_ci95=wilson(k, n))
+    calibration = [calibration_row(c.split, c.scene, done[c]["score_before"][~done[c]["invalid"]],
+                                   done[c]["success"][~done[c]["invalid"]], cfg.necessity_threshold, c.difficulty)
+                   for c in cells if (c.method, c.grasper) == ("no_pregrasp", "module")]
     return rows + calibration
-
-
-CALIBRATION_BINS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
-
-
-def calibration_row(split: str, scene: str, score, success, threshold: float) -> dict:
-    """The necessity score's reliability in one cell: the grasp module's score (mean C2 over its
-    proposals) on the first cloud, binned, against whether the direct grasp succeeded. A
-    calibrated score has each bin's success rate inside it; a threshold no score reaches makes
-    the closed loop always spend its pushes. -> a results.json row (table "calibration")."""
-    score, success = np.asarray(score, float), np.asarray(success, bool)
-    bins = []
-    for lo, hi in zip(CALIBRATION_BINS[:-1], CALIBRATION_BINS[1:]):
-        sel = (score >= lo) & ((score < hi) if hi < 1.0 else (score <= hi))
-        n, k = int(sel.sum()), int(success[sel].sum())
-        bins.append(dict(lo=lo, hi=hi, episodes=n, direct_successes=k, success_rate=k / n if n else None,
-                         ci95=wilson(k, n), mean_score=float(score[sel].mean()) if n else None))
-    return dict(table="calibration", split=split, scene=scene, threshold=threshold, episodes=int(len(score)),
-                mean_score=float(score.mean()) if len(score) else None,
-                above_threshold=int((score >= threshold).sum()), bins=bins)
-
-
-def _by_category(world: World, r: dict, valid: np.ndarray) -> dict:
-    """Per category of the valid episodes: episodes, successes, and the pre-grasping rate (the
-    share in which at least one push was made)."""
-    cats = np.asarray(world.category_names)[world.category_of[r["ids"]]]
-    out = {}
-    for c in world.category_names:
-        sel = valid & (cats == c)
-        n = int(sel.sum())
-        out[c] = dict(valid=n, successes=int(r["success"][sel].sum()),
-                      pregrasp_rate=float((r["pushes"][sel] > 0).mean()) if n else None)
-    return out
-
-
-def format_tables(rows: list[dict]) -> str:
-    """Markdown: per table and split, methods as rows, scenes as columns (success % (valid n))."""
-    out = []
-    calibration = [r for r in rows if r["table"] == "calibration"]
-    rows = [r for r in rows if r["table"] != "calibration"]
-    for table in sorted({r["table"] for r in rows}):
-        for split in dict.fromkeys(r["split"] for r in rows if r["table"] == table):
-            sub = [r for r in rows if r["table"] == table and r["split"] == split]
-            scenes = list(dict.fromkeys(r["scene"] for r in sub))
-            title = "Table II: grasp success %" if table == "2" else "Table IV: pre-grasping before a geometric grasp sampler"
-            out.append(f"### {title} ({split} categories)\n")
-            out.append("| method | " + " | ".join(scenes) + " | Avg |")
-            out.append("|---|" + "---|" * (len(scenes) + 1))
-            for key in dict.fromkeys((r["method"], r["grasper"]) for r in sub):
-                cells = []
-                mine = [next(x for x in sub if (x["method"], x["grasper"]) == key and x["scene"] == s) for s in scenes]
-                for r in mine:
-                    cells.append(_cell(r["successes"], r["valid"], r["invalid"]))
-                # Avg: the mean of the scenes' rates (the paper's), its interval from the pooled counts.
-                rates = [r["success_rate"] for r in mine if r["success_rate"] is not None]
-                k, n = sum(r["successes"] for r in mine), sum(r["valid"] for r in mine)
-                lo, hi = wilson(k, n)
-                cells.append("-" if not rates else f"{100 * np.mean(rates):.1f} [{100 * lo:.1f}, {100 * hi:.1f}]")
-                out.append(f"| {key[0]}{'' if key[1] == 'module' else ' + sampler'} | " + " | ".join(cells) + " |")
-            out.append("\nCells: success % [95 % Wilson interval] (valid episodes). Failures include objects "
-                       "pushed off the table or out of view and grippers touching the wall or slope.")
-            if any(r.get("paired_valid", r["valid"]) != r["valid"] for r in sub):
-                out.append("\nThe methods lost different episodes to unsound physics: results.json's "
-                           "`paired_success_rate` scores each on the episodes valid for all of them.")
-            out.append("")
-    if calibration:
-        out.append("### Necessity score against the direct grasp (calibration)\n")
-        out.append("| split | scene | episodes | mean score | >= threshold | "
-                   + " | ".join(f"{b['lo']:.1f}-{b['hi']:.1f}" for b in calibration[0]["bins"]) + " |")
-        out.append("|---|---|---|---|---|" + "---|" * len(calibration[0]["bins"]))
-        for c in calibration:
-            bins = [f"{b['direct_successes']}/{b['episodes']}" for b in c["bins"]]
-            mean = "-" if c["mean_score"] is None else f"{c['mean_score']:.2f}"
-            out.append(f"| {c['split']} | {c['scene']} | {c['episodes']} | {mean} | {c['above_threshold']} | "
-                       + " | ".join(bins) + " |")
-        out.append("\nBins of the grasp module's score on the first cloud: direct-grasp successes / episodes "
-                   f"(threshold {calibration[0]['threshold']}).\n")
-    return "\n".join(out)
-
-
-def _cell(k: int, n: int, invalid: int) -> str:
-    if not n:
-        return f"- (n=0{', ' + str(invalid) + ' invalid' if invalid else ''})"
-    lo, hi = wilson(k, n)
-    return f"{100 * k / n:.1f} [{100 * lo:.1f}, {100 * hi:.1f}] (n={n}{', ' + str(invalid) + ' invalid' if invalid else ''})"
 
 
 def parse(argv=None) -> EvalConfig:

@@ -13,7 +13,7 @@ one continues):
   6. evaluate     python -m mjx_preafford.evaluate (tables II, IV)  -> OUT/evaluate/tables.md
 
 Each stage's settings are that module's own config, nested here (`--grasp-data.batch 4096`,
-`--grasp-model.steps 50000`, `--evaluate.episodes 500`, ...); the folders that link the stages
+`--grasp-model.steps 50000`, `--evaluate.episodes 100`, ...); the folders that link the stages
 (out, data, relay, grasp, push, pregrasp), the seed and the evaluation's object representation
 (the push data's) are set by the pipeline and cannot be overridden. The evaluation takes the
 push data's --shapenet-root unless given its own. `--stages` runs a subset (their inputs must exist).
@@ -99,7 +99,8 @@ def _smoke() -> PipelineConfig:
 def _cpu() -> PipelineConfig:
     """A real, smaller experiment for a 2-core CPU (docs/cpu-preset.md gives the measurements
     that sized it): MuJoCo C physics, the edge and slot scenes, the hard categories, CPU-sized
-    networks on 1024-point clouds, 200 evaluation episodes per (method, scene, split)."""
+    networks on 1024-point clouds, 10 evaluation episodes per object instance (200-250 per
+    (method, scene, split))."""
     from mjx_preafford.objects import categories
     scenes = ("edge", "slot")
     hard = tuple(categories("train", "hard"))
@@ -114,7 +115,9 @@ def _cpu() -> PipelineConfig:
         push_data=CollectConfig(task="pregrasp", **dict(data, successes=3000, failures=9000)),
         relay=RelayRunConfig(batch=32),
         push_model=TrainRunConfig(task="pregrasp", push_successes=1000, push_failures=3000, **nets),
-        evaluate=EvalConfig(scenes=scenes, splits=("seen", "unseen"), tables=("2",), episodes=200, batch=50,
+        # 10 episodes per object instance: 250 per (method, scene) on the 25 seen objects, 200 on
+        # the 20 unseen ones.
+        evaluate=EvalConfig(scenes=scenes, splits=("seen", "unseen"), tables=("2",), episodes=10, batch=50,
                             engine="c", points=0, resolution=0))
 
 
@@ -166,6 +169,8 @@ class RunRecord:
                                         text=True, timeout=10, cwd=pathlib.Path(__file__).parent).stdout.strip())
         except (OSError, subprocess.SubprocessError):
             commit, dirty = None, None
+        if os.environ.get("MJX_PREAFFORD_COMMIT"):  # a copy whose git metadata is not its code's (a device call)
+            commit, dirty = os.environ["MJX_PREAFFORD_COMMIT"], None
         import jax
         args = sys.argv[1:] if sys.argv[0].endswith("pipeline.py") else None  # python -m mjx_preafford.pipeline
         command = " ".join(["python -m mjx_preafford.pipeline", *args] if args is not None else sys.argv)

@@ -6,7 +6,8 @@
 # --checkpoint-every steps), so a call that ends mid-stage loses at most one checkpoint interval.
 #
 #   here, once:       ../shared/tools/device-wheels .whl -- $(cat bench/gpu-wheels.txt)
-#   each device call: carry [".whl", "runs/gpu"], command: bash scripts/gpu_stage.sh [pipeline flags]
+#   each device call: carry [".whl", "runs/gpu"],
+#                     command: COMMIT=<git rev-parse --short HEAD here> bash scripts/gpu_stage.sh [pipeline flags]
 #   back here:        mkdir -p runs/gpu && cp -a FILES_AT/runs/gpu/. runs/gpu/
 #   finally:          python -m mjx_preafford.report --run runs/gpu --out results/gpu
 #
@@ -31,6 +32,8 @@ else
   export PYTHONPATH=$PWD
 fi
 export PYTHONUNBUFFERED=1
+# The device's copy of the tree carries no git history of its own code: the caller names the commit.
+export MJX_PREAFFORD_COMMIT=${COMMIT:-}
 command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 echo "run $RUN before: $(du -sh "$RUN" | cut -f1)"
 # SIGINT first: the stage stops like a Ctrl-C (its last committed batch or checkpoint stands).

@@ -213,39 +213,109 @@ def test_objects_a_module_was_trained_on_are_an_error_before_any_compile(tmp_pat
                                   load_objects(CollectConfig(categories=("phone",), instances=2), ("phone",)))
 
 
+class _StubWorld:
+    """What the sweep reads of a world when run_episodes is stubbed: its scene and categories."""
+
+    def __init__(self, scene, objects):
+        self.scene, self.category_names = scene, tuple(dict.fromkeys(o.category for o in objects))
+        self.category_of = np.array([self.category_names.index(o.category) for o in objects])
+
+
+def _stub_sweep(monkeypatch, outcome=lambda method, ids: (np.zeros(len(ids), bool), np.zeros(len(ids), np.int32))):
+    """Stubs the episodes (outcome(method, ids) -> success, pushes), the worlds and the networks;
+    -> the list of run_episodes calls (scene, method, grasper, key data, ids)."""
+    calls = []
+
+    def record(world, nets, cfg, method, grasper, key, ids):
+        calls.append((world.scene, method, grasper, np.asarray(jax.random.key_data(key)).tolist(), ids.tolist()))
+        n = len(ids)
+        success, pushes = outcome(method, ids)
+        z = np.zeros(n, bool)
+        return dict(success=success, invalid=z, unsound=z, pushes=pushes, fell=z, lost=z, unsafe=z,
+                    blocked_grasp=z, score_before=np.full(n, 0.5))
+
+    monkeypatch.setattr(evaluate, "run_episodes", record)
+    monkeypatch.setattr(evaluate, "build_worlds",
+                        lambda ccfg, objects, cats: {s: _StubWorld(s, objects) for s in ccfg.scenes})
+    monkeypatch.setattr(evaluate, "load_nets", lambda cfg: None)
+    return calls
+
+
 def test_a_cells_episodes_do_not_depend_on_the_other_scenes_swept(monkeypatch):
     """The wall cell of a sweep over edge and wall meets the objects and keys of a sweep over the
     wall alone, the same for every method; the two scenes, every batch, and the seen and unseen
     splits draw apart (the episodes themselves are stubbed: only their inputs are compared)."""
-    calls = []
-
-    def record(world, nets, cfg, method, grasper, key, ids):
-        calls.append((world, method, np.asarray(jax.random.key_data(key)).tolist(), ids.tolist()))
-        n = len(ids)
-        return dict(success=np.zeros(n, bool), invalid=np.zeros(n, bool), unsound=np.zeros(n, bool),
-                    pushes=np.zeros(n, np.int32),
-                    fell=np.zeros(n, bool), lost=np.zeros(n, bool), blocked_grasp=np.zeros(n, bool))
-
-    monkeypatch.setattr(evaluate, "run_episodes", record)
-    monkeypatch.setattr(evaluate, "build_worlds", lambda ccfg, objects, cats: {s: s for s in ccfg.scenes})
-    monkeypatch.setattr(evaluate, "load_nets", lambda cfg: None)
-    cfg = evaluate.EvalConfig(random_init=True, categories=("phone", "book"), instances=3, batch=4, episodes=8,
-                              methods=("no_pregrasp", "preafford"), tables=("2",))
+    calls = _stub_sweep(monkeypatch)
+    cfg = evaluate.EvalConfig(random_init=True, categories=("phone", "book"), instances=2, batch=4, episodes=2,
+                              methods=("no_pregrasp", "preafford"), tables=("2",), progress=False)
     inputs = {}
     for scenes in (("edge", "wall"), ("wall",)):
         calls.clear()
         evaluate.sweep(dataclasses.replace(cfg, scenes=scenes))
-        inputs[scenes] = {(scene, method): [c[2:] for c in calls if c[:2] == (scene, method)]
+        inputs[scenes] = {(scene, method): [c[3:] for c in calls if c[:2] == (scene, method)]
                           for scene in scenes for method in cfg.methods}
     both, wall = inputs["edge", "wall"], inputs["wall",]
     assert both["wall", "preafford"] == wall["wall", "preafford"] == wall["wall", "no_pregrasp"]
-    assert len(wall["wall", "preafford"]) == 2  # 8 episodes, batches of 4
+    assert len(wall["wall", "preafford"]) == 2  # 4 objects x 2 episodes, batches of 4
     keys = [k for scene in ("edge", "wall") for k, _ in both[scene, "preafford"]]
     assert len({str(k) for k in keys}) == 4
     assert both["edge", "preafford"] != both["wall", "preafford"]
-    seen, unseen = (np.asarray(jax.random.key_data(evaluate.cell_streams(0, split, "wall")[1])) for split in
-                    ("seen", "unseen"))
-    assert not np.array_equal(seen, unseen)
+    seen, unseen, easy = (np.asarray(jax.random.key_data(evaluate.cell_streams(0, split, "wall", d)[1]))
+                          for split, d in (("seen", "hard"), ("unseen", "hard"), ("seen", "easy")))
+    assert not np.array_equal(seen, unseen) and not np.array_equal(seen, easy)
+
+
+def test_every_object_instance_gets_its_episodes():
+    """--episodes is per object instance: each index exactly that often, shuffled, padded from
+    the start to whole batches."""
+    ids = evaluate.episode_ids(np.random.default_rng(0), objects=5, per_object=3, batch=4)
+    assert len(ids) == 16 and ids.dtype == np.int32
+    np.testing.assert_array_equal(np.bincount(ids[:15], minlength=5), [3] * 5)
+    np.testing.assert_array_equal(ids[15:], ids[:1])
+    assert not np.array_equal(ids[:15], np.sort(ids[:15]))  # mixed across batches
+
+
+def test_methods_name_their_push_and_loop():
+    plans = {m: evaluate.method_plan(m) for m in evaluate.METHODS}
+    assert plans == {"no_pregrasp": (None, False), "preafford": ("preafford", False), "open_loop": ("preafford", True),
+                     "random_direction": ("random_direction", False), "center_point": ("center_point", False),
+                     "random_direction_open_loop": ("random_direction", True),
+                     "center_point_open_loop": ("center_point", True)}
+    with pytest.raises(evaluate.PreAffordError, match="unknown method 'teleport'"):
+        evaluate.method_plan("teleport")
+
+
+def test_table_iv_counts_pushed_episodes_and_shares_table_ii_cells(monkeypatch, tmp_path):
+    """Table IV on stubbed episodes with known pushes: PreAfford pushes objects of even index and
+    grasps those of index 0 mod 3, so the pre-grasping and success rates are hand-countable; its
+    hard multi cell is Table II's preafford multi cell (run once); a second sweep with --out
+    resumes every cell from disk and calls no episode, another --seed runs them again."""
+    outcome = lambda method, ids: (ids % 3 == 0, np.where(ids % 2 == 0, 1, 0).astype(np.int32))  # noqa: E731
+    calls = _stub_sweep(monkeypatch, outcome)
+    cfg = evaluate.EvalConfig(random_init=True, splits=("seen",), scenes=("multi",), methods=("preafford",),
+                              tables=("2", "4"), instances=2, episodes=3, batch=5, progress=False, out=tmp_path)
+    rows = evaluate.sweep(cfg)
+    easy, hard = (len(evaluate.split_categories("seen", d)) * 2 for d in ("easy", "hard"))
+    assert len(calls) == sum(-(-n * 3 // 5) for n in (easy, hard))  # the hard multi cell ran once, for both tables
+    iv = {r["difficulty"]: r for r in rows if r["table"] == "4"}
+    for d, n in (("easy", easy), ("hard", hard)):
+        ids = np.repeat(np.arange(n), 3)
+        assert iv[d]["valid"] == 3 * n
+        assert iv[d]["pregrasp_episodes"] == int((ids % 2 == 0).sum())
+        assert iv[d]["successes"] == int((ids % 3 == 0).sum())
+    ii = next(r for r in rows if r["table"] == "2")
+    assert ii["successes"] == iv["hard"]["successes"] and ii["cell"] == iv["hard"]["cell"]
+    text = evaluate.format_tables(rows)
+    assert "### Table IV: compatibility on the multi scene, PreAfford (%)" in text
+    assert "| | seen easy | seen hard |" in text
+    k, m = iv["easy"]["pregrasp_episodes"], iv["easy"]["valid"]
+    lo, hi = evaluate.wilson(k, m)
+    assert f"| pre-grasping rate | {100 * k / m:.1f} [{100 * lo:.1f}, {100 * hi:.1f}] |" in text
+    calls.clear()
+    assert [r["successes"] for r in evaluate.sweep(cfg)] == [r["successes"] for r in rows]
+    assert calls == []
+    evaluate.sweep(dataclasses.replace(cfg, seed=1))
+    assert len(calls) > 0
 
 
 def test_clouds_follow_what_the_modules_were_trained_on(setup, tmp_path):
@@ -274,7 +344,7 @@ def test_tables_format():
     interval (hand-computed: 5/10 -> [23.7, 76.3], 0/10 -> [0.0, 27.8], 10/20 -> [29.9, 70.1])."""
     rows = [dict(table="2", split="seen", scene=s, method=m, grasper="module", valid=10, invalid=i, successes=k,
                  success_rate=k / 10) for s in ("edge", "wall") for m, i, k in (("no_pregrasp", 0, 0), ("preafford", 2, 5))]
-    rows.append(dict(table="4", split="seen", scene="edge", method="preafford", grasper="sampler", valid=0, invalid=4,
+    rows.append(dict(table="sampler", split="seen", scene="edge", method="preafford", grasper="sampler", valid=0, invalid=4,
                      successes=0, success_rate=None))
     text = evaluate.format_tables(rows)
     assert "| method | edge | wall | Avg |" in text

@@ -30,7 +30,7 @@ def _toy(out) -> pipeline.PipelineConfig:
         # and tests/test_relay.py.
         push_model=TrainRunConfig(task="pregrasp", batch=4, points=512, **nets),
         evaluate=EvalConfig(categories=("phone",), scenes=("edge",), methods=("no_pregrasp", "preafford"), signature=1,
-                            tables=("2",), episodes=8, batch=8, instances=2, resolution=64, points=256,
+                            tables=("2",), episodes=4, batch=8, instances=2, resolution=64, points=256,
                             top_points=4, proposals=4, max_pushes=1))
 
 
