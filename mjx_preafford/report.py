@@ -1,6 +1,7 @@
 """`python -m mjx_preafford.report --run runs/cpu --out results/cpu`: a pipeline run's results,
 ready to commit: the evaluation's tables.md and results.json, learning curves (PNG) of both
-modules, affordance maps (PNG) of both modules on evaluation-like scenes, and run.md with the
+modules, the relay's push targets (relay.png), affordance maps (PNG) of both modules on
+evaluation-like scenes, and run.md with the
 command, commit, machine and wall time of every stage (from the run's pipeline_runs.jsonl).
 
 Needs matplotlib (`pip install -e ".[report]"`). Reads only what the pipeline wrote; the maps
@@ -27,7 +28,7 @@ class ReportConfig:
     run: pathlib.Path = pathlib.Path("runs/cpu")
     """The pipeline's --out."""
     out: pathlib.Path = pathlib.Path("results/cpu")
-    """Folder to write (tables.md, results.json, curves.png, maps_*.png, run.md)."""
+    """Folder to write (tables.md, results.json, curves.png, relay.png, maps_*.png, run.md)."""
     scenes: tuple[str, ...] = ("edge", "slot")
     """Scenes of the affordance maps."""
     categories: tuple[str, ...] = ("phone", "book")
@@ -97,6 +98,37 @@ def affordance_map(view, out: dict, path: pathlib.Path, title: str) -> None:
     plt.close(fig)
 
 
+def relay_figure(run: pathlib.Path, path: pathlib.Path) -> str:
+    """The relay's push targets: a histogram of C1's target over the valid push records and the
+    grasp module's score after against before, successes marked -> PNG; -> a markdown line
+    with the counts (valid, successes, mean target)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mjx_preafford.dataset import open_dataset
+    rd = open_dataset(run / "relay")
+    valid, success = rd["valid"].astype(bool), rd["success"].astype(bool)
+    target, before, after = rd["target"][valid], rd["score_before"][valid], rd["score_after"][valid]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    axes[0].hist(target, bins=60, color="C0")
+    axes[0].set_yscale("log")
+    axes[0].set(xlabel="relay target p_d p_r p_s (c2_after - c2_before)", ylabel="push records",
+                title=f"C1's targets ({int(valid.sum())} valid records)")
+    ok = success[valid]
+    axes[1].scatter(before[~ok], after[~ok], s=2, color="0.6", label="failure")
+    axes[1].scatter(before[ok], after[ok], s=4, color="C3", label=f"success ({int(ok.sum())})")
+    axes[1].plot([0, 1], [0, 1], "k:", lw=0.8)
+    axes[1].set(xlabel="grasp score before the push (c2_before)", ylabel="after (c2_after)", xlim=(0, 1), ylim=(0, 1),
+                title="the grasp module's score around each push")
+    axes[1].legend(loc="upper left", markerscale=3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return (f"Relay: {len(valid)} push records, {int(valid.sum())} valid, {int(ok.sum())} successes "
+            f"({100 * ok.mean():.1f} % of valid); target mean {target.mean():.4f}, "
+            f"{int((target > 0).sum())} above 0; c2_before mean {before.mean():.3f}.")
+
+
 def run_table(run: pathlib.Path) -> str:
     """Markdown: every session's command, commit and machine, and each stage's wall time."""
     path = run / "pipeline_runs.jsonl"
@@ -133,7 +165,8 @@ def report(cfg: ReportConfig) -> list[pathlib.Path]:
         shutil.copyfile(ev / f, out / f)
         written.append(out / f)
     curves(run, out / "curves.png")
-    written.append(out / "curves.png")
+    relay_line = relay_figure(run, out / "relay.png")
+    written += [out / "curves.png", out / "relay.png"]
     grasp, push = run / "grasp_model" / "final", run / "push_model" / "final"
     points, resolution = trained_cloud(load_module_meta(grasp))
     nets = explore.networks(grasp, push)
@@ -146,7 +179,7 @@ def report(cfg: ReportConfig) -> list[pathlib.Path]:
             affordance_map(view, m, path, f"{cat} (instance {cfg.first_instance}) in the {scene} scene")
             written.append(path)
     (out / "run.md").write_text(f"# Run `{run}`\n\nStages as pipeline_runs.jsonl recorded them (a resumed stage "
-                                "has one row per session).\n\n" + run_table(run) + "\n\nRegenerate this folder: "
+                                "has one row per session).\n\n" + run_table(run) + "\n\n" + relay_line + "\n\nRegenerate this folder: "
                                 f"`python -m mjx_preafford.report --run {run} --out {out}`.\n")
     written.append(out / "run.md")
     return written

@@ -43,3 +43,25 @@ def test_learning_curves_are_drawn_from_both_modules_metrics(tmp_path):
 def test_a_run_without_its_evaluation_is_a_clear_error(tmp_path):
     with pytest.raises(PreAffordError, match="evaluate stage has not finished"):
         report.report(report.ReportConfig(run=_run(tmp_path), out=tmp_path / "out"))
+
+
+def test_the_relay_figure_counts_valid_records_and_successes(tmp_path):
+    """Hand-made relay rows: 6 records, 5 valid, 2 of them successes, targets summing to 0.3."""
+    import numpy as np
+    from mjx_preafford.dataset import DatasetWriter
+    from mjx_preafford.relay import COLUMNS
+    run = tmp_path / "run"
+    run.mkdir()
+    rows = dict(record=np.arange(6), target=np.array([0.0, 0.2, 0.15, -0.05, 0.0, 9.0]),
+                score_before=np.array([0.1, 0.1, 0.3, 0.5, 0.2, 0.0]),
+                score_after=np.array([0.1, 0.4, 0.5, 0.45, 0.2, 0.0]),
+                p_d=np.ones(6), p_r=np.ones(6), p_s=np.ones(6),
+                success=np.array([False, True, True, False, False, True]),
+                valid=np.array([True, True, True, True, True, False]))
+    with DatasetWriter(run / "relay", {"relay": True}, COLUMNS, seed=0) as w:
+        w.append(0, {k: np.asarray(v, COLUMNS[k].dtype) for k, v in rows.items()}, {})
+    path = tmp_path / "relay.png"
+    line = report.relay_figure(run, path)
+    assert line == ("Relay: 6 push records, 5 valid, 2 successes (40.0 % of valid); target mean 0.0600, "
+                    "2 above 0; c2_before mean 0.240.")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
