@@ -18,7 +18,9 @@ grasp (6,): a surface point p2 whose normal is not facing down into the table (n
   opening along t, each perturbed by ~11 deg; of 32 such pinches the first whose open gripper
   is clear of the object and the scenery at its start pose, and of the scenery where it
   closes, is kept. Where none is (a phone lying flat in the middle of the table: the lower
-  finger would be in the table top), the uniform grasp is used instead.
+  finger would be in the table top), the first rim candidate is attempted anyway: it starts
+  blocked and is a failure record, the negative the grasp critic needs for pinch-like
+  proposals on states that allow none.
 push (5,): a surface point p1 on a side (|n_z| < 0.7) and a displacement whose length is
   |N(0.12, 0.05)| clipped to [0.02, 0.30] m. 70 % of pushes go into the surface at p1 (the
   inward normal turned by up to +-45 deg); 30 % go toward the episode's feature with a Gaussian
@@ -172,6 +174,11 @@ def sample_grasp(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos:
     if thin_axis is None:
         return (grasp, jnp.array(False)) if with_mode else grasp
     pinch_grasp, found = _pinch(k_pinch, p, n, quat_to_mat(quat) @ thin_axis, world_boxes, table_top, scenery)
+    # Where no pinch is clear (a flat object on the open table) one is still attempted: it starts
+    # blocked and fails, and the grasp critic learns that pinches need a rim clear of the scenery.
+    # Without these attempts every pinch in the data is a feasible one, the critic scores a
+    # pinch-like proposal high whatever the state, and the necessity score cannot tell a flat
+    # phone from an overhanging one (docs/deviations.md).
     use = (jax.random.uniform(k_mode) < pinch) & found
     grasp = jnp.where(use, pinch_grasp, grasp)
     return (grasp, use) if with_mode else grasp
@@ -205,7 +212,7 @@ def _pinch(key, p, n, thin, world_boxes, table_top, scenery):
     app = -nrm + PINCH_NOISE * jax.random.normal(k_app, pts.shape)
     app = app / jnp.maximum(jnp.linalg.norm(app, axis=1, keepdims=True), 1e-9)
     rots = look_rotation(app, _not_along(thin + PINCH_NOISE * jax.random.normal(k_open, pts.shape), app))
-    ok = rim[idx] & _in_cone(app, nrm)
+    ok = in_cone = rim[idx] & _in_cone(app, nrm)
     # Deeper than the rim, so the pads hold a strip of the object, not its very border (a
     # pinch at the border turns the object out of the grip): p2 moves in along the approach
     # projected on the object's plane, so it stays as far from the faces as the rim point was.
@@ -220,8 +227,9 @@ def _pinch(key, p, n, thin, world_boxes, table_top, scenery):
                                                margin=PINCH_CLEARANCE))(pts, rots)
     ok &= jax.vmap(lambda c, r: gripper_is_clear(c, r, GRIPPER_BOXES_OPEN, None, table_top, scenery,
                                                  PINCH_CLEARANCE))(closing, rots)
-    pick = jnp.argmax(ok)
-    return jnp.concatenate([pts[pick], mat_to_euler_zyx(rots[pick])]), jnp.any(ok)
+    # None clear: the first rim candidate in the cone, a blocked pinch (see sample_grasp).
+    pick = jnp.where(jnp.any(ok), jnp.argmax(ok), jnp.argmax(in_cone))
+    return jnp.concatenate([pts[pick], mat_to_euler_zyx(rots[pick])]), jnp.any(in_cone)
 
 
 def _turn(u, angle):

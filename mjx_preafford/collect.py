@@ -75,7 +75,8 @@ def columns(cfg: CollectConfig) -> dict:
     # How the action was drawn (actions module doc): a rim pinch of a flat object, or a push
     # toward the episode's feature (the 30 % share), so analyses can split rates by mode.
     if cfg.task == "grasp":
-        cols.update(success=Column("bool"), lift=Column("float32"), drift=Column("float32"), pinch=Column("bool"))
+        cols.update(success=Column("bool"), lift=Column("float32"), drift=Column("float32"), pinch=Column("bool"),
+                    blocked=Column("bool"))
     else:
         cols.update(object_displacement=Column("float32", (3,)), gripper_displacement=Column("float32", (3,)),
                     object_push_displacement=Column("float32", (3,)), toward_feature=Column("bool"))
@@ -314,8 +315,13 @@ def run_batch(group: Group, cfg: CollectConfig, key: jax.Array, scene_ids: np.nd
            "invalid": np.asarray(out.invalid), "camera_rotation": np.asarray(cams.rotation),
            "camera_position": np.asarray(cams.position)}
     if cfg.task == "grasp":
-        rec.update(success=np.asarray(out.success), lift=np.asarray(out.lift), drift=np.asarray(out.drift),
-                   pinch=np.asarray(mode))
+        # A grasp whose gripper starts in contact (with physics that stayed sound) is a failure
+        # record, not a dropped episode: evaluation scores such a grasp as a failure too, and
+        # the grasp critic needs these negatives (actions.sample_grasp's blocked pinches).
+        blocked = np.asarray(out.start_contact)
+        rec["invalid"] = rec["invalid"] & ~blocked
+        rec.update(success=np.asarray(out.success) & ~blocked, lift=np.asarray(out.lift),
+                   drift=np.asarray(out.drift), pinch=np.asarray(mode), blocked=blocked)
     else:
         rec.update(object_displacement=np.asarray(out.object_displacement),
                    gripper_displacement=np.asarray(out.gripper_displacement),

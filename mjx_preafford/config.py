@@ -16,7 +16,8 @@ from mjx_preafford.scene import MAX_CONTACTS
 
 # Version of the action samplers' inputs beyond the config (world.py: the surface samples and
 # normals actions start from); part of the dataset key too.
-SAMPLER_RULE = "open meshes' surface normals oriented by their convex parts (2026-12-18)"
+SAMPLER_RULE = ("open meshes' surface normals oriented by their convex parts (2026-12-18); rim pinches attempted "
+                "where none is clear, blocked grasps kept as failures (2026-12-22)")
 
 # Version of the collector's balancing (collect.cell_weights: how a batch is spread over the
 # cells; collect.Quotas: which records it keeps); part of the dataset key, so a run never

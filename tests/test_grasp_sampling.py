@@ -1,6 +1,7 @@
 """Collector grasps and grasp placements: the scenery clearance check against hand-computed box
 overlaps, rim pinches of flat objects (geometry, and in MuJoCo C: an overhanging phone is
-pinched and lifted, a flat one never), and feature placements that rest where they are put.
+pinched and lifted, a flat one never: its pinches start blocked), and feature placements that
+rest where they are put.
 No MJX program is compiled here: physics runs in MuJoCo C (`sim.reference`)."""
 
 from __future__ import annotations
@@ -92,11 +93,24 @@ def test_a_phone_overhanging_the_edge_gets_rim_pinches(phone):
     assert (np.abs(p2[:, 0]) <= L / 2 + 1e-4).all() and (np.abs(p2[:, 1]) <= W / 2 + 1e-4).all()
 
 
-def test_no_pinch_where_the_fingers_would_be_in_the_table(phone):
+def test_where_no_pinch_is_clear_one_is_attempted_blocked(phone):
     """A phone flat in the middle of the table: no pinch is clear (the lower finger would be in
-    the table top), so pinch = 1 gives exactly the uniform grasps of the same keys."""
+    the table top). pinch = 1 still draws rim pinches, not the uniform grasps of the same keys:
+    fingers opening across the thickness, the approach near horizontal, and the open gripper at
+    the closing pose inside the table top - the blocked attempts that teach the grasp critic
+    that a pinch needs a clear rim."""
+    from mjx_preafford.actions import PINCH_CLEARANCE
+    from mjx_preafford.sim.config import GraspConfig
     pos = [0.0, 0.0, TOP + 5e-4]
-    np.testing.assert_array_equal(_grasps(phone, pos, 1.0), _grasps(phone, pos, 0.0))
+    g = _grasps(phone, pos, 1.0)
+    assert not np.all(g == _grasps(phone, pos, 0.0), axis=1).any()
+    rot = jax.vmap(euler_zyx_to_mat)(jnp.asarray(g[:, 3:]))
+    approach, opening = -np.asarray(rot)[:, :, 2], np.asarray(rot)[:, :, 1]
+    assert (np.abs(opening[:, 2]) > np.cos(np.deg2rad(40))).all() and (np.abs(approach[:, 2]) < 0.6).all()
+    closing = jnp.asarray(g[:, :3] + approach * GraspConfig().depth)
+    clear = jax.vmap(lambda c, r: gripper_is_clear(c, r, GRIPPER_BOXES_OPEN, None, TOP, phone[4], PINCH_CLEARANCE))(
+        closing, rot)
+    assert not np.asarray(clear).any()
 
 
 def test_pinch_share_is_the_probability_of_a_pinch(phone):
@@ -144,11 +158,13 @@ def test_collector_pinches_lift_overhanging_phones_in_mujoco_c(flat_worlds):
         world = worlds["edge"]
         ep, feature = _collector_episodes(world, 48, seed=5)
         out = c_outcomes(world.sim, world.models, ep, "grasp")
-        success, invalid = np.asarray(out.success), np.asarray(out.invalid)
+        success, invalid, blocked = np.asarray(out.success), np.asarray(out.invalid), np.asarray(out.start_contact)
         over, free = feature == 0, feature == -1
         assert over.sum() >= 15 and free.sum() >= 15
         assert not success[free].any()
-        assert invalid.mean() < 0.1
+        assert (invalid & ~blocked).mean() < 0.1  # unsound physics: rare; a blocked start is a failure record
+        if pinch == 1.0:  # the pinches attempted on flat phones start blocked (in the table top)
+            assert blocked[free].mean() > 0.5, blocked[free]
         rate[pinch] = success[over].mean()
     assert rate[1.0] >= 0.25 and rate[0.0] <= 0.1, rate
 
@@ -254,3 +270,21 @@ def test_object_and_scene_ids_out_of_range_are_clear_errors(flat_worlds):
     with pytest.raises(PreAffordError, match=r"scene ids \[3\] out of range: there are 3 "):
         world.render(key, np.zeros(4, np.int32), pose, np.tile([1.0, 0, 0, 0], (4, 1)), cams, 256, 32,
                      mix.scenes, np.array([3, 0, 0, 0]))
+
+
+def test_the_collector_keeps_blocked_grasps_as_failure_records(tmp_path):
+    """A MuJoCo C grasp collection of phones in the edge scene: the pinches attempted on phones
+    lying flat start blocked and are stored as failures (never dropped as invalid, never a
+    success), so the dataset holds pinch-like negatives on flat states as well as the
+    overhanging phones' successful pinches."""
+    from mjx_preafford.collect import collect
+    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.dataset import open_dataset
+    cfg = CollectConfig(task="grasp", categories=("phone",), instances=2, scenes=("edge",), engine="c", batch=64,
+                        successes=8, failures=56, max_batches=2, out=tmp_path / "g", progress=False)
+    collect(cfg)
+    d = open_dataset(tmp_path / "g")
+    feature, pinch, blocked, success = (np.asarray(d[k]) for k in ("feature", "pinch", "blocked", "success"))
+    assert blocked.any() and not success[blocked].any()
+    assert (pinch[feature == -1]).mean() > 0.5 and blocked[feature == -1].mean() > 0.5
+    assert success[(feature == 0) & pinch].any()
