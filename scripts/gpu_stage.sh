@@ -8,7 +8,7 @@
 #   here, once:       ../shared/tools/device-wheels .whl -- $(cat bench/gpu-wheels.txt)
 #   each device call: carry [".whl", "runs/gpu"],
 #                     command: COMMIT=<git rev-parse --short HEAD here> bash scripts/gpu_stage.sh [pipeline flags]
-#   back here:        mkdir -p runs/gpu && cp -a FILES_AT/runs/gpu/. runs/gpu/
+#   back here:        cat FILES_AT/run.tar.part-* | tar -x      (restores runs/gpu)
 #   finally:          python -m mjx_preafford.report --run runs/gpu --out results/gpu
 #
 # The pipeline's own --stages picks a subset (e.g. --stages grasp_model); RUN=runs/gpu_staged
@@ -41,6 +41,8 @@ timeout --signal=INT --kill-after=30 "$BUDGET" python3 -m mjx_preafford.pipeline
   | tr '\r' '\n' | grep -v "import warp\|import mujoco_warp" | awk 'NR % 20 == 1 || !/it\/s|rec\/s|ep\/s/' > "$OUT/stage.log"
 rc=${PIPESTATUS[0]}
 tail -n 40 "$OUT/stage.log"
-mkdir -p "$OUT/$RUN"
-cp -a "$RUN/." "$OUT/$RUN/"
+# A call returns at most 8 files of 16 MiB, no deeper than 2 folders: the run folder (zarr
+# chunks and checkpoints lie deeper) comes back as one tar in 15 MiB parts.
+tar -c "$RUN" | split -b 15m -d - "$OUT/run.tar.part-"
+ls -l "$OUT"/run.tar.part-*
 echo "pipeline exit $rc (124: stopped at the budget, resume with the same call); run $RUN after: $(du -sh "$RUN" | cut -f1)"
