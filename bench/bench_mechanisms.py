@@ -32,39 +32,12 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from common import header, print_table, write_json  # noqa: E402
 
 from mjx_preafford.config import CollectConfig  # noqa: E402
+from mjx_preafford.mechanisms import best_of, toward_pushes  # noqa: E402
 from mjx_preafford.objects import categories  # noqa: E402
-from mjx_preafford.sim import Episodes  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 from mjx_preafford.world import build_worlds, load_objects  # noqa: E402
 
 OPEN_HALF = 0.15  # m: a flat object "in the open" has its centre within this of the table centre
-
-
-def toward_pushes(world, category: str, n: int, key) -> Episodes:
-    """n pre-grasp episodes of `category` whose push goes toward the feature (numpy Episodes),
-    from the collector's own sampler: draws batches and keeps the toward-feature ones."""
-    kept, have, rng, i = [], 0, np.random.default_rng(int(jax.random.randint(key, (), 0, 2**31 - 1))), 0
-    while have < n:
-        ids = jnp.asarray(rng.choice(world.objects_of[category], 4 * n).astype(np.int32))
-        ep, _, toward = world.sample(jax.random.fold_in(key, i), ids)
-        keep = np.flatnonzero(np.asarray(toward))[:n - have]
-        kept.append(jax.tree_util.tree_map(lambda x: np.asarray(x)[keep], ep))
-        have, i = have + len(keep), i + 1
-    return jax.tree_util.tree_map(lambda *x: np.concatenate(x), *kept)
-
-
-def best_of(world, ids, pos, quat, grasps: int, key, nthread=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The collector's grasps of objects ids (B,) at poses pos (B, 3), quat (B, 4): `grasps` per
-    state, simulated in MuJoCo C. -> (graspable (B,) bool: the best succeeds, single-grasp
-    success (B,) float: valid successes / valid grasps, valid grasps (B,) int)."""
-    b = len(ids)
-    rep = lambda x: np.repeat(np.asarray(x), grasps, axis=0)
-    ids_r, pos_r, quat_r = rep(ids).astype(np.int32), rep(pos).astype(np.float32), rep(quat).astype(np.float32)
-    acts = np.asarray(world.grasp_actions(key, jnp.asarray(ids_r), jnp.asarray(pos_r), jnp.asarray(quat_r)))
-    out = c_outcomes(world.sim, world.models, Episodes(ids_r, pos_r, quat_r, acts), "grasp", nthread)
-    ok = (np.asarray(out.success) & ~np.asarray(out.invalid)).reshape(b, grasps)
-    valid = (~np.asarray(out.invalid)).reshape(b, grasps).sum(1)
-    return ok.any(1), ok.sum(1) / np.maximum(valid, 1), valid
 
 
 def cell(world, category: str, n: int, grasps: int, key, nthread=None) -> dict:

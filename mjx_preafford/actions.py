@@ -19,10 +19,16 @@ grasp (6,): a surface point p2 whose normal is not facing down into the table (n
   is clear of the object and the scenery at its start pose, and of the scenery where it
   closes, is kept. Where none is (a phone lying flat in the middle of the table: the lower
   finger would be in the table top), the uniform grasp is used instead.
-push (5,): a surface point p1 on a side (|n_z| < 0.7) and a displacement whose length is
-  |N(0.12, 0.05)| clipped to [0.02, 0.30] m. 70 % of pushes go into the surface at p1 (the
-  inward normal turned by up to +-45 deg); 30 % go toward the episode's feature with a Gaussian
-  angle (sd 20 deg), from a point whose normal faces away from it. Of 16 such pushes (same
+push (5,): a surface point p1 on a side (|n_z| < 0.7) and a displacement. 70 % of pushes go
+  into the surface at p1 (the inward normal turned by up to +-45 deg), |N(0.12, 0.05)| m long
+  clipped to [0.02, 0.30] m; 30 % go toward the episode's feature with a Gaussian angle (sd 20
+  deg), from a point whose normal faces away from it. A toward push is as long as it takes to
+  carry the object's leading end past the feature's line (`feature_line`: the table border,
+  the slot's near rim, the slope's ridge, the wall's face) by a uniform share TOWARD_REACH of
+  the object's extent along the feature direction, measured along that direction: a length
+  drawn independently of the gap (the former |N(0.12, 0.05)| against gaps U(0, 0.25)) brought
+  19 % of phones to a usable overhang (docs/mechanisms.md). Without a line the toward push
+  takes the inward push's length distribution. Of 16 such pushes (same
   mode) the first whose closed-gripper start pose is clear of the object and the scenery is
   kept: on a cap's concave brim a third of the pushes otherwise start in contact, and pushes
   away from a wall or slope close to it start inside it (invalid episodes).
@@ -46,6 +52,11 @@ TOWARD_FEATURE = 0.3
 APPROACH_MAX_TILT = 70.0  # deg between the approach and the inward normal
 APPROACH_MAX_RISE = 0.2  # largest upward component of the approach direction
 PUSH_LENGTH = (0.12, 0.05, 0.02, 0.30)  # mean, sd, min, max (m)
+# Per feature (FEATURE_DIRECTIONS order: edge, wall, slope, slot), the range (uniform) of the
+# share of the object's extent along the feature direction by which a toward push carries its
+# leading end past the feature's line (module doc; the ranges are measured: docs/mechanisms.md).
+AIM_SD = 0.015  # m: how far from the object's middle a toward push's line passes (Gaussian weight)
+TOWARD_REACH = np.array([[0.1, 0.65], [0.0, 0.2], [0.0, 0.5], [0.65, 1.05]], np.float32)
 CLEAR_MARGIN = 0.002  # m kept between a sampled gripper pose and the scenery
 GRASP_CANDIDATES = 32
 PINCH_RIM = 0.3  # a rim point's normal is this close to perpendicular to the thin axis (|n . t| <)
@@ -231,7 +242,8 @@ def _turn(u, angle):
 
 def sample_push(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: jnp.ndarray, quat: jnp.ndarray,
                 feature: jnp.ndarray, boxes: jnp.ndarray | None = None, table_top: float = 0.75,
-                candidates: int = 16, scenery: jnp.ndarray | None = None, with_mode: bool = False):
+                candidates: int = 16, scenery: jnp.ndarray | None = None, with_mode: bool = False,
+                feature_line: jnp.ndarray | None = None):
     """A push (5,) on an object at a pose; feature: index into FEATURE_DIRECTIONS (or -1: none).
     boxes: (K, 10) its collision boxes (object frame): then `candidates` pushes of the same mode
     (toward the feature or not) are drawn and the first whose start pose is clear of the object
@@ -239,7 +251,9 @@ def sample_push(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: 
     one if none is), so fewer episodes start in contact. The mode is drawn once, before the
     candidates: a push away from a wall that has no clear start stays in its mode, so the
     share of pushes toward the feature keeps TOWARD_FEATURE. with_mode: also return whether the
-    push goes toward the feature (bool scalar): -> (push, toward)."""
+    push goes toward the feature (bool scalar): -> (push, toward).
+    feature_line: scalar (m), the feature's line as a coordinate along its direction
+    (placement.feature_lines); with it a toward push's length reaches past it (module doc)."""
     k_mode, k_rest = jax.random.split(key)
     toward = (jax.random.uniform(k_mode) < TOWARD_FEATURE) & (feature >= 0)
     # What every candidate shares: the surface in the world frame and the point weights of the mode.
@@ -250,8 +264,15 @@ def sample_push(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: 
     faces_away = (n_xy @ f_dir < -0.3).astype(jnp.float32) * side
     weights = jnp.where(toward, faces_away, side)
 
+    if feature_line is None:
+        span = None
+    else:
+        along = p[:, :2] @ f_dir
+        # (distance from the leading end to the line, extent along the feature direction), m
+        span = (feature_line - jnp.max(along), jnp.ptp(along), jnp.asarray(TOWARD_REACH)[jnp.clip(feature, 0, 3)])
+
     def one(k):
-        return _push(k, p, n_xy, weights, f_dir, toward)
+        return _push(k, p, n_xy, weights, f_dir, toward, span)
 
     if boxes is None:
         push = one(k_rest)
@@ -263,14 +284,33 @@ def sample_push(key: jax.Array, points: jnp.ndarray, normals: jnp.ndarray, pos: 
     return (push, toward) if with_mode else push
 
 
-def _push(key, p, n_xy, weights, f_dir, toward):
+def _push(key, p, n_xy, weights, f_dir, toward, span=None):
     """One push of the given mode (toward: bool) from world surface points p (M, 3) with unit
-    horizontal normals n_xy (M, 2) and point weights (M,); f_dir (2,) toward the feature. -> (5,)."""
-    k_point, k_angle, k_len = jax.random.split(key, 3)
+    horizontal normals n_xy (M, 2) and point weights (M,); f_dir (2,) toward the feature;
+    span: None, or (gap to the feature's line (m), extent along f_dir (m), reach range (2,)) for
+    a toward push's length (module doc). -> (5,)."""
+    k_point, k_angle, k_len, k_reach, k_aim = jax.random.split(key, 5)
     i = _choice(k_point, weights)
     inward = -n_xy[i]
-    direction = jnp.where(toward, _turn(f_dir, jnp.deg2rad(20.0) * jax.random.normal(k_angle)),
+    heading = _turn(f_dir, jnp.deg2rad(20.0) * jax.random.normal(k_angle))
+    if span is not None:
+        # A toward push aims through the object's middle: its p1 is drawn among the points
+        # facing away from the feature with a weight falling off (sd AIM_SD) with the distance
+        # of the push's line from the centre of the surface samples. Pushed off-centre, a
+        # phone turned away from the fingertip and travelled a median 69 % of the push (45 %
+        # of pushes short of the edge by more than the reach: docs/mechanisms.md).
+        off = p[:, :2] - jnp.mean(p[:, :2], axis=0)
+        miss = off @ jnp.array([-heading[1], heading[0]])
+        i = jnp.where(toward, _choice(k_aim, weights * jnp.exp(-0.5 * (miss / AIM_SD) ** 2)), i)
+    direction = jnp.where(toward, heading,
                           _turn(inward, jax.random.uniform(k_angle, minval=-jnp.pi / 4, maxval=jnp.pi / 4)))
     mean, sd, lo, hi = PUSH_LENGTH
     length = jnp.clip(jnp.abs(mean + sd * jax.random.normal(k_len)), lo, hi)
+    if span is not None:
+        gap, extent, (r0, r1) = span
+        travel = gap + extent * jax.random.uniform(k_reach, minval=r0, maxval=r1)  # along f_dir
+        # Along the drawn direction (up to 60 deg off, beyond which the object turns rather
+        # than travels); push_plan shortens anything past PushConfig.max_push.
+        reach = travel / jnp.maximum(direction @ f_dir, 0.5)
+        length = jnp.where(toward, jnp.clip(reach, lo, PushConfig().max_push), length)
     return jnp.concatenate([p[i], direction * length])

@@ -238,6 +238,16 @@ def _feature_pose(key, f: SceneFeatures, feature: str, points, yaw_rot, mode: st
     return rot, xy, STEP_MARGIN
 
 
+def feature_lines(f: SceneFeatures) -> np.ndarray:
+    """Each feature's line as a coordinate along its direction (actions.FEATURE_DIRECTIONS:
+    edge +x, wall -x, slope +y, slot -y), m: the table border, the wall's face, the slope's
+    ridge, the slot's near rim; 0 for a feature the scene lacks. What a push toward the
+    feature must carry the object's leading end past (actions.sample_push). -> (4,) float32."""
+    return np.array([f.edge_x, -f.wall[0] if f.wall is not None else 0.0,
+                     f.slope[1] if f.slope is not None else 0.0, -f.slot[1] if f.slot is not None else 0.0],
+                    np.float32)
+
+
 def sample_pose(key: jax.Array, f: SceneFeatures, points: jnp.ndarray, mode: str) -> Pose:
     """One placement. points: (P, 3) collision points (object frame); mode "grasp" or "pregrasp".
 

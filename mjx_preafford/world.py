@@ -23,7 +23,7 @@ from mjx_preafford.camera import CameraConfig, Intrinsics, sample_camera
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.errors import PreAffordError
 from mjx_preafford.objects import ObjectAsset, load_shapenet, make_object
-from mjx_preafford.placement import point_bank, sample_pose
+from mjx_preafford.placement import feature_lines, point_bank, sample_pose
 from mjx_preafford.pointcloud import CloudConfig, render_clouds
 from mjx_preafford.scene import SIGNATURES, ModelIndex, SceneFeatures, build_model, env_geom_count, signature_for
 from mjx_preafford.sim import Episodes, Simulator, SimulatorView, resolve_engine
@@ -89,6 +89,7 @@ class World:
         self.pinch_share = jnp.asarray([self.grasp_pinch if o.difficulty == "hard" else 0.0 for o in self.objects],
                                        jnp.float32)
         self.scenery = jnp.asarray(np.array(self.features.boxes, np.float32).reshape(-1, 10))
+        self.feature_lines = jnp.asarray(feature_lines(self.features))  # (4,) m, toward pushes' targets
         self.camera_config = CameraConfig()  # poses only; intrinsics are chosen per render
         self._banks: dict = {}
         self._sampler = jax.jit(self._sample)
@@ -117,19 +118,21 @@ class World:
         def one(k, i):
             k_pose, k_act = jax.random.split(k)
             pose = sample_pose(k_pose, self.features, self.collision[i], self.mode)
-            return pose, self._action(k_act, i, pose, self.scenery, self.features.table_top)
+            return pose, self._action(k_act, i, pose, self.scenery, self.features.table_top, self.feature_lines)
 
         pose, (action, mode) = jax.vmap(one)(jax.random.split(key, ids.shape[0]), ids)
         return Episodes(ids.astype(jnp.int32), pose.pos, pose.quat, action), pose.feature, mode
 
-    def _action(self, key, i, pose, scenery, table_top):
+    def _action(self, key, i, pose, scenery, table_top, lines):
         """The task's action of object i at `pose`, kept clear of scenery boxes (E, 10) and the
-        table top at table_top (m), and its sampling mode. -> (a grasp (6,) and whether it is a
+        table top at table_top (m), and its sampling mode; lines (4,): the scene's feature lines
+        (placement.feature_lines), the targets of pushes toward a feature. -> (a grasp (6,) and whether it is a
         rim pinch, or a push (5,) and whether it goes toward the feature)."""
         if self.task == "grasp":
             return self._grasp(key, i, pose.pos, pose.quat, scenery, table_top, with_mode=True)
         return sample_push(key, self.surface_points[i], self.surface_normals[i], pose.pos, pose.quat, pose.feature,
-                           self.boxes[i], table_top, scenery=scenery, with_mode=True)
+                           self.boxes[i], table_top, scenery=scenery, with_mode=True,
+                           feature_line=lines[jnp.clip(pose.feature, 0, 3)])
 
     def _grasp(self, key, i, pos, quat, scenery, table_top, with_mode=False):
         """One collector grasp (6,) of object i at pose (pos (3,), quat (4,)), clear of scenery
@@ -279,13 +282,14 @@ class SceneMix:
         # One table height for all scenes stays a constant, as in World.sample (same rounding).
         table_top = tops.pop() if len(tops) == 1 else jnp.asarray([w.features.table_top for w in worlds])
         first = self.first
+        lines = jnp.stack([w.feature_lines for w in worlds])
 
         def one(k, s, i):
             k_pose, k_act = jax.random.split(k)
             poses = [sample_pose(k_pose, w.features, w.collision[i], w.mode) for w in worlds]
             pose = jax.tree_util.tree_map(lambda *v: jnp.stack(v)[s], *poses)
             top = table_top if isinstance(table_top, float) else table_top[s]
-            return pose, first._action(k_act, i, pose, scenery[s], top)
+            return pose, first._action(k_act, i, pose, scenery[s], top, lines[s])
 
         pose, (action, mode) = jax.vmap(one)(jax.random.split(key, ids.shape[0]), scene_ids, ids)
         return Episodes(ids.astype(jnp.int32), pose.pos, pose.quat, action), pose.feature, mode
