@@ -17,10 +17,18 @@ per object, so that every object fits a 1-, 4- or 8-box signature.
 
 Densities (kg/m^3) are effective densities of the whole object, chosen so the masses land on
 real products: phone 2000 (a 150x71x8 mm phone: 170 g), tablet 1900 (~550 g), closed laptop
-1100 (~1.5 kg), keyboard 500 (hollow: ~0.7 kg), book 800 (~0.8 kg), cap 550 (fabric shell:
+300 (~0.5 kg, a third of a real one's: see below), keyboard 500 (hollow: ~0.7 kg), book 800 (~0.8 kg), cap 550 (fabric shell:
 ~100 g), bowl and mug and plate 2300 (ceramic walls: 0.3-0.5 kg), bucket 950 (polyethylene walls),
 pot 2700 (aluminium, 3 mm walls: ~0.8 kg), basket 400 (wicker), cutting board 700 (wood),
 box 300 (a filled carton), bottle 900 and can 900 (filled), display 450 (~3 kg).
+
+The laptop is light for its kind on purpose: a flat object is lifted by a rim pinch, and the
+gripper's two 25 N pads hold at most about 1 N m about the rim there, while a real 1.5 kg laptop
+held 2-3 cm in from its rim weighs ~2 N m on it. At 1100 (1.5 kg) and 500 (0.8 kg) no grasp of a
+laptop overhanging the edge by 30 % succeeded (0 of 256 each), at 300 (0.5 kg) 21 % did and every
+laptop had a successful one among 16 (docs/mechanisms.md). A category that no grasp lifts
+anywhere teaches the push module nothing, so the laptop keeps its shape and takes the mass
+a gripper of this class can hold by its rim.
 """
 
 from __future__ import annotations
@@ -219,7 +227,7 @@ def display(rng):
 
 CATEGORIES: dict[str, Category] = {c.name: c for c in [
     Category("phone", "train", "hard", 2000.0, phone, (0.135, 0.165), "flat", ("04401088",)),
-    Category("laptop", "train", "hard", 1100.0, laptop, (0.30, 0.36), "flat", ("03642806",)),
+    Category("laptop", "train", "hard", 300.0, laptop, (0.30, 0.36), "flat", ("03642806",)),
     Category("keyboard", "train", "hard", 500.0, keyboard, (0.36, 0.46), "flat", ("03085013",)),
     Category("book", "train", "hard", 800.0, book, (0.18, 0.26), "flat"),
     Category("cap", "train", "hard", 550.0, cap, (0.23, 0.28), "upright", ("02954340",)),
