@@ -52,10 +52,11 @@ TOWARD_FEATURE = 0.3
 APPROACH_MAX_TILT = 70.0  # deg between the approach and the inward normal
 APPROACH_MAX_RISE = 0.2  # largest upward component of the approach direction
 PUSH_LENGTH = (0.12, 0.05, 0.02, 0.30)  # mean, sd, min, max (m)
+AIM_SD = 0.015  # m: how far from the object's middle a toward push's line passes (Gaussian weight)
 # Per feature (FEATURE_DIRECTIONS order: edge, wall, slope, slot), the range (uniform) of the
 # share of the object's extent along the feature direction by which a toward push carries its
-# leading end past the feature's line (module doc; the ranges are measured: docs/mechanisms.md).
-AIM_SD = 0.015  # m: how far from the object's middle a toward push's line passes (Gaussian weight)
+# leading end past the feature's line (module doc; edge and slot measured, slope and wall
+# first guesses: docs/mechanisms.md).
 TOWARD_REACH = np.array([[0.1, 0.65], [0.0, 0.2], [0.0, 0.5], [0.65, 1.05]], np.float32)
 CLEAR_MARGIN = 0.002  # m kept between a sampled gripper pose and the scenery
 GRASP_CANDIDATES = 32
@@ -296,12 +297,14 @@ def _push(key, p, n_xy, weights, f_dir, toward, span=None):
     if span is not None:
         # A toward push aims through the object's middle: its p1 is drawn among the points
         # facing away from the feature with a weight falling off (sd AIM_SD) with the distance
-        # of the push's line from the centre of the surface samples. Pushed off-centre, a
-        # phone turned away from the fingertip and travelled a median 69 % of the push (45 %
-        # of pushes short of the edge by more than the reach: docs/mechanisms.md).
+        # of the push's line from the centre of the surface samples. Pushed anywhere on that
+        # face, a phone turned away from the fingertip and travelled a median 69 % of the push,
+        # aimed 79 % (docs/mechanisms.md).
         off = p[:, :2] - jnp.mean(p[:, :2], axis=0)
         miss = off @ jnp.array([-heading[1], heading[0]])
-        i = jnp.where(toward, _choice(k_aim, weights * jnp.exp(-0.5 * (miss / AIM_SD) ** 2)), i)
+        aim = weights * jnp.exp(-0.5 * (miss / AIM_SD) ** 2)
+        aim = jnp.where(jnp.sum(aim) > 1e-12, aim, weights)  # no point near the line: any facing away
+        i = jnp.where(toward, _choice(k_aim, aim), i)
     direction = jnp.where(toward, heading,
                           _turn(inward, jax.random.uniform(k_angle, minval=-jnp.pi / 4, maxval=jnp.pi / 4)))
     mean, sd, lo, hi = PUSH_LENGTH
