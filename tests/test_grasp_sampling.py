@@ -113,6 +113,33 @@ def test_where_no_pinch_is_clear_one_is_attempted_blocked(phone):
     assert not np.asarray(clear).any()
 
 
+def test_no_blocked_pinch_on_a_tilted_object(phone):
+    """A blocked pinch is attempted only on an object lying flat. With the thin axis given as
+    horizontal (the phone's 0.15 m length, wider than the stroke: no pinch across it is clear,
+    checked with the pinch search itself), the thin axis is 90 deg from vertical, so pinch = 1
+    gives exactly the uniform grasps of the same keys."""
+    from mjx_preafford.actions import _pinch, _world, boxes_in_world
+    obj, pts, nrm, boxes, scenery = phone
+    pos = jnp.asarray([0.0, 0.0, TOP + 5e-4], jnp.float32)
+    ident = jnp.array([1.0, 0.0, 0.0, 0.0])
+    thin = jnp.array([1.0, 0.0, 0.0])
+    keys = jax.random.split(jax.random.key(4), 32)
+
+    @jax.jit
+    def grasps(pinch):
+        return jax.vmap(lambda k: sample_grasp(k, pts, nrm, pos, ident, boxes, TOP, scenery=scenery,
+                                               thin_axis=thin, pinch=pinch))(keys)
+
+    @jax.jit
+    def clear(k):
+        p, n = _world(pts, nrm, pos, ident)
+        return _pinch(k, p, n, thin, boxes_in_world(boxes, pos, ident), TOP, scenery)[1:]
+
+    ok, found = jax.vmap(clear)(keys)
+    assert not np.asarray(ok).any() and np.asarray(found).any()
+    np.testing.assert_array_equal(np.asarray(grasps(1.0)), np.asarray(grasps(0.0)))
+
+
 def test_pinch_share_is_the_probability_of_a_pinch(phone):
     """Where a pinch is always clear, pinch = 0.5 makes about half the grasps pinches, and the
     rest are the uniform grasps of the same keys."""
@@ -184,7 +211,8 @@ def test_feature_placements_rest_where_they_are_put(flat_worlds, scene):
     assert at.sum() >= 15
     moved = np.linalg.norm(np.asarray(out.action)[:, :3] - ep.action[:, :3], axis=1)[at]
     assert np.median(moved) < 0.01, np.sort(moved)
-    assert np.asarray(out.invalid)[at].mean() <= 0.15
+    unsound = np.asarray(out.invalid) & ~np.asarray(out.start_contact)  # a blocked start is a failure record
+    assert unsound[at].mean() <= 0.15
 
 
 @functools.partial(jax.jit, static_argnums=2)
