@@ -75,14 +75,20 @@ def _unify_static(mx: list[mjx.Model]) -> list[mjx.Model]:
     """Makes the numpy (static, treedef) fields that may differ harmlessly equal across objects.
 
     Keyframes and names (models of different scenes name their scenery differently) are host
-    data the simulator never reads from the model. geom_rbound_hfield is read only by
-    height-field collisions (none here); its elementwise maximum is a safe bound. Any other
+    data the simulator never reads from the model. geom_rbound_hfield (JAX implementation) is
+    read only by height-field collisions (none here); its elementwise maximum is a safe bound.
+    dof_length (Warp implementation) is read only by body sleeping (disabled here). Any other
     static difference is left alone and then rejected by `stack_models`.
     """
     first = mx[0]
-    rbound = np.max([np.asarray(m._impl.geom_rbound_hfield) for m in mx], axis=0)
     host = [f.name for f in dataclasses.fields(first) if f.name.startswith(("key_", "name_")) or f.name == "names"]
     shared = {f: getattr(first, f) for f in host}
+    if not hasattr(first._impl, "geom_rbound_hfield"):
+        # The Warp implementation: it has no geom_rbound_hfield, and keeps dof_length (a
+        # free body's rotational dofs carry its size) as static host data, read only by body
+        # sleeping, which the scenes leave disabled: the first object's stands for all.
+        return [m.replace(**shared, _impl=m._impl.replace(dof_length=first._impl.dof_length)) for m in mx]
+    rbound = np.max([np.asarray(m._impl.geom_rbound_hfield) for m in mx], axis=0)
     return [m.replace(**shared, _impl=m._impl.replace(geom_rbound_hfield=rbound)) for m in mx]
 
 

@@ -70,10 +70,11 @@ class CollectConfig:
     objects (groups.py), each batch simulated by one group, so a phone is not simulated padded
     to a mug's 8 boxes; it costs one more compile per extra signature. False: one program, every
     object padded to the largest."""
-    engine: Literal["auto", "mjx", "c"] = "auto"
-    """Physics engine: mjx (MJX, the GPU engine), c (MuJoCo C on every CPU core: the same
-    episodes, samplers and labels), auto = mjx where JAX has a GPU, else c. Each session of a
-    dataset records the engine that wrote it."""
+    engine: Literal["auto", "mjx", "warp", "c"] = "auto"
+    """Physics engine: mjx (MJX's JAX implementation, the GPU engine), warp (MJX's Warp
+    implementation, MuJoCo Warp; needs pip install -e ".[warp]"), c (MuJoCo C on every CPU core);
+    the same episodes, samplers and labels; auto = mjx where JAX has a GPU, else c. Each session
+    of a dataset records the engine that wrote it."""
     max_contacts: int = MAX_CONTACTS
     """MJX contacts sent to the solver per episode (the deepest ones; 0 = all candidate slots):
     see scene.MAX_CONTACTS. Keep it above the most contacts ever active (48 measured)."""
@@ -138,6 +139,9 @@ class CollectConfig:
             raise PreAffordError(f"--grasp-pinch must lie in [0, 1], got {self.grasp_pinch}")
         if not self.cell_budget > 0:
             raise PreAffordError(f"--cell-budget must be > 0, got {self.cell_budget}")
+        if self.engine == "warp":  # before any long work: warp-lang is an optional dependency
+            from mjx_preafford.sim.warp_engine import check_warp
+            check_warp()
         if self.max_contacts < 0:
             raise PreAffordError(f"--max-contacts must be >= 0 (0 = no cap), got {self.max_contacts}")
         if self.shapenet_root is not None and not self.shapenet_root.is_dir():

@@ -94,9 +94,10 @@ class EvalConfig:
     grasp_pinch: float = 0.75
     """Share of the sampler grasper's grasps of a flat object drawn as rim pinches (Table IV;
     as collect --grasp-pinch, whose default it shares)."""
-    engine: Literal["auto", "mjx", "c"] = "auto"
-    """Physics engine of the rollouts (as collect --engine): mjx, c (MuJoCo C on every core),
-    auto = mjx where JAX has a GPU, else c. results.json names it."""
+    engine: Literal["auto", "mjx", "warp", "c"] = "auto"
+    """Physics engine of the rollouts (as collect --engine): mjx, warp (MJX's Warp
+    implementation; needs pip install -e ".[warp]"), c (MuJoCo C on every core), auto = mjx
+    where JAX has a GPU, else c. results.json names it."""
     representation: Literal["boxes", "hulls"] = "boxes"
     signature: int = 0
     """Collision boxes per object program (as collect --signature; 0 = the smallest that fits)."""

@@ -27,6 +27,7 @@ from mjx_preafford.placement import point_bank, sample_pose
 from mjx_preafford.pointcloud import CloudConfig, render_clouds
 from mjx_preafford.scene import SIGNATURES, ModelIndex, SceneFeatures, build_model, env_geom_count, signature_for
 from mjx_preafford.sim import Episodes, Simulator, SimulatorView, resolve_engine
+from mjx_preafford.sim.rollout import IMPLS
 
 SURFACE_SAMPLES = 512  # per object, for action sampling
 _CACHE = LRUCache(maxsize=8)  # recent worlds (jitted samplers) for reuse
@@ -96,7 +97,9 @@ class World:
         # Compiled: op by op, evaluation's sampler grasper compiled ~270 one-op programs (27 s in
         # the test suite on a 2-core AMD EPYC, 2026-12-17).
         self.grasp_actions = jax.jit(self._grasp_actions)
-        self.devices = tuple(jax.local_devices())  # the batch axis of the physics is split over these
+        # The batch axis of the physics is split over these; Warp's contact pool numbers the
+        # worlds of a whole batch, so the warp engine keeps its batch on one device.
+        self.devices = tuple(jax.local_devices())[:1 if self.sim.engine == "warp" else None]
 
     sim_representation: str = "boxes"
     grasp_pinch: float = 0.0  # share of a hard-to-grasp object's grasps drawn as rim pinches
@@ -303,7 +306,7 @@ class SceneMix:
         """Callables that compile the sampler and the simulator for batches of `batch` episodes
         on inputs placed as `sample` and `simulate` place theirs (jax then reuses the compiled
         programs at those calls). -> {"sampler": f, "simulator": f} ("simulator" with the mjx
-        engine only)."""
+        and warp engines only)."""
         w, a = self.first, 6 if self.first.task == "grasp" else 5
         ids = jnp.asarray(np.zeros(batch, np.int32))
         key = jax.random.fold_in(jax.random.key(0), 0)
@@ -312,7 +315,7 @@ class SceneMix:
         part = distributed.local_slice(batch)
         mine = w.shard(jax.tree_util.tree_map(lambda x: x[part], ep))
         jobs = {"sampler": lambda: self._sampler.lower(key, ids, ids).compile()}
-        if w.sim.shared.engine == "mjx":  # MuJoCo C compiles nothing
+        if w.sim.shared.engine != "c":  # MuJoCo C compiles nothing
             jobs["simulator"] = lambda: w.sim.shared.compile("grasp" if w.task == "grasp" else "push", mine)
         return jobs
 
@@ -389,7 +392,7 @@ def _build_simulator(cfg: CollectConfig, objects: list[ObjectAsset], scenes: tup
         kw["env_slots"] = max(env_geom_count(s) for s in scenes)
     engine = resolve_engine(cfg.engine)
     # The MuJoCo C models carry contact sensors (unsafe contacts), which MJX does not take: the
-    # mjx engine simulates models built without them and keeps these as its C reference.
+    # mjx and warp engines simulate models built without them and keep these as their C reference.
     models = {s: [build_model(s, o, cfg.representation, contact_sensors=True, **kw) for o in objects]
               for s in scenes}
     indices = {s: ModelIndex.from_model(models[s][0], s) for s in scenes}
@@ -405,9 +408,9 @@ def _build_simulator(cfg: CollectConfig, objects: list[ObjectAsset], scenes: tup
         unsafe[i * len(objects):(i + 1) * len(objects), indices[s].feature_geoms] = True
     flat = [m for s in scenes for m in models[s]]
     bank = None
-    if engine == "mjx":
+    if engine in IMPLS:
         plain = [build_model(s, o, cfg.representation, **kw) for s in scenes for o in objects]
-        bank = stack_models(plain, [f"{s}/{o.name}" for s in scenes for o in objects])
+        bank = stack_models(plain, [f"{s}/{o.name}" for s in scenes for o in objects], impl=IMPLS[engine])
         first = plain[0]
     sim = Simulator(first, bank, indices[scenes[0]], unsafe_geoms=unsafe, engine=engine, c_models=flat)
     return sim, models, indices

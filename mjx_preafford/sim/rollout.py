@@ -1,4 +1,4 @@
-"""Batched push and grasp rollouts in MJX with outcome labels.
+"""Batched push and grasp rollouts in MJX (its JAX or its Warp implementation) with outcome labels.
 
 `Simulator` owns one compiled program per (scene, object signature): an ObjectBank of objects
 that share a model structure (scene.py, batched.py), the MuJoCo ids resolved once on the host
@@ -7,12 +7,15 @@ jit-compiled over a batch: vmap over episodes, lax.scan over steps. A second bat
 same size reuses the program (tests count traces).
 
 Invalid episodes: non-finite or runaway state at any step, initial penetration deeper than
-the tolerance, a saturated contact cap, or a gripper that starts in contact with anything. They are flagged `invalid`
+the tolerance, a saturated contact cap (Warp: dropped contacts or constraint rows), or a
+gripper that starts in contact with anything. They are flagged `invalid`
 and must be dropped: an invalid episode is never a success, and its failure is not a label.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from typing import NamedTuple
 
 import jax
@@ -25,21 +28,29 @@ from mjx_preafford.batched import ObjectBank
 from mjx_preafford.distributed import on_local_device
 from mjx_preafford.scene import HOME_GRIPPER, ModelIndex
 from mjx_preafford.sim import primitives as prim
+from mjx_preafford.sim import warp_engine
 from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig, steps
 from mjx_preafford.sim.kinematics import euler_zyx_to_mat, mat_to_euler_zyx, quat_angle, quat_to_mat
 
-# The physics engines behind one set of episode definitions: "mjx" (MJX's JAX implementation,
-# the GPU engine) and "c" (MuJoCo C through mujoco.rollout on every core, the CPU engine).
-ENGINES = ("mjx", "c")
+# The physics engines behind one set of episode definitions: "mjx" (MJX's JAX implementation),
+# "warp" (MJX's Warp implementation, MuJoCo Warp behind the same mjx.step; needs warp-lang) and
+# "c" (MuJoCo C through mujoco.rollout on every core, the CPU engine).
+ENGINES = ("mjx", "warp", "c")
+# The mjx.put_model / make_data implementation of each engine that runs a jitted program.
+IMPLS = {"mjx": "jax", "warp": "warp"}
 
 
 def resolve_engine(engine: str) -> str:
     """The engine a flag names: "auto" is mjx where JAX has a GPU, else c (on a CPU MuJoCo C
-    ran these episodes 30-100x faster than MJX: BENCHMARKS.md)."""
+    ran these episodes 30-100x faster than MJX: BENCHMARKS.md; warp is not picked until a GPU
+    measurement says it is faster: docs/design.md). "warp" without warp-lang installed is a
+    one-line error naming the fix."""
     if engine == "auto":
         return "mjx" if jax.default_backend() in ("gpu", "cuda", "rocm") else "c"
     if engine not in ENGINES:
         raise ValueError(f"engine must be auto or one of {ENGINES}, got {engine!r}")
+    if engine == "warp":
+        warp_engine.check_warp()
     return engine
 
 # A joint speed above this (m/s or rad/s) is a physics blow-up, not motion: the gripper
@@ -70,7 +81,8 @@ class Trace(NamedTuple):
     wall or slope at any step; penetration: (m) deepest object-scenery penetration as placed;
     gripper_contact: bool, the gripper started the primitive touching something;
     saturated: bool, at some step every contact slot the solver got was penetrating, so the
-    contact cap (scene.MAX_CONTACTS) may have dropped real contacts (always False in MuJoCo C).
+    contact cap (scene.MAX_CONTACTS) may have dropped real contacts; in Warp, contacts or
+    constraint rows were dropped (its overflow bits); always False in MuJoCo C.
     """
 
     snapshots: jnp.ndarray
@@ -142,12 +154,31 @@ def _pair_mask(geom: jnp.ndarray, a: np.ndarray, b: np.ndarray) -> jnp.ndarray:
     return (in_a(geom[:, 0]) & in_b(geom[:, 1])) | (in_b(geom[:, 0]) & in_a(geom[:, 1]))
 
 
+def _slot_flags(d: mjx.Data, unsafe_geoms: jnp.ndarray, gripper: np.ndarray, obj: np.ndarray,
+                scenery: np.ndarray) -> tuple[jnp.ndarray, ...]:
+    """One episode's contact flags after a step of MJX's JAX implementation, from its own
+    contact slots; -> as warp_engine.pool_flags (placed_depth m, start_contact, unsafe_touch,
+    saturated: every slot the solver got penetrates, so the cap may have dropped one).
+
+    MJX allocates contact slots statically, but under a contact cap (max_contact_points) the
+    slots are the nearest candidates of this step, gathered: the geoms change from step to
+    step, so the masks are looked up per step (a gather on small tables)."""
+    geom, dist = d._impl.contact.geom, d._impl.contact.dist
+    placed_slots = _pair_mask(geom, obj, scenery)
+    start_slots = _pair_mask(geom, gripper, np.concatenate([scenery, obj]))
+    unsafe_slots = _pair_mask(geom, gripper, np.arange(unsafe_geoms.shape[0])) & (
+        unsafe_geoms[geom[:, 0]] | unsafe_geoms[geom[:, 1]])
+    depth = jnp.maximum(0.0, -jnp.min(jnp.where(placed_slots, dist, jnp.inf), initial=jnp.inf))
+    return depth, jnp.any(start_slots & (dist < 0)), jnp.any(unsafe_slots & (dist < 0)), jnp.all(dist < 0)
+
+
 class Simulator:
     """Push and grasp rollouts for one scene and one ObjectBank (one compiled program each).
 
     Args:
       mj_model: any one of the bank's MjModels (all share the structure): the data template.
-      bank: the objects; index: ids of that model (ModelIndex.from_model).
+      bank: the objects (its models put with the engine's implementation, IMPLS: the mjx and
+        warp engines); index: ids of that model (ModelIndex.from_model).
       unsafe_geoms: (bank.size, ngeom) bool, per bank entry the geoms that a gripper must not
         touch (p_s); default: index.feature_geoms for every entry. Entries may come from
         different scenes of one structure (scene.build_spec's env_slots; see `SimulatorView`).
@@ -159,10 +190,16 @@ class Simulator:
                  engine: str = "mjx", c_models: list[mujoco.MjModel] | None = None):
         if engine not in ENGINES:
             raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
-        if engine == "mjx" and bank is None:
-            raise ValueError("the mjx engine needs an ObjectBank")
+        if engine in IMPLS and bank is None:
+            raise ValueError(f"the {engine} engine needs an ObjectBank")
+        if engine in IMPLS and bank.model.impl.value != IMPLS[engine]:
+            raise ValueError(f"the {engine} engine needs an ObjectBank put with impl={IMPLS[engine]!r}, "
+                             f"got {bank.model.impl.value!r} (batched.stack_models' impl)")
         if engine == "c" and c_models is None:
             raise ValueError("the c engine needs the bank's MjModels with contact sensors (c_models)")
+        if engine == "warp":
+            warp_engine.check_warp()
+            bank = dataclasses.replace(bank, model=warp_engine.quiet(bank.model), axes=warp_engine.quiet(bank.axes))
         self.bank, self.index, self.engine, self.c_models = bank, index, engine, c_models
         self.size = bank.size if bank is not None else len(c_models)
         if unsafe_geoms is None:
@@ -176,6 +213,8 @@ class Simulator:
         self.nq, self.nu = mj_model.nq, mj_model.nu
         # On this process's device: MJX would pick jax.devices()[0], process 0's in a multi-host run.
         self._data0 = mjx.make_data(mj_model, device=jax.local_devices()[0]) if engine == "mjx" else None
+        # Warp's contact pool spans the batch, so its first state depends on the batch size.
+        self._mj_model, self._warp_data0 = mj_model, {}
         self.traces = {"push": 0, "grasp": 0}  # Python-side trace counts (recompilation checks)
         dt = self.dt
         self.settle_steps = steps(outcome.settle_time, dt)
@@ -190,8 +229,8 @@ class Simulator:
         self.grasp_program = jax.jit(self._grasp_batch)
 
     def push(self, ep: Episodes) -> PushOutcome:
-        """Push rollouts of a batch (leading axis B): mjx, one compiled program per batch shape
-        (jax arrays); c, MuJoCo C on every core (numpy arrays)."""
+        """Push rollouts of a batch (leading axis B): mjx and warp, one compiled program per batch
+        shape (jax arrays); c, MuJoCo C on every core (numpy arrays)."""
         if self.engine == "c":
             return self._c_outcomes(ep, "push")
         return self.push_program(on_local_device(ep))
@@ -227,20 +266,31 @@ class Simulator:
         """The whole control sequence (n_steps, nu): what MuJoCo C replays for the same episode."""
         return jax.vmap(lambda i: self.ctrl(plan, i * self.dt))(jnp.arange(n_steps))
 
-    def initial_data(self, object_pos: jnp.ndarray, object_quat: jnp.ndarray) -> mjx.Data:
-        """The episode's first state: the object placed at rest, the gripper parked at home."""
+    def data_template(self, batch: int) -> mjx.Data:
+        """The engine's blank Data for a batch of `batch` episodes (mjx: one for every batch;
+        warp: its contact pool sized for the batch, warp_engine.data_template)."""
+        if self.engine != "warp":
+            return self._data0
+        if batch not in self._warp_data0:
+            self._warp_data0[batch] = warp_engine.data_template(self._mj_model, batch, jax.local_devices()[0])
+        return self._warp_data0[batch]
+
+    def initial_data(self, object_pos: jnp.ndarray, object_quat: jnp.ndarray, data0: mjx.Data | None = None) -> mjx.Data:
+        """The episode's first state: the object placed at rest, the gripper parked at home.
+        data0: the blank Data to start from (default: the mjx engine's)."""
         idx = self.index
+        data0 = self._data0 if data0 is None else data0
         home = jnp.asarray(HOME_GRIPPER)
         q = jnp.zeros(self.nq).at[idx.gripper_qpos].set(home[:6]).at[idx.finger_qpos].set(home[6:])
         q = q.at[idx.object_qpos:idx.object_qpos + 7].set(jnp.concatenate([object_pos, object_quat]))
-        return self._data0.replace(qpos=q, qvel=jnp.zeros_like(self._data0.qvel), ctrl=self.home_ctrl())
+        return data0.replace(qpos=q, qvel=jnp.zeros_like(data0.qvel), ctrl=self.home_ctrl())
 
     def home_ctrl(self) -> jnp.ndarray:
         home = jnp.asarray(HOME_GRIPPER)
         return jnp.zeros(self.nu).at[self.index.gripper_act].set(home[:6]).at[self.index.finger_act].set(home[6:])
 
-    def episode(self, model, object_pos, object_quat, action, kind: str,
-                unsafe_geoms: jnp.ndarray) -> tuple[Trace, jnp.ndarray]:
+    def episode(self, model, object_pos, object_quat, action, kind: str, unsafe_geoms: jnp.ndarray,
+                world: jnp.ndarray | None = None, n_worlds: int = 1) -> tuple[Trace, jnp.ndarray]:
         """Settle, carry the action along with the object, run the primitive. -> (trace, world action).
 
         The object is placed and settles for `settle_steps` with the gripper parked; then the
@@ -253,7 +303,8 @@ class Simulator:
         primitive step's give the gripper's start contact.
 
         unsafe_geoms: (ngeom,) bool, the geoms a gripper contact with which is unsafe (this
-        episode's bank entry's row of `self.unsafe_geoms`).
+        episode's bank entry's row of `self.unsafe_geoms`). world, n_worlds (warp): the
+        episode's position in its batch of n_worlds (the worlds of Warp's shared contact pool).
         """
         idx = self.index
         gripper, obj = idx.gripper_geoms, idx.object_geoms
@@ -262,7 +313,7 @@ class Simulator:
         n_settle = self.settle_steps
         n_steps, snaps = (self.push_steps, self.push_snaps) if kind == "push" else (self.grasp_steps, self.grasp_snaps)
         make_plan = self.push_plan if kind == "push" else self.grasp_plan
-        d = self.initial_data(object_pos, object_quat)
+        d = self.initial_data(object_pos, object_quat, self.data_template(n_worlds))
         snap_steps = jnp.asarray(snaps)
         plan0 = make_plan(action)  # a placeholder of the right structure until the settle ends
         zero = jnp.array(False)
@@ -285,21 +336,16 @@ class Simulator:
             k = i - n_settle  # primitive step, negative while settling
             ctrl = jnp.where(k >= 0, self.ctrl(plan, k * self.dt), self.home_ctrl())
             d = mjx.step(model, d.replace(ctrl=ctrl))
-            # MJX allocates contact slots statically, but under a contact cap (max_contact_points)
-            # the slots are the nearest candidates of this step, gathered: the geoms change from
-            # step to step, so the masks are looked up per step (a gather on small tables).
-            geom, dist = d._impl.contact.geom, d._impl.contact.dist
-            placed_slots = _pair_mask(geom, obj, scenery)
-            start_slots = _pair_mask(geom, gripper, np.concatenate([scenery, obj]))
-            unsafe_slots = _pair_mask(geom, gripper, np.arange(unsafe_geoms.shape[0])) & (
-                unsafe_geoms[geom[:, 0]] | unsafe_geoms[geom[:, 1]])
-            penetration = jnp.where(i == 0, jnp.maximum(0.0, -jnp.min(jnp.where(placed_slots, dist, jnp.inf), initial=jnp.inf)),
-                                    c["penetration"])
-            gripper_contact = jnp.where(begin, jnp.any(start_slots & (dist < 0)), c["gripper_contact"])
-            unsafe = c["unsafe"] | ((k >= 0) & jnp.any(unsafe_slots & (dist < 0)))
+            if self.engine == "warp":
+                depth, start, touch, full = warp_engine.pool_flags(d, world, n_worlds, unsafe_geoms, gripper, obj, scenery)
+            else:
+                depth, start, touch, full = _slot_flags(d, unsafe_geoms, gripper, obj, scenery)
+            penetration = jnp.where(i == 0, depth, c["penetration"])
+            gripper_contact = jnp.where(begin, start, c["gripper_contact"])
+            unsafe = c["unsafe"] | ((k >= 0) & touch)
             nonfinite = c["nonfinite"] | ~(jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel)))
             unstable = c["unstable"] | jnp.any(jnp.abs(d.qvel) > MAX_SPEED)
-            saturated = c["saturated"] | jnp.all(dist < 0)
+            saturated = c["saturated"] | full
             snapshots = jnp.where((snap_steps == k + 1)[:, None], d.qpos[None], snapshots)
             return dict(d=d, plan=plan, action=act, snapshots=snapshots, nonfinite=nonfinite, unstable=unstable,
                         unsafe=unsafe, penetration=penetration, gripper_contact=gripper_contact,
@@ -366,19 +412,21 @@ class Simulator:
     def grasp_plan(self, action):
         return prim.grasp_plan(action, self.grasp_cfg)
 
-    def _push_one(self, model, object_pos, object_quat, action, unsafe_geoms) -> PushOutcome:
-        trace, action = self.episode(model, object_pos, object_quat, action, "push", unsafe_geoms)
+    def _push_one(self, model, object_pos, object_quat, action, unsafe_geoms, world, n_worlds) -> PushOutcome:
+        trace, action = self.episode(model, object_pos, object_quat, action, "push", unsafe_geoms, world, n_worlds)
         return self.push_labels(trace, action)
 
-    def _grasp_one(self, model, object_pos, object_quat, action, unsafe_geoms) -> GraspOutcome:
-        trace, action = self.episode(model, object_pos, object_quat, action, "grasp", unsafe_geoms)
+    def _grasp_one(self, model, object_pos, object_quat, action, unsafe_geoms, world, n_worlds) -> GraspOutcome:
+        trace, action = self.episode(model, object_pos, object_quat, action, "grasp", unsafe_geoms, world, n_worlds)
         return self.grasp_labels(trace, action)
 
     def _batch(self, one, ep: Episodes):
         models = self.bank.take(ep.object_id)
         unsafe = jnp.take(self.unsafe_geoms, ep.object_id, axis=0)
-        return jax.vmap(one, in_axes=(self.bank.axes, 0, 0, 0, 0))(models, ep.object_pos, ep.object_quat, ep.action,
-                                                                   unsafe)
+        n = ep.object_id.shape[0]
+        # world: each episode's position in the batch, Warp's world index of its contacts.
+        return jax.vmap(functools.partial(one, n_worlds=n), in_axes=(self.bank.axes, 0, 0, 0, 0, 0))(
+            models, ep.object_pos, ep.object_quat, ep.action, unsafe, jnp.arange(n, dtype=jnp.int32))
 
     def _push_batch(self, ep: Episodes) -> PushOutcome:
         self.traces["push"] += 1
