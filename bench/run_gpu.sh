@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every GPU benchmark in one device call (under 10 minutes), results under $OUT.
 #   On this machine, once:  ../shared/tools/device-wheels .whl -- $(cat bench/gpu-wheels.txt)
-#   Device call: carry [".whl"], command: bash bench/run_gpu.sh [rollouts camera networks collect first-batch solver compile-cache data-parallel explore push-decision]
+#   Device call: carry [".whl"], command: bash bench/run_gpu.sh [rollouts camera networks collect first-batch solver compile-cache data-parallel explore push-decision engines-smoke engines]
+#   (engines needs warp-lang staged first: bench/bench_engines.py's docstring)
 # Each benchmark gets a time budget so the whole call ends inside the 10-minute limit.
 set -uo pipefail
 OUT=${OUT:-out}
@@ -14,9 +15,18 @@ if [ -d .whl ]; then
     touch /tmp/site/.installed
   fi
   export PYTHONPATH=/tmp/site:$PWD
+elif [ -f /tmp/site/.installed ]; then  # a later call on the same warm machine (warp's call 2)
+  export PYTHONPATH=/tmp/site:$PWD
 else
   export PYTHONPATH=$PWD
 fi
+# warp-lang for the warp engine, staged in two calls by ../shared/tools/device-warp (see
+# bench/bench_engines.py): once both parts are in $HOME/warpstage, unpack them into $HOME/site.
+if [ -f $HOME/warpstage/warp.part.01 ] && [ ! -d $HOME/site/warp ]; then
+  cat $HOME/warpstage/warp.part.* | python3 -c "import os, sys, tarfile; \
+    tarfile.open(fileobj=sys.stdin.buffer, mode='r|xz').extractall(os.path.expanduser('~/site'))" || echo "warp unpack failed"
+fi
+[ -d $HOME/site/warp ] && export PYTHONPATH=$HOME/site:$PYTHONPATH
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 which=${*:-rollouts camera networks}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
@@ -34,6 +44,8 @@ for b in $which; do
     collect)  [ -f bench/bench_collect.py ] && timeout ${COLLECT_TIMEOUT:-300} python3 bench/bench_collect.py ${COLLECT_ARGS:-} --json "$OUT/collect.json" 2>&1 | tee "$OUT/collect.log" ;;
     explore)  timeout ${EXPLORE_TIMEOUT:-180} python3 bench/bench_explore.py ${EXPLORE_ARGS:---resolution 448 --points 8192 --top-points 10 --proposals 10} --json "$OUT/explore.json" 2>&1 | grep -v "import warp" | tee "$OUT/explore.log" ;;
     push-decision) timeout ${PUSH_DECISION_TIMEOUT:-240} python3 bench/bench_push_decision.py ${PUSH_DECISION_ARGS:---paper-nets --points 8192 --top-points 10 --proposals 10 --batch 256} --json "$OUT/push_decision.json" 2>&1 | tee "$OUT/push_decision.log" ;;
+    engines-smoke) timeout ${ENGINES_SMOKE_TIMEOUT:-240} python3 bench/bench_engines.py --smoke --engines mjx c 2>&1 | grep -v "import warp" | tee "$OUT/engines_smoke.log" ;;
+    engines)  timeout ${ENGINES_TIMEOUT:-540} python3 bench/bench_engines.py --budget-s ${ENGINES_BUDGET:-420} ${ENGINES_ARGS:---batches 4096} --json "$OUT/engines.json" 2>&1 | grep -v "import warp" | tee "$OUT/engines.log" ;;
     *) echo "unknown benchmark $b" ;;
   esac
 done
