@@ -16,6 +16,7 @@ the time C would take for the run's episodes is derived from that rate (physics 
 
   python bench/bench_collect.py --smoke
   python bench/bench_collect.py --json out/collect.json
+  python bench/bench_collect.py --engine warp --json out/collect_warp.json   # warp-lang staged: bench_engines.py
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
 def run(task: str, args) -> tuple[dict, list[dict]]:
     out = tempfile.mkdtemp(prefix=f"bench_{task}_")
-    cfg = CollectConfig(engine="mjx", task=task, out=pathlib.Path(out), batch=args.batch, successes=args.successes,
+    cfg = CollectConfig(engine=args.engine, task=task, out=pathlib.Path(out), batch=args.batch, successes=args.successes,
                         failures=args.failures, scenes=tuple(args.scenes), instances=args.instances, progress=False,
                         max_batches=args.max_batches, max_contacts=args.max_contacts,
                         split_signatures=not args.one_program)
@@ -226,6 +227,8 @@ def estimate_from(path: str) -> None:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--tasks", nargs="+", default=["grasp", "pregrasp"])
+    ap.add_argument("--engine", default="mjx", choices=["mjx", "warp"],
+                    help="the GPU engine collecting (warp: MJX's Warp implementation, bench/bench_engines.py)")
     ap.add_argument("--batch", type=int, default=4096)
     ap.add_argument("--successes", type=int, default=10_000)
     ap.add_argument("--failures", type=int, default=30_000)

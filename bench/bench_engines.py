@@ -71,20 +71,25 @@ def episodes(world, batch: int, seed: int):
 
 
 def time_program(world, ep, primitive: str, repeats: int) -> tuple[dict, object]:
-    """Compile and run a jitted engine's program on ep. -> (timings, outcomes as numpy)."""
-    sim = world.sim
-    program = sim.shared.push_program if primitive == "push" else sim.shared.grasp_program
-    placed = jax.device_put(sim.shift(ep), jax.local_devices()[0])
+    """Compile and run a jitted engine's program on ep as the collector does (Simulator.compile
+    ahead of time, then calls of the jitted program, which reuse it). -> (timings, outcomes as
+    numpy)."""
+    sim = world.sim.shared
+    program = sim.push_program if primitive == "push" else sim.grasp_program
+    placed = jax.device_put(world.sim.shift(ep), jax.local_devices()[0])
     t0 = time.perf_counter()
-    compiled = program.lower(placed).compile()
+    sim.compile(primitive, placed)
     compile_s = time.perf_counter() - t0
+    traces = sim.traces[primitive]
     t0 = time.perf_counter()
-    out = jax.block_until_ready(compiled(placed))
+    out = jax.block_until_ready(program(placed))
     first_s = time.perf_counter() - t0
+    if sim.traces[primitive] != traces:
+        print(f"# {primitive}: the first call traced again (first_s includes a compile)", flush=True)
     runs = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        out = jax.block_until_ready(compiled(placed))
+        out = jax.block_until_ready(program(placed))
         runs.append(time.perf_counter() - t0)
     return dict(compile_s=compile_s, first_s=first_s, run_s=float(np.median(runs))), jax.tree_util.tree_map(np.asarray, out)
 

@@ -93,7 +93,8 @@ def _unify_static(mx: list[mjx.Model]) -> list[mjx.Model]:
 
 
 def stack_models(mj_models: list[mujoco.MjModel], names: list[str], impl: str = "jax") -> ObjectBank:
-    """Stacks structurally identical MjModels into one ObjectBank.
+    """Stacks structurally identical MjModels into one ObjectBank (impl: MJX's "jax" or "warp"
+    implementation, as mjx.put_model).
 
     Raises SceneError naming the first object whose structure differs (another box count or
     scene), since those cannot share a program.
@@ -111,7 +112,13 @@ def stack_models(mj_models: list[mujoco.MjModel], names: list[str], impl: str = 
     # device: putting 400 models (100 objects x 4 scenes) on the device one by one costs
     # ~50,000 small transfers and dispatches (18 s of the grasp world's 25 s build on a 2-core CPU).
     cpu = jax.local_devices(backend="cpu")[0]  # this process's own: jax.devices() spans all processes
-    mx = _unify_static([mjx.put_model(m, device=cpu, impl=impl) for m in mj_models])
+    kw = {}
+    if impl == "warp" and device.platform != "cpu":
+        # Put on the CPU, MJX would choose the CPU's graph mode; the program runs on `device`:
+        # MJX's choice for a GPU (Warp captures CUDA graphs and replays them).
+        from mujoco.mjx.warp import types as mjx_warp_types
+        kw["graph_mode"] = mjx_warp_types.GraphMode.WARP
+    mx = _unify_static([mjx.put_model(m, device=cpu, impl=impl, **kw) for m in mj_models])
     leaves0, treedef0 = _leaves(mx[0])
     all_leaves = [leaves0]
     for name, m in zip(names[1:], mx[1:]):

@@ -86,6 +86,23 @@ def test_collector_pushes_get_the_same_labels_from_warp_as_from_mjx():
     assert np.median(np.linalg.norm(m.object_displacement[stay], axis=1)) > 0.01  # the pushes moved it
 
 
+@needs_warp
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_a_contact_pool_too_small_makes_every_episode_invalid():
+    """With room for 2 contacts per episode (--max-contacts 2) the pool overflows as soon as a
+    phone rests on the table (4 box-plane contacts): Warp drops contacts and sets its overflow
+    bits, and every episode of the batch is invalid for unsound physics (not for a start
+    contact), never a success."""
+    from mjx_preafford.world import SceneMix, build_worlds, load_objects
+    base = dict(task="grasp", scenes=("edge",), categories=("phone",), instances=1, signature=1)
+    cfg = CollectConfig(engine="warp", max_contacts=2, **base)
+    mix = SceneMix(build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",)))
+    ep, *_ = mix.sample(jax.random.key(3), np.zeros(4, np.int32), np.zeros(4, np.int32))
+    out = jax.tree_util.tree_map(np.asarray, mix.simulate(ep, np.zeros(4, np.int32)))
+    assert out.invalid.all() and not out.start_contact.any() and not out.success.any()
+
+
 def _pool(geom, dist, world, nacon, overflow):
     impl = types.SimpleNamespace(contact__geom=jnp.asarray(geom, jnp.int32), contact__dist=jnp.asarray(dist, jnp.float32),
                                  contact__worldid=jnp.asarray(world, jnp.int32), nacon=jnp.asarray([nacon], jnp.int32),
