@@ -93,14 +93,19 @@ def test_a_contact_pool_too_small_makes_every_episode_invalid():
     """With room for 2 contacts per episode (--max-contacts 2) the pool overflows as soon as a
     phone rests on the table (4 box-plane contacts): Warp drops contacts and sets its overflow
     bits, and every episode of the batch is invalid for unsound physics (not for a start
-    contact), never a success."""
+    contact), never a success. Grasps, then pushes of the same simulator (grasp and pre-grasp
+    worlds share it): its second program works as its first."""
     from mjx_preafford.world import SceneMix, build_worlds, load_objects
-    base = dict(task="grasp", scenes=("edge",), categories=("phone",), instances=1, signature=1)
-    cfg = CollectConfig(engine="warp", max_contacts=2, **base)
-    mix = SceneMix(build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",)))
-    ep, *_ = mix.sample(jax.random.key(3), np.zeros(4, np.int32), np.zeros(4, np.int32))
-    out = jax.tree_util.tree_map(np.asarray, mix.simulate(ep, np.zeros(4, np.int32)))
-    assert out.invalid.all() and not out.start_contact.any() and not out.success.any()
+    base = dict(scenes=("edge",), categories=("phone",), instances=1, signature=1, max_contacts=2)
+    objects = load_objects(CollectConfig(**base), ("phone",))
+    mixes = [SceneMix(build_worlds(CollectConfig(engine="warp", task=t, **base), objects, ("phone",)))
+             for t in ("grasp", "pregrasp")]
+    assert mixes[0].first.sim.shared is mixes[1].first.sim.shared
+    for mix in mixes:
+        ep, *_ = mix.sample(jax.random.key(3), np.zeros(4, np.int32), np.zeros(4, np.int32))
+        out = jax.tree_util.tree_map(np.asarray, mix.simulate(ep, np.zeros(4, np.int32)))
+        assert out.invalid.all() and not out.start_contact.any()
+        assert not getattr(out, "success", np.zeros(4, bool)).any()
 
 
 def _pool(geom, dist, world, nacon, overflow):

@@ -272,7 +272,10 @@ class Simulator:
         if self.engine != "warp":
             return self._data0
         if batch not in self._warp_data0:
-            self._warp_data0[batch] = warp_engine.data_template(self._mj_model, batch, jax.local_devices()[0])
+            # Made while a program is traced, but cached for the next: concrete arrays, not
+            # that trace's values (a tracer kept here broke the simulator's second program).
+            with jax.ensure_compile_time_eval():
+                self._warp_data0[batch] = warp_engine.data_template(self._mj_model, batch, jax.local_devices()[0])
         return self._warp_data0[batch]
 
     def initial_data(self, object_pos: jnp.ndarray, object_quat: jnp.ndarray, data0: mjx.Data | None = None) -> mjx.Data:
