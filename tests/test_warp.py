@@ -4,9 +4,10 @@ engine flag's error without warp-lang.
 
 Warp's CPU backend is slow (it is meant for GPUs): one batch of 20 episodes per primitive, one
 Warp and one MJX program each. Measured on a 2-core AMD EPYC shared with another job
-(2026-12-22, Warp's kernel cache ~/.cache/warp warm): the grasp test 175 s, the push test 230 s,
-the rest 15 s; 123 s of CPU time in all. A cold kernel cache (Warp compiling its step kernels
-with its CPU compiler) added ~100 s to the first Warp program here.
+(2026-12-22, Warp's kernel cache ~/.cache/warp warm): the grasp test 175 s, the push test 230 s
+(123 s of CPU time for both), the pool-overflow test (two Warp programs) 639 s with the machine
+loaded ~6-fold, the rest 15 s. A cold kernel cache (Warp compiling its step kernels with its
+CPU compiler) added ~100 s to the first Warp program here.
 """
 
 from __future__ import annotations
