@@ -123,7 +123,7 @@ def pool_flags(d, world: jnp.ndarray, n_worlds: int, unsafe_geoms: jnp.ndarray, 
     impl = d._impl
     geom, dist, wid = impl.contact__geom, impl.contact__dist, impl.contact__worldid
     valid = jnp.arange(dist.shape[0]) < impl.nacon[0]
-    wid = jnp.where(valid, wid, n_worlds)  # invalid slots go to a segment that is dropped
+    wid = jnp.where(valid, wid, n_worlds)  # stale slots go to an extra segment no episode reads
     pen = valid & (dist < 0)
     g0, g1 = geom[:, 0], geom[:, 1]
     placed = (_isin(g0, obj) & _isin(g1, scenery)) | (_isin(g1, obj) & _isin(g0, scenery))
