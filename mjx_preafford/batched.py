@@ -75,19 +75,26 @@ def _unify_static(mx: list[mjx.Model]) -> list[mjx.Model]:
     """Makes the numpy (static, treedef) fields that may differ harmlessly equal across objects.
 
     Keyframes and names (models of different scenes name their scenery differently) are host
-    data the simulator never reads from the model. geom_rbound_hfield is read only by
-    height-field collisions (none here); its elementwise maximum is a safe bound. Any other
+    data the simulator never reads from the model. geom_rbound_hfield (JAX implementation) is
+    read only by height-field collisions (none here); its elementwise maximum is a safe bound.
+    dof_length (Warp implementation) is read only by body sleeping (disabled here). Any other
     static difference is left alone and then rejected by `stack_models`.
     """
     first = mx[0]
-    rbound = np.max([np.asarray(m._impl.geom_rbound_hfield) for m in mx], axis=0)
     host = [f.name for f in dataclasses.fields(first) if f.name.startswith(("key_", "name_")) or f.name == "names"]
     shared = {f: getattr(first, f) for f in host}
+    if not hasattr(first._impl, "geom_rbound_hfield"):
+        # The Warp implementation: it has no geom_rbound_hfield, and keeps dof_length (a
+        # free body's rotational dofs carry its size) as static host data, read only by body
+        # sleeping, which the scenes leave disabled: the first object's stands for all.
+        return [m.replace(**shared, _impl=m._impl.replace(dof_length=first._impl.dof_length)) for m in mx]
+    rbound = np.max([np.asarray(m._impl.geom_rbound_hfield) for m in mx], axis=0)
     return [m.replace(**shared, _impl=m._impl.replace(geom_rbound_hfield=rbound)) for m in mx]
 
 
 def stack_models(mj_models: list[mujoco.MjModel], names: list[str], impl: str = "jax") -> ObjectBank:
-    """Stacks structurally identical MjModels into one ObjectBank.
+    """Stacks structurally identical MjModels into one ObjectBank (impl: MJX's "jax" or "warp"
+    implementation, as mjx.put_model).
 
     Raises SceneError naming the first object whose structure differs (another box count or
     scene), since those cannot share a program.
@@ -105,7 +112,13 @@ def stack_models(mj_models: list[mujoco.MjModel], names: list[str], impl: str = 
     # device: putting 400 models (100 objects x 4 scenes) on the device one by one costs
     # ~50,000 small transfers and dispatches (18 s of the grasp world's 25 s build on a 2-core CPU).
     cpu = jax.local_devices(backend="cpu")[0]  # this process's own: jax.devices() spans all processes
-    mx = _unify_static([mjx.put_model(m, device=cpu, impl=impl) for m in mj_models])
+    kw = {}
+    if impl == "warp" and device.platform != "cpu":
+        # Put on the CPU, MJX would choose the CPU's graph mode; the program runs on `device`:
+        # MJX's choice for a GPU (Warp captures CUDA graphs and replays them).
+        from mujoco.mjx.warp import types as mjx_warp_types
+        kw["graph_mode"] = mjx_warp_types.GraphMode.WARP
+    mx = _unify_static([mjx.put_model(m, device=cpu, impl=impl, **kw) for m in mj_models])
     leaves0, treedef0 = _leaves(mx[0])
     all_leaves = [leaves0]
     for name, m in zip(names[1:], mx[1:]):
