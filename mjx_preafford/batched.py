@@ -17,8 +17,8 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 
+from mjx_preafford.warp_quiet import mjx  # mujoco.mjx, without its two lines about Warp
 from mjx_preafford.errors import SceneError
 
 

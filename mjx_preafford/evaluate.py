@@ -70,12 +70,15 @@ class EvalConfig:
     random_init: bool = False
     """Use untrained smoke-sized networks instead of checkpoints (checks the pipeline only)."""
     tables: tuple[Literal["2", "4"], ...] = ("2", "4")
+    """Tables to fill: 2 (the methods with the grasp module), 4 (a geometric grasp sampler with and without pre-grasping)."""
     scenes: tuple[str, ...] = SCENES
+    """Scenes to evaluate in (edge, wall, slope, slot, multi)."""
     splits: tuple[Literal["seen", "unseen"], ...] = ("seen", "unseen")
     """seen: the hard training categories; unseen: the hard test categories."""
     categories: tuple[str, ...] = ()
     """Evaluate these categories (rows labelled "custom") instead of --splits."""
     methods: tuple[str, ...] = METHODS
+    """Table II's methods (module docstring): no_pregrasp, preafford, open_loop, random_direction, center_point."""
     episodes: int = 100
     """Episodes per (method, scene, split), spread over the split's categories."""
     batch: int = 0
@@ -98,6 +101,7 @@ class EvalConfig:
     """Physics engine of the rollouts (as collect --engine): mjx, c (MuJoCo C on every core),
     auto = mjx where JAX has a GPU, else c. results.json names it."""
     representation: Literal["boxes", "hulls"] = "boxes"
+    """Collision geometry of the objects (as collect --representation)."""
     signature: int = 0
     """Collision boxes per object program (as collect --signature; 0 = the smallest that fits)."""
     resolution: int = 0
@@ -105,10 +109,15 @@ class EvalConfig:
     points: int = 0
     """Points per cloud; 0 = what the modules were trained with (8192 with --random-init)."""
     top_points: int = 10
+    """Object points of highest affordance whose proposals are considered (the paper's 10)."""
     proposals: int = 10
+    """cVAE proposals per top point (the paper's 10)."""
     necessity_threshold: float = 0.8
+    """Grasp score (mean C2 over the proposals) at or above which no push is made (the paper's 0.8)."""
     max_pushes: int = 3
+    """Closed-loop pushes before the grasp is tried regardless (open_loop: one)."""
     seed: int = 0
+    """Seed of the episodes (objects, poses, cameras) and of the proposals; every method meets the same episodes."""
     out: pathlib.Path | None = None
     """Folder for results.json and tables.md (optional)."""
     progress: bool = True

@@ -54,16 +54,25 @@ class PipelineConfig:
     out: pathlib.Path = pathlib.Path("runs/preafford")
     """Root folder; every stage writes a sub-folder."""
     stages: tuple[Stage, ...] = STAGES
+    """Stages to run, in the pipeline's order whatever the order given (their inputs must exist)."""
     seed: int = 0
     """Seed of every stage (each stage derives its own streams from it)."""
     grasp_data: CollectConfig = CollectConfig(task="grasp")
+    """Stage 1, python -m mjx_preafford.collect --task grasp (task, out and seed set by the pipeline)."""
     grasp_model: TrainRunConfig = TrainRunConfig(task="grasp")
+    """Stage 2, python -m mjx_preafford.train --task grasp (task, data, relay, out, seed set by the pipeline)."""
     push_data: CollectConfig = CollectConfig(task="pregrasp")
+    """Stage 3, python -m mjx_preafford.collect --task pregrasp (task, out and seed set by the pipeline)."""
     relay: RelayRunConfig = RelayRunConfig()
+    """Stage 4, python -m mjx_preafford.relay (pregrasp, grasp, out, seed set by the pipeline)."""
     push_model: TrainRunConfig = TrainRunConfig(task="pregrasp")
+    """Stage 5, python -m mjx_preafford.train --task pregrasp (task, data, relay, out, seed set by the pipeline)."""
     evaluate: EvalConfig = EvalConfig()
+    """Stage 6, python -m mjx_preafford.evaluate (grasp, push, random-init, out, seed, representation and
+    signature set by the pipeline)."""
 
     def resolved(self) -> "PipelineConfig":
+        # Every field set here is listed in LINKED: `parse` refuses its flag by name.
         """The stage configs with their linking folders and the seed set from --out / --seed."""
         o, r = self.out, dataclasses.replace
         return r(self,
@@ -82,6 +91,34 @@ class PipelineConfig:
                             shapenet_root=self.evaluate.shapenet_root or self.push_data.shapenet_root))
 
 
+# The stage fields `PipelineConfig.resolved` sets, and what from: their flags
+# (--grasp-data.out, ...) would be replaced silently, so `parse` refuses them by name.
+OUT, SEED = "from --out", "from --seed"
+LINKED = {
+    "grasp_data": {"task": "grasp", "out": OUT, "seed": SEED},
+    "grasp_model": {"task": "grasp", "data": OUT, "relay": "none: grasps need no relay", "out": OUT, "seed": SEED},
+    "push_data": {"task": "pregrasp", "out": OUT, "seed": SEED},
+    "relay": {"pregrasp": OUT, "grasp": OUT, "out": OUT, "seed": SEED},
+    "push_model": {"task": "pregrasp", "data": OUT, "relay": OUT, "out": OUT, "seed": SEED},
+    "evaluate": {"grasp": OUT, "push": OUT, "random_init": "off: the trained modules are evaluated", "out": OUT,
+                 "seed": SEED, "representation": "from --push-data.representation",
+                 "signature": "from --push-data.signature"},
+}
+
+
+def linked_flag(arg: str) -> str | None:
+    """The error for a command-line word that sets a LINKED field (`--grasp-data.out`,
+    `--grasp_data.out=x`, `--evaluate.no-random-init`, ...), else None."""
+    if not arg.startswith("--"):
+        return None
+    stage, _, field = arg[2:].split("=", 1)[0].replace("_", "-").partition(".")
+    for f, source in LINKED.get(stage.replace("-", "_"), {}).items():
+        flag = f.replace("_", "-")
+        if field in (flag, f"no-{flag}"):
+            return f"--{stage}.{flag} is set by the pipeline ({source}); leave it out"
+    return None
+
+
 def _smoke() -> PipelineConfig:
     data = dict(batch=16, successes=8, failures=24, scenes=("edge", "wall"), instances=2, max_batches=6)
     nets = dict(steps=40, batch=4, points=512, resolution=96, smoke_sized_nets=True, eval_every=20, val_batches=4,
@@ -90,7 +127,7 @@ def _smoke() -> PipelineConfig:
         grasp_data=dataclasses.replace(COLLECT_PRESETS["smoke"], task="grasp", **data),
         grasp_model=TrainRunConfig(task="grasp", **nets),
         push_data=CollectConfig(task="pregrasp", **data),
-        relay=RelayRunConfig(batch=8, top_points=4, proposals=4),
+        relay=relaying.PRESETS["smoke"],
         push_model=TrainRunConfig(task="pregrasp", **nets),
         evaluate=dataclasses.replace(evaluation.PRESETS["smoke"], scenes=("edge", "wall"), instances=2,
                                      points=0, resolution=0))  # the clouds the modules were trained on
@@ -227,8 +264,16 @@ def check_evaluation_objects(cfg: PipelineConfig) -> None:
 
 
 def parse(argv=None) -> PipelineConfig:
-    """`--preset NAME` picks the defaults (default, smoke, cpu); every other flag overrides them."""
-    return cli.parse(PipelineConfig, PRESETS, argv, prog="python -m mjx_preafford.pipeline", doc=__doc__)
+    """`--preset NAME` picks the defaults (default, smoke, cpu); every other flag overrides them,
+    except those of the folders, seeds and settings that link the stages (LINKED): refused by name."""
+    import sys
+    argv = list(sys.argv[1:] if argv is None else argv)
+    for arg in argv:
+        if message := linked_flag(arg):
+            raise SystemExit(f"error: {message}")
+    return cli.parse(PipelineConfig, PRESETS, argv, prog="python -m mjx_preafford.pipeline", doc=__doc__,
+                     note="The stages' --out, --seed, --task and the folders that link them (--grasp-data.out, "
+                          "--relay.grasp, --evaluate.push, ...) are set by the pipeline and refused.")
 
 
 def main(argv=None) -> None:

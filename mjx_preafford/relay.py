@@ -51,24 +51,22 @@ from mjx_preafford.policy import PolicyConfig, grasp_score
 
 @dataclasses.dataclass(frozen=True)
 class RelayConfig:
-    """Penalty scales and the push-success rule.
-
-    displacement_scale (m): p_d's scale; 0.15, the authors' released code's.
-    rotation: whether p_r is applied at all (the paper's text has it, the authors' code does
-      not; off by default: it would discount the slot's tip (0.64 for 40 deg) and the slope's
-      rise against the edge's flat overhang, mechanisms the paper treats alike).
-    rotation_scale (rad): p_r's scale where it is on.
-    success_gain, success_floor: a push is a success (paper Sec. III-F: graspability up by more
-      than 40 %) when it is safe and c2_after - c2_before > success_gain x max(c2_before,
-      success_floor). The floor makes "40 % more" mean something near c2_before = 0: from any
-      score up to 0.25 a success must gain at least 0.1 (a rise from 0.01 to 0.015 is noise).
-    """
+    """Penalty scales and the push-success rule."""
 
     displacement_scale: float = 0.15
+    """p_d's scale (m): p_d = exp(-|Delta x_go in xy| / scale); 0.15, the authors' released code's."""
     rotation: bool = False
+    """Apply p_r at all (the paper's text has it, the authors' code does not; off by default: it
+    would discount the slot's tip (0.64 for 40 deg) and the slope's rise against the edge's flat
+    overhang, mechanisms the paper treats alike)."""
     rotation_scale: float = 1.5707963
+    """p_r's scale (rad) where --penalty.rotation is on: p_r = exp(-|rotation| / scale)."""
     success_gain: float = 0.4
+    """A push is a success (paper Sec. III-F: graspability up by more than 40 %) when it is safe
+    and c2_after - c2_before > success_gain x max(c2_before, success_floor)."""
     success_floor: float = 0.25
+    """The floor that makes "40 % more" mean something near c2_before = 0: from any score up to
+    0.25 a success must gain at least 0.1 (a rise from 0.01 to 0.015 is noise)."""
 
     def __post_init__(self):
         if self.displacement_scale <= 0 or self.rotation_scale <= 0:
@@ -108,7 +106,10 @@ def relay_target(score_before, score_after, go, rotation, fell, unsafe, cfg: Rel
 
 @dataclasses.dataclass(frozen=True)
 class RelayRunConfig:
-    """Score a pre-grasp dataset with a trained grasp module; write the C1 targets."""
+    """Score a pre-grasp dataset with a trained grasp module; write the C1 targets.
+
+    The bare defaults are the paper's sizes (10 x 10 proposals; a GPU batch where JAX has a
+    GPU); `--preset smoke` is CPU-sized (batch 8, 4 x 4 proposals)."""
 
     pregrasp: Path = Path("runs/pregrasp")
     """Pre-grasp dataset folder (python -m mjx_preafford.collect --task pregrasp)."""
@@ -123,11 +124,15 @@ class RelayRunConfig:
     resolution: int = 0
     """Camera pixels (0: the grasp module's training value)."""
     top_points: int = 10
+    """Object points of highest grasp affordance whose proposals score a cloud (the paper's 10)."""
     proposals: int = 10
+    """cVAE grasp proposals per top point (the paper's 10); c2 is the mean C2 over them all."""
     penalty: RelayConfig = RelayConfig()
     """Penalty scales (--penalty.displacement-scale m, --penalty.rotation-scale rad)."""
     seed: int = 0
+    """Seed of the clouds' point sampling and of the proposals (batch b uses fold_in(key(seed), b))."""
     progress: bool = True
+    """Show a tqdm progress bar."""
 
     def validate(self) -> "RelayRunConfig":
         check_flags(self, batch=0, points=0, top_points=1, proposals=1)
@@ -255,10 +260,17 @@ def relay(cfg: RelayRunConfig) -> dict:
     return summary
 
 
+PRESETS = {
+    "default": RelayRunConfig(),
+    # The pipeline's smoke stage: CPU-sized, seconds per batch on 2 cores.
+    "smoke": RelayRunConfig(batch=8, top_points=4, proposals=4),
+}
+
+
 def parse(argv=None) -> RelayRunConfig:
-    import tyro
-    return tyro.cli(RelayRunConfig, args=argv, prog="python -m mjx_preafford.relay",
-                    description="Relay labels: score every push of a pre-grasp dataset with the trained grasp module.")
+    """`--preset NAME` picks the defaults (default, smoke); every other flag overrides them."""
+    return cli.parse(RelayRunConfig, PRESETS, argv, prog="python -m mjx_preafford.relay",
+                     doc="Relay labels: score every push of a pre-grasp dataset with the trained grasp module.")
 
 
 def main(argv=None) -> None:

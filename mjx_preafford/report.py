@@ -35,6 +35,7 @@ class ReportConfig:
     first_instance: int = 10
     """Procedural instance of the maps' objects (10: past the collector's default instances)."""
     seed: int = 0
+    """Seed of the maps' placement, camera and proposals."""
 
 
 def curves(run: pathlib.Path, path: pathlib.Path) -> None:

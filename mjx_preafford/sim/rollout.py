@@ -19,8 +19,8 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 
+from mjx_preafford.warp_quiet import mjx  # mujoco.mjx, without its two lines about Warp
 from mjx_preafford.batched import ObjectBank
 from mjx_preafford.distributed import on_local_device
 from mjx_preafford.scene import HOME_GRIPPER, ModelIndex
