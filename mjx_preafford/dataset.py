@@ -189,13 +189,18 @@ def _check_spec(path: Path, manifest: dict, spec: dict) -> None:
     raise DatasetError(f"{path} holds a dataset of another config; differing keys: " + "; ".join(diffs))
 
 
-def check_resumable(path, config: dict, columns: dict[str, "Column"], *, seed: int) -> None:
+def check_resumable(path, config: dict, columns: dict[str, "Column"], *, seed: int,
+                    replace_empty: bool = False) -> None:
     """The DatasetError a DatasetWriter would raise for a dataset at `path` of another config,
     from its manifest alone: a caller checks this before slow setup (objects, compiles). A path
-    without a manifest passes (the writer decides on it)."""
+    without a manifest passes (the writer decides on it), and so, with replace_empty, does a
+    dataset without a committed record (the writer replaces it)."""
     path = Path(path)
     if _kind(path / MANIFEST) == "file":
-        _check_spec(path, _read_manifest(path), _spec(config, columns, seed))
+        manifest = _read_manifest(path)
+        if replace_empty and int(manifest["committed"]) == 0:
+            return
+        _check_spec(path, manifest, _spec(config, columns, seed))
 
 
 class DatasetWriter:
@@ -207,14 +212,21 @@ class DatasetWriter:
     found, under the lock, before this session is written into it. `session` (JSON) is stored in
     this session's entry of the manifest's `sessions` (e.g. the devices that wrote it).
 
+    `replace_empty`: a dataset of another config without a committed record (a run that
+    stopped before its first record, say out of memory) is replaced instead of refused: it holds
+    nothing to lose, and keeping it would block its folder. `replaced` then says what was there
+    (one line), else it is None.
+
     Attributes (as of the last commit): `committed` records, `next_batch` (batches count from 0),
-    `counts` (collector-defined JSON counters), `complete` (set by `done`).
+    `counts` (collector-defined JSON counters), `complete` (set by `done`), `summary` (set by
+    `done` or `summarize`, cleared by `append`).
     """
 
     def __init__(self, path, config: dict, columns: dict[str, Column], *, seed: int, meta: dict | None = None,
-                 check_resume=None, session: dict | None = None):
+                 check_resume=None, session: dict | None = None, replace_empty: bool = False):
         self.path = Path(path)
         self._lock_fd: int | None = None
+        self.replaced: str | None = None
         self.columns = {str(k): v for k, v in columns.items()}
         if not self.columns or not all(isinstance(c, Column) for c in self.columns.values()):
             raise DatasetError("columns must be a non-empty dict of name -> Column")
@@ -238,16 +250,19 @@ class DatasetWriter:
         try:
             fresh = _kind(self.path / MANIFEST) is None  # again under the lock: a writer may just have made it
             if fresh:
-                self.manifest = {
-                    "format": FORMAT, "format_version": FORMAT_VERSION, **spec,
-                    "meta": _jsonable(meta, "meta"), "versions": _versions(), "created": _now(),
-                    "committed": 0, "next_batch": 0, "counts": {}, "complete": False, "summary": None,
-                    "sessions": [],
-                }
+                self.manifest = self._empty_manifest(spec, meta)
             else:
                 self.manifest = _read_manifest(self.path)
-                _check_spec(self.path, self.manifest, spec)
-                if check_resume is not None:
+                try:
+                    _check_spec(self.path, self.manifest, spec)
+                except DatasetError:
+                    if not (replace_empty and int(self.manifest["committed"]) == 0):
+                        raise
+                    self.replaced = (f"{self.path} held a dataset of another config without a committed record "
+                                     f"({self.manifest['next_batch']} batch(es) run); replaced by this one")
+                    self.manifest = self._empty_manifest(spec, meta)
+                    self._remove_records()
+                if check_resume is not None and self.replaced is None:
                     check_resume(self.manifest)
             entry = {"started": _now(), "committed": self.manifest["committed"], "versions": _versions(),
                      **_jsonable(session or {}, "session")}
@@ -261,11 +276,27 @@ class DatasetWriter:
             self.close()
             raise
 
+    @staticmethod
+    def _empty_manifest(spec: dict, meta: dict | None) -> dict:
+        return {"format": FORMAT, "format_version": FORMAT_VERSION, **spec, "meta": _jsonable(meta, "meta"),
+                "versions": _versions(), "created": _now(), "committed": 0, "next_batch": 0, "counts": {},
+                "complete": False, "summary": None, "sessions": []}
+
+    def _remove_records(self) -> None:
+        """Deletes the records folder of a replaced dataset (no row of it is committed)."""
+        import shutil
+        try:
+            if (self.path / RECORDS).exists():
+                shutil.rmtree(self.path / RECORDS)
+        except OSError as exc:
+            raise DatasetError(f"cannot remove {self.path / RECORDS} to replace it: {exc.strerror or exc}") from exc
+
     # ---- state -------------------------------------------------------------------------------
     committed = property(lambda self: int(self.manifest["committed"]), doc="records committed so far")
     next_batch = property(lambda self: int(self.manifest["next_batch"]), doc="index of the next batch")
     counts = property(lambda self: json.loads(json.dumps(self.manifest["counts"])), doc="counters (a copy)")
     complete = property(lambda self: bool(self.manifest["complete"]), doc="True once `done` ran")
+    summary = property(lambda self: self.manifest.get("summary"), doc="the last summary stored (or None)")
 
     def _lock(self) -> None:
         try:
@@ -387,7 +418,8 @@ class DatasetWriter:
                     arr.resize((hi, *arr.shape[1:]))  # grow first: rows past `committed` are torn until
                     arr[lo:hi] = data[name]  # ...the manifest below commits them
                     self._sync_rows(arr, lo, hi)
-            self._commit(committed=hi, next_batch=int(batch_index) + 1, counts=counts)
+            # A summary describes the dataset when its last session ended: none while one is writing.
+            self._commit(committed=hi, next_batch=int(batch_index) + 1, counts=counts, summary=None)
         except BaseException as exc:  # disk full, Ctrl-C: drop the torn rows now (a resume would too)...
             disk = self._manifest_on_disk()
             if n and disk is not None and int(disk.get("committed", -1)) == hi:
@@ -414,6 +446,13 @@ class DatasetWriter:
         if self._lock_fd is None:
             raise DatasetError(f"the writer of {self.path} is closed")
         self._commit(complete=True, summary=_jsonable(summary, "summary"))
+
+    def summarize(self, summary: dict) -> None:
+        """Store a JSON `summary` of an unfinished dataset (`complete` stays false): what it holds
+        when a session stops short of its goal (the next `append` clears it)."""
+        if self._lock_fd is None:
+            raise DatasetError(f"the writer of {self.path} is closed")
+        self._commit(summary=_jsonable(summary, "summary"))
 
     def close(self) -> None:
         """Release the folder's lock. Committed records are already on disk; nothing else is."""

@@ -204,6 +204,46 @@ def test_check_resumable_reads_only_the_manifest(tmp_path):
         check_resumable(tmp_path / "ds", CONFIG, COLUMNS, seed=8)
 
 
+def test_a_dataset_without_records_gives_its_folder_to_another_config(tmp_path):
+    """With replace_empty, a dataset of another config that committed no record (a run that
+    stopped before its first: out of memory, say) is replaced and the writer says so; one with
+    a record, or without replace_empty, still refuses, and the same config still resumes."""
+    other = {**CONFIG, "cells": 5}
+    with write(tmp_path / "ds", []) as w:  # a batch run, nothing committed
+        w.append(0, make_batch(2), counts_after(0))
+    with pytest.raises(DatasetError, match="another config"):
+        DatasetWriter(tmp_path / "ds", other, COLUMNS, seed=7)
+    check_resumable(tmp_path / "ds", other, COLUMNS, seed=7, replace_empty=True)
+    with pytest.raises(DatasetError, match="another config"):
+        check_resumable(tmp_path / "ds", other, COLUMNS, seed=7)
+    with DatasetWriter(tmp_path / "ds", CONFIG, COLUMNS, seed=7, replace_empty=True) as same:
+        assert same.replaced is None and same.next_batch == 1  # the same config resumes
+    with DatasetWriter(tmp_path / "ds", other, COLUMNS, seed=8, replace_empty=True) as new:
+        assert new.replaced == (f"{tmp_path / 'ds'} held a dataset of another config without a committed record "
+                                "(1 batch(es) run); replaced by this one")
+        assert new.next_batch == 0 and new.committed == 0 and len(new.manifest["sessions"]) == 1
+        new.append(0, make_batch(1), counts_after(0))
+    ds = Dataset(tmp_path / "ds")
+    assert ds.manifest["config"] == other and ds.manifest["seed"] == 8 and len(ds) == SIZES[1]
+    np.testing.assert_array_equal(ds["pos"], make_batch(1)["pos"].astype(np.float32))
+    with pytest.raises(DatasetError, match="another config"):  # now it holds records
+        DatasetWriter(tmp_path / "ds", CONFIG, COLUMNS, seed=7, replace_empty=True)
+    with pytest.raises(DatasetError, match="another config"):
+        check_resumable(tmp_path / "ds", CONFIG, COLUMNS, seed=7, replace_empty=True)
+
+
+def test_a_summary_of_an_unfinished_dataset_lasts_until_the_next_append(tmp_path):
+    with write(tmp_path / "ds", [0]) as w:
+        w.summarize({"stored": 300, "stopped": "at --max-batches 1"})
+        assert not w.complete and w.summary == {"stored": 300, "stopped": "at --max-batches 1"}
+    manifest = Dataset(tmp_path / "ds").manifest
+    assert not manifest["complete"] and manifest["summary"]["stopped"] == "at --max-batches 1"
+    with write(tmp_path / "ds", [1]) as w:  # resumed: the old summary no longer describes it
+        assert w.summary is None and Dataset(tmp_path / "ds").manifest["summary"] is None
+        w.done({"stored": 500})
+    assert Dataset(tmp_path / "ds").manifest["summary"] == {"stored": 500}
+
+
 def test_batch_index_must_be_next(tmp_path):
     with write(tmp_path / "ds", []) as w:
         with pytest.raises(DatasetError, match="batch 1 .* expects batch 0"):
