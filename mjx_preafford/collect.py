@@ -8,9 +8,9 @@ program, `world.SceneMix`; objects are grouped by box signature, one program pai
 one group per batch, `groups`), runs it, drops invalid episodes, keeps the records each cell still
 needs, and commits them to a resumable zarr dataset (`dataset`).
 
-  python -m mjx_preafford.collect --out runs/grasp                     # CPU: small batches
+  python -m mjx_preafford.collect --preset smoke --out runs/smoke      # CPU-sized: minutes, a tiny dataset
+  python -m mjx_preafford.collect --out runs/grasp                     # the paper's sizes (40,000 records): a GPU's work
   python -m mjx_preafford.collect --batch 4096 --out runs/grasp        # one GPU, or all local GPUs
-  python -m mjx_preafford.collect --preset smoke --out runs/smoke      # minutes on a laptop CPU
   python -m mjx_preafford.collect --task pregrasp --out runs/pregrasp
   # two hosts, the same command on each (process 0 writes; --out on process 0's disk):
   python -m mjx_preafford.collect --batch 8192 --coordinator host0:1234 --num-processes 2 --process-id {0,1}
@@ -355,11 +355,13 @@ def collect(cfg: CollectConfig) -> dict:
     categories = cfg.category_list()
     cols = columns(cfg)
     from mjx_preafford.dataset import check_resumable  # another config in --out: said before the objects are built
-    distributed.on_main(lambda: check_resumable(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed),
+    distributed.on_main(lambda: check_resumable(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, replace_empty=True),
                         f"open --out {cfg.out}")
     objects = load_objects(cfg, categories)
     quotas = Quotas(cfg, categories)
     program_groups = signature_groups(cfg, objects)
+    groups = Groups(cfg, objects, categories, program_groups)
+    check_memory(cfg, groups, what)  # before the dataset is opened and anything compiles
     meta = {"objects": [o.table_entry() for o in objects],
             # The objects simulated together (one program each, groups.py): what a re-run needs.
             "program_groups": [ids.tolist() for ids in program_groups],
@@ -368,6 +370,8 @@ def collect(cfg: CollectConfig) -> dict:
             "engine": resolve_engine(cfg.engine)}
     # Only process 0 touches the dataset; the others get its resume state.
     writer = distributed.on_main(lambda: _open_writer(cfg, cols, meta), f"open --out {cfg.out}")
+    if writer is not None and (note := writer_note(writer, quotas)):
+        print(note, file=sys.stderr, flush=True)
     state = distributed.broadcast_json(None if writer is None else
                                        {"counts": writer.counts or quotas.empty(), "next_batch": writer.next_batch})
     counts = state["counts"]
@@ -380,7 +384,8 @@ def collect(cfg: CollectConfig) -> dict:
                 writer.close()
         return counts
     try:  # the folder lock is released however the run ends (a notebook may retry)
-        groups = Groups(cfg, objects, categories, program_groups)
+        if distributed.is_main():  # compiles take minutes on a CPU: say what the silence is
+            print(compile_note(cfg, groups), file=sys.stderr, flush=True)
         groups.precompile(cfg.batch)  # every program at once, before the first batch needs them
         max_batches = cfg.max_batches or 20 * math.ceil((cfg.successes + cfg.failures) / cfg.batch) + 20
         root = jax.random.key(cfg.seed)
@@ -410,6 +415,10 @@ def collect(cfg: CollectConfig) -> dict:
         summary = summarize(counts, quotas)
         if quotas.done(counts):
             distributed.on_main(lambda: writer.done(summary), f"complete the manifest of {cfg.out}")
+        else:  # what the unfinished dataset holds, and why it stopped
+            summary["stopped"] = (f"at --max-batches {max_batches} before every cell was full or given up; rerun "
+                                  "with a larger --max-batches to go on")
+            distributed.on_main(lambda: writer.summarize(summary), f"write the manifest of {cfg.out}")
     finally:
         if writer is not None:
             writer.close()
@@ -417,6 +426,34 @@ def collect(cfg: CollectConfig) -> dict:
         print(format_summary(counts, quotas, b, max_batches))
         print(format_modes(cfg.out, cfg.task))
     return counts
+
+
+def check_memory(cfg: CollectConfig, groups: Groups, what: str = "--batch") -> None:
+    """A PreAffordError when a batch of cfg.batch episodes cannot fit (memory.collection_bytes
+    of the largest group against the device's memory; on a CPU the devices and MuJoCo C share
+    the host's RAM), before anything is compiled."""
+    from mjx_preafford import memory
+    clouds = (1 if cfg.task == "grasp" else 2) if cfg.clouds else 0
+    per = [memory.collection_bytes(grp.mix.first.sim.shared, cfg.task, clouds, cfg.cloud_points)
+           for grp in groups.groups]
+    device, host = max(p["device"] for p in per), max(p["host"] for p in per)
+    local = cfg.batch // jax.process_count()  # this host's part of the batch
+    dev = jax.local_devices()[0]
+    free, where = memory.available(dev)
+    if dev.platform == "cpu":
+        memory.check_batch(local, device + host, free, where, what=what)
+    else:
+        memory.check_batch(cfg.batch, device, free, where, what=what, share=jax.device_count())
+        memory.check_batch(local, host, memory.host_ram(), "the host has", what=what)
+
+
+def compile_note(cfg: CollectConfig, groups: Groups) -> str:
+    """The line printed before the collection's programs compile."""
+    engine = groups.groups[0].mix.first.sim.shared.engine
+    programs = "sampler" + (" and MJX simulator" if engine == "mjx" else " (MuJoCo C runs the physics)")
+    cache = jax.config.jax_compilation_cache_dir
+    return (f"compiling the {programs} of {len(groups)} object group(s) for batches of {cfg.batch} (minutes "
+            f"on a CPU; {f'later runs of this setting load it from {cache}' if cache else 'compilation cache off'})")
 
 
 def format_modes(path, task: str) -> str:
@@ -450,7 +487,20 @@ def _open_writer(cfg: CollectConfig, cols: dict, meta: dict):
 
     hosts = {k: meta[k] for k in ("device", "devices", "processes", "engine")}  # a resume may run on others
     return DatasetWriter(cfg.out, cfg.dataset_key(), cols, seed=cfg.seed, meta=meta, check_resume=same_objects,
-                         session=hosts)
+                         session=hosts, replace_empty=True)
+
+
+def writer_note(writer, quotas: Quotas) -> str | None:
+    """The line said when --out was not a new folder: an empty dataset of another config
+    replaced, or a dataset resumed (from how many records and batches), else None."""
+    if writer.replaced:
+        return f"note: {writer.replaced}"
+    if writer.next_batch == 0:
+        return None
+    total = sum(quotas.total.values())
+    state = "complete, nothing left to collect" if writer.complete else f"resuming at batch {writer.next_batch}"
+    return (f"{writer.path}: {writer.committed:,} of {total:,} records already committed in "
+            f"{writer.next_batch} batch(es); {state}")
 
 
 def _label_totals(counts: dict, labels) -> dict[str, int]:
@@ -472,7 +522,8 @@ def _progress(cfg: CollectConfig, quotas: Quotas, counts: dict):
 
 def summarize(counts: dict, quotas: Quotas) -> dict:
     """The manifest's summary: stored records per label ("labels", against "totals"), the even
-    share per cell ("targets") and the cells short of it ("given_up")."""
+    share per cell ("targets") and the cells short of it ("given_up"); a run that stops before
+    its quotas are full adds why ("stopped") and stores it too, with `complete` false."""
     labels = _label_totals(counts, quotas.target)
     return {"stored": _stored(counts), "invalid": counts["invalid"], "surplus": counts["surplus"],
             "episodes": counts["episodes"], "labels": labels, "totals": quotas.total, "targets": quotas.target,
@@ -482,14 +533,16 @@ def summarize(counts: dict, quotas: Quotas) -> dict:
 def format_summary(counts: dict, quotas: Quotas, batches: int, max_batches: int) -> str:
     plan = quotas.plan(counts)
     keys = list(quotas.target)
+    held = _label_totals(counts, keys)
     lines = [f"{'cell':28s}" + "".join(f"{k:>10s}" for k in keys) + f"{'target now':>12s}{'tried':>10s}"]
     for c, s in quotas.cells:
         name = f"{c}/{s}"
         cell = counts["cells"][name]
         lines.append(f"{name:28s}" + "".join(f"{cell[k]:>10d}" for k in keys)
                      + f"{'/'.join(str(plan['targets'][name][k]) for k in keys):>12s}{counts['tried'][name]:>10d}"
-                     + "".join(f"  {lab} given up" for lab in plan["given_up"][name]))
-    held = {lab: sum(c[lab] for c in counts["cells"].values()) for lab in keys}
+                     + "".join(f"  {lab} short of the share {quotas.target[lab]}: "
+                               + ("others made up the total" if held[lab] >= quotas.total[lab] else "given up")
+                               for lab in plan["given_up"][name]))
     flags = {"success": "--successes", "failure": "--failures", "record": "--successes + --failures"}
     asked = [f"{lab} {held[lab]:,} (asked: {flags[lab]} {quotas.total[lab]:,})" for lab in keys]
     lines.append("stored " + ", ".join(asked)

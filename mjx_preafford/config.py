@@ -27,7 +27,10 @@ QUOTA_RULE = ("mixed-scene batches by episodes needed, each of one box-signature
 
 @dataclasses.dataclass(frozen=True)
 class CollectConfig:
-    """Collect a grasp or pre-grasp dataset (PreAfford Sec. III-F) in batched MJX rollouts."""
+    """Collect a grasp or pre-grasp dataset (PreAfford Sec. III-F) in batched rollouts.
+
+    The bare defaults are the paper's sizes (10,000 successes and 30,000 failures over four
+    scenes): a GPU's work. `--preset smoke` is CPU-sized (minutes)."""
 
     task: Literal["grasp", "pregrasp"] = "grasp"
     """grasp: all training categories, half placed upon or against a feature; pregrasp: the

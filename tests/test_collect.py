@@ -773,3 +773,89 @@ def test_one_program_pads_every_object_to_the_largest_signature():
                 dataclasses.replace(TINY, categories=("phone", "cap"), signature=8)):
         groups = Groups(cfg, load_objects(cfg, cfg.categories), cfg.categories)
         assert [g.boxes for g in groups.groups] == [8]
+
+
+def test_a_cell_that_gave_up_a_label_others_made_up_is_not_called_given_up():
+    """The summary's wording against hand-made counts: 3 failures over two cells (share 2); the
+    phone saw 1 failure in 100 tries, so it gives its failures up (the Wilson upper rate
+    cannot bring the second within the 30-episode budget); the book holds 2. With the total
+    reached the phone holds its final target: the others made it up. With the book at 1 the
+    total is short: then the phone's failures are given up."""
+    from mjx_preafford.collect import format_summary
+    cfg = CollectConfig(engine="mjx", task="grasp", categories=("phone", "book"), scenes=("edge",), successes=2,
+                        failures=3, cell_budget=10.0)
+    q = Quotas(cfg, ("phone", "book"))
+    counts = q.empty()
+    _cell(counts, "phone/edge", 100, {"success": 1, "failure": 1}, {"success": 1, "failure": 1})
+    _cell(counts, "book/edge", 4, {"success": 1, "failure": 3}, {"success": 1, "failure": 2})
+    text = format_summary(counts, q, 13, 20)
+    phone = next(line for line in text.splitlines() if line.startswith("phone/edge"))
+    assert phone.endswith("failure short of the share 2: others made up the total"), phone
+    assert "given up" not in phone
+    _cell(counts, "book/edge", 4, {"success": 1, "failure": 1}, {"success": 1, "failure": 1})
+    phone = next(line for line in format_summary(counts, q, 13, 20).splitlines() if line.startswith("phone/edge"))
+    assert phone.endswith("failure short of the share 2: given up"), phone
+
+
+def test_a_batch_that_cannot_fit_is_refused_before_any_program_compiles(tmp_path, monkeypatch):
+    """The estimate of memory.collection_bytes against 1 GiB (the host's, monkeypatched): a
+    batch past it is a one-line error naming the batch that fits, before the dataset folder is
+    made and before the sampler or the simulator compiles."""
+    from mjx_preafford import memory
+    monkeypatch.setattr(memory, "available", lambda device=None: (1 << 30, "the host has"))
+    monkeypatch.setattr(memory, "host_ram", lambda: 1 << 30)
+    out = tmp_path / "ds"
+    with backend_compiles() as compiled:
+        with pytest.raises(PreAffordError, match=r"^--batch 100,000 needs about \d+\.\d GiB \([\d,]+ KiB per episode, "
+                                                 r"estimated from the model sizes\) but the host has 1\.0 GiB free: "
+                                                 r"use --batch ([\d,]+) or less$") as err:
+            collect(dataclasses.replace(TINY, batch=100_000, out=out))
+    assert not out.exists()
+    assert not any("_sample" in n or "_batch" in n for n in compiled), compiled
+    fits = int(str(err.value).rsplit("--batch ", 1)[1].split()[0].replace(",", ""))
+    kib = float(str(err.value).split("(")[1].split()[0].replace(",", ""))  # rounded to a KiB
+    assert fits * (kib - 0.5) * 1024 <= 1 << 30 < (fits + 1) * (kib + 0.5) * 1024
+
+
+@pytest.mark.slow
+def test_the_memory_estimate_tracks_what_xla_allocates(grasp_run):
+    """memory.collection_bytes against XLA's own accounting (temp + output bytes per episode at
+    batch 8) of programs its constants were not fitted to (memory.py): TINY's pre-grasp sampler
+    (1 box; the pre-grasp fit had 8) and its MJX grasp rollout (1 box, one scene; the fit: 8
+    boxes, two scenes). TINY's runs in this file compiled them, so the persistent cache serves
+    them. The estimate must lie within a factor of 2 either way of each."""
+    from mjx_preafford import memory
+    from mjx_preafford.groups import Groups
+    from mjx_preafford.world import load_objects
+    for task, program in (("pregrasp", "sampler"), ("grasp", "simulator")):
+        cfg = dataclasses.replace(TINY, task=task)
+        mix = Groups(cfg, load_objects(cfg, cfg.categories), cfg.categories).groups[0].mix
+        est = memory.collection_bytes(mix.first.sim.shared, task, 0, 0)[program]
+        stats = mix.compile_jobs(8)[program]().memory_analysis()
+        measured = (stats.temp_size_in_bytes + stats.output_size_in_bytes) / 8
+        assert 0.5 < est / measured < 2.0, (task, program, est, measured)
+
+
+def test_a_stopped_run_says_what_it_holds_and_a_rerun_that_it_resumes(grasp_run, tmp_path, capsys):
+    """TINY's programs (grasp_run compiled them). The folder first holds an empty dataset of
+    another config, which the run replaces (a one-line note); 20 successes cannot come from one
+    batch of 8, so the run stops at --max-batches 1 with a summary in the manifest (complete
+    false); the rerun says from how many records it resumes."""
+    from mjx_preafford.dataset import Column, DatasetWriter
+    out = tmp_path / "ds"
+    DatasetWriter(out, {"another": "config"}, {"x": Column("int8")}, seed=0).close()
+    cfg = dataclasses.replace(TINY, out=out, successes=20, max_batches=1)
+    collect(cfg)
+    err = capsys.readouterr().err
+    assert f"note: {out} held a dataset of another config without a committed record (0 batch(es) run); replaced " \
+           "by this one" in err
+    assert "compiling the sampler and MJX simulator of 1 object group(s) for batches of 8" in err
+    ds = open_dataset(out)
+    summary = ds.manifest["summary"]
+    assert not ds.manifest["complete"] and summary["stored"] == len(ds) > 0
+    assert summary["stopped"].startswith("at --max-batches 1 before every cell was full")
+    collect(dataclasses.replace(cfg, max_batches=2))
+    captured = capsys.readouterr()
+    assert f"{out}: {len(ds):,} of 24 records already committed in 1 batch(es); resuming at batch 1" in captured.err
+    assert "stopped at --max-batches 2" in captured.out
+    assert open_dataset(out).manifest["summary"]["stopped"].startswith("at --max-batches 2")
