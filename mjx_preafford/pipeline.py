@@ -169,7 +169,8 @@ def run(cfg: PipelineConfig, log=print) -> list[dict]:
             continue
         t0 = time.perf_counter()
         record.start(stage)
-        log(f"== {stage} -> {cfg.out / stage}")
+        log(f"== {stage} -> {cfg.out / stage}" + (" (its first batch compiles the renderer, the policy and the "
+                                                  "rollouts: minutes on a CPU)" if stage == "evaluate" else ""))
         sub = getattr(cfg, stage)
         if stage in ("grasp_data", "push_data"):
             collect.collect(sub)

@@ -219,6 +219,12 @@ def relay(cfg: RelayRunConfig) -> dict:
             bar = tqdm(total=n, initial=min(n, writer.next_batch * batch), unit="rec", desc=f"relay -> {cfg.out}",
                        file=sys.stderr)
         counts = writer.counts or {"records": 0, "valid": 0, "target_sum": 0.0}
+        if writer.next_batch:
+            print(f"{cfg.out}: resuming at batch {writer.next_batch} of {n_batches} ({counts['records']:,} of {n:,} "
+                  "records scored)", file=sys.stderr, flush=True)
+        if writer.next_batch < n_batches:  # minutes of silence on a CPU otherwise
+            print(f"compiling the relay's renderer and grasp scorer for batches of {batch} (minutes on a CPU) ...",
+                  file=sys.stderr, flush=True)
         root = jax.random.key(cfg.seed)
         for b in range(writer.next_batch, n_batches):
             idx = np.arange(b * batch, min(n, (b + 1) * batch))

@@ -363,6 +363,9 @@ def train(cfg: TrainRunConfig) -> dict:
           f"batch {batch}{f' over {jax.local_device_count()} devices' if shardings else ''}, {cfg.schedule} "
           f"schedule{'' if cfg.schedule == 'joint' else ' (stages from steps ' + str(starts) + ')'}, "
           f"{'resuming at step ' + str(step) if step else 'from scratch'} -> {out}")
+    if step < cfg.steps:  # the first step's compile is a silence of minutes on a CPU: say what it is
+        print(f"compiling the training step{'s' if len(step_fns) > 1 else ''} and the cloud renderer for batches of "
+              f"{batch} (minutes on a CPU) ...", file=sys.stderr, flush=True)
 
     log = open(metrics_path, "a")
     bar = _progress(cfg, step)
