@@ -126,13 +126,28 @@ def cloud_figure(points: np.ndarray, values: np.ndarray | None = None, title: st
                                    marker=dict(size=size, color=v, colorscale="Viridis", cmin=0, cmax=1,
                                                colorbar=dict(title="score")), name="object"))
     fig = go.Figure(traces)
-    fig.update_layout(title=title, scene=dict(aspectmode="data"), margin=dict(l=0, r=0, t=40, b=0))
+    # The legend lies flat at the bottom left: at its default place (top right) it covered the colour bar.
+    fig.update_layout(title=title, scene=dict(aspectmode="data"), margin=dict(l=0, r=0, t=40, b=0),
+                      legend=dict(orientation="h", x=0.0, y=0.0, xanchor="left", yanchor="bottom"))
     return fig
 
 
+def executed_push(d: np.ndarray, max_push: float | None = None) -> np.ndarray:
+    """Displacements (..., 2) m as the push primitive executes them (sim.primitives.push_plan):
+    one longer than max_push (default PushConfig().max_push, 0.35 m) is shortened to it,
+    direction kept. A cVAE proposal is unbounded; drawn raw, untrained ones reach ~1 m."""
+    from mjx_preafford.sim.config import PushConfig
+    limit = PushConfig().max_push if max_push is None else max_push
+    d = np.asarray(d, np.float64)
+    norm = np.linalg.norm(d, axis=-1, keepdims=True)
+    return d * np.minimum(1.0, limit / np.maximum(norm, 1e-9))
+
+
 def add_pushes(fig, points: np.ndarray, rows: np.ndarray, pushes: np.ndarray, scores: np.ndarray | None = None):
-    """Draws pushes (K, P, 2) (cloud-frame dx, dy, m) from their contact rows (K,) as lines."""
+    """Draws pushes (K, P, 2) (cloud-frame dx, dy, m) from their contact rows (K,) as lines, at
+    the length the simulator executes (`executed_push`)."""
     import plotly.graph_objects as go
+    pushes = executed_push(pushes)
     for k, row in enumerate(rows):
         p = points[row, :3]
         for j in range(pushes.shape[1]):

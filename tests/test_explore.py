@@ -1,7 +1,6 @@
-"""Notebook helpers (explore.py) and the notebook itself, executed cell by cell at CPU size.
+"""Notebook helpers (explore.py) at CPU size (tests/test_notebooks.py runs the notebooks themselves).
 Shares its world (phones, 2 instances, 1 box, edge, pre-grasp placement) with test_evaluate."""
 
-import json
 import pathlib
 
 import numpy as np
@@ -79,14 +78,18 @@ def test_cloud_figure(view):
     assert len(fig.data) == 2 + 6
 
 
-def test_notebook_cells_run():
+def test_pushes_are_drawn_at_the_length_the_simulator_executes(view):
+    """A 1 m proposal is drawn 0.35 m long (PushConfig.max_push), direction kept; a 0.1 m one as
+    it is; the legend lies clear of the colour bar (bottom left, horizontal; the bar is at the
+    right)."""
     pytest.importorskip("plotly")
-    nb = json.loads(NOTEBOOK.read_text())
-    ns: dict = {}
-    cells = [c for c in nb["cells"] if c["cell_type"] == "code"]
-    assert len(cells) >= 5
-    for cell in cells:
-        src = "".join(cell["source"])
-        exec(compile(src, f"{NOTEBOOK.name}", "exec"), ns)  # noqa: S102 - our own notebook
-    assert ns["SMALL"] and 0 <= ns["m"]["grasp_score"] <= 1
-    assert ns["out"]["success"].shape == (8,)
+    np.testing.assert_allclose(explore.executed_push(np.array([[0.6, 0.8], [0.06, -0.08]])),
+                               [[0.21, 0.28], [0.06, -0.08]], atol=1e-12)
+    fig = explore.cloud_figure(view.points, np.zeros(len(view.points)), "t")
+    explore.add_pushes(fig, view.points, np.array([0]), np.array([[[0.6, 0.8], [0.0, 0.1]]]))
+    p = view.points[0, :3]
+    lines = fig.data[2:]
+    np.testing.assert_allclose([lines[0].x[1] - p[0], lines[0].y[1] - p[1]], [0.21, 0.28], atol=1e-6)
+    np.testing.assert_allclose([lines[1].x[1] - p[0], lines[1].y[1] - p[1]], [0.0, 0.1], atol=1e-6)
+    legend = fig.layout.legend
+    assert legend.orientation == "h" and legend.x == 0 and legend.y == 0 and legend.yanchor == "bottom"
