@@ -8,9 +8,9 @@ Per episode, what each stage holds at once (bytes):
              linear in the collision boxes of the group's objects (the sampler checks every
              candidate pose and action against each box), fitted to the compiled samplers'
              working sets (below);
-  simulator  mjx: SIM_PER_DATA x one episode's mjx.Data (the scan carries it and the solver's
-             temporaries scale with it, measured likewise); c: the trajectories MuJoCo C
-             returns, float64, of the settle phase and the primitive (states, sensors,
+  simulator  mjx: SIM_BYTES = (base, per box) bytes, linear in the boxes too (contacts, and
+             with them the solver's rows, grow with them), fitted likewise; c: the trajectories
+             MuJoCo C returns, float64, of the settle phase and the primitive (states, sensors,
              controls), twice (the labels read copies of them);
   clouds     with --clouds: the rendered clouds, float32 (cloud_points x 4 each).
 
@@ -19,8 +19,9 @@ Calibration (XLA `memory_analysis`, temp bytes per episode, the same at batches 
 AMD EPYC, jax 0.10, 2026-12-22; BENCHMARKS.md): the grasp sampler took 73,835 B with 1 box per
 object (phones and books on the edge table) and 344,336 B with 8 (the smoke preset: edge and
 wall), the pre-grasp sampler 119,896 B with 8 (smoke; its base and per-box bytes are taken in the
-grasp sampler's proportion); the MJX grasp program 175,564 B for a 36,200 B mjx.Data (4.85x,
-smoke). XLA on a GPU fuses more, so the estimate errs on the large side there.
+grasp sampler's proportion); the MJX grasp program 35,997 B with 1 box and 175,564 B with 8.
+(In proportion to one episode's mjx.Data, 20,968 and 36,200 B, it is not: 1.7x and 4.85x.)
+XLA on a GPU fuses more, so the estimate errs on the large side there.
 """
 
 from __future__ import annotations
@@ -28,13 +29,12 @@ from __future__ import annotations
 import math
 import os
 
-import numpy as np
-
 from mjx_preafford.errors import PreAffordError
 
 # Sampler bytes per episode by task: (base, per collision box of an object) (module docstring).
 SAMPLER_BYTES = {"grasp": (35_192.0, 38_643.0), "pregrasp": (12_254.0, 13_455.0)}
-SIM_PER_DATA = 5.0  # MJX program bytes per byte of one episode's mjx.Data (module docstring)
+# MJX rollout bytes per episode: (base, per collision box of an object) (module docstring).
+SIM_BYTES = (16_059.0, 19_938.0)
 
 
 def _gib(n: float) -> str:
@@ -48,9 +48,10 @@ def sampler_bytes(task: str, boxes: int) -> float:
     return base + per_box * boxes
 
 
-def mjx_bytes(data_bytes: int) -> float:
-    """Bytes per episode of an MJX rollout whose mjx.Data takes `data_bytes` per episode."""
-    return SIM_PER_DATA * data_bytes
+def mjx_bytes(boxes: int) -> float:
+    """Bytes per episode of an MJX rollout of objects of `boxes` collision boxes."""
+    base, per_box = SIM_BYTES
+    return base + per_box * boxes
 
 
 def c_bytes(mj_model, steps: int) -> float:
@@ -110,9 +111,7 @@ def collection_bytes(sim, task: str, clouds: int, cloud_points: int) -> dict[str
     boxes = len(sim.index.object_geoms)  # every object of the program padded to as many
     out = {"sampler": sampler_bytes(task, boxes), "clouds": cloud_bytes(cloud_points, clouds)}
     if sim.engine == "mjx":
-        import jax
-        data = sum(int(np.prod(x.shape)) * x.dtype.itemsize for x in jax.tree_util.tree_leaves(sim._data0))
-        out["simulator"], out["host"] = mjx_bytes(data), 0.0
+        out["simulator"], out["host"] = mjx_bytes(boxes), 0.0
     else:
         out["simulator"] = out["host"] = c_bytes(sim.c_models[0], steps)  # every object's model: one structure
     out["device"] = max(out["sampler"], out["simulator"] if sim.engine == "mjx" else 0.0) + out["clouds"]

@@ -818,22 +818,22 @@ def test_a_batch_that_cannot_fit_is_refused_before_any_program_compiles(tmp_path
 
 
 @pytest.mark.slow
-def test_the_memory_estimate_tracks_what_xla_allocates(grasp_run):
+def test_the_memory_estimate_tracks_what_xla_allocates():
     """memory.collection_bytes against XLA's own accounting (temp + output bytes per episode at
     batch 8) of programs its constants were not fitted to (memory.py): TINY's pre-grasp sampler
-    (1 box; the pre-grasp fit had 8) and its MJX grasp rollout (1 box, one scene; the fit: 8
-    boxes, two scenes). TINY's runs in this file compiled them, so the persistent cache serves
-    them. The estimate must lie within a factor of 2 either way of each."""
+    (1 box; the pre-grasp fit had 8 boxes) and MJX push rollout (the fit: grasp rollouts).
+    test_pregrasp_collection_finishes compiled them, so the persistent cache serves them. The
+    estimate must lie within a factor of 2 either way of each."""
     from mjx_preafford import memory
     from mjx_preafford.groups import Groups
     from mjx_preafford.world import load_objects
-    for task, program in (("pregrasp", "sampler"), ("grasp", "simulator")):
-        cfg = dataclasses.replace(TINY, task=task)
-        mix = Groups(cfg, load_objects(cfg, cfg.categories), cfg.categories).groups[0].mix
-        est = memory.collection_bytes(mix.first.sim.shared, task, 0, 0)[program]
-        stats = mix.compile_jobs(8)[program]().memory_analysis()
+    cfg = dataclasses.replace(TINY, task="pregrasp")
+    mix = Groups(cfg, load_objects(cfg, cfg.categories), cfg.categories).groups[0].mix
+    estimate = memory.collection_bytes(mix.first.sim.shared, "pregrasp", 0, 0)
+    for program, compile_program in mix.compile_jobs(8).items():
+        stats = compile_program().memory_analysis()
         measured = (stats.temp_size_in_bytes + stats.output_size_in_bytes) / 8
-        assert 0.5 < est / measured < 2.0, (task, program, est, measured)
+        assert 0.5 < estimate[program] / measured < 2.0, (program, estimate[program], measured)
 
 
 def test_a_stopped_run_says_what_it_holds_and_a_rerun_that_it_resumes(grasp_run, tmp_path, capsys):
