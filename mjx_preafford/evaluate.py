@@ -136,6 +136,7 @@ class EvalConfig:
     implementation; needs pip install -e ".[warp]"), c (MuJoCo C on every core), auto = mjx
     where JAX has a GPU, else c. results.json names it."""
     representation: Literal["boxes", "hulls"] = "boxes"
+    """Collision geometry of the objects (as collect --representation)."""
     signature: int = 0
     """Collision boxes per object program (as collect --signature; 0 = the smallest that fits)."""
     resolution: int = 0
@@ -143,10 +144,15 @@ class EvalConfig:
     points: int = 0
     """Points per cloud; 0 = what the modules were trained with (8192 with --random-init)."""
     top_points: int = 10
+    """Object points of highest affordance whose proposals are considered (the paper's 10)."""
     proposals: int = 10
+    """cVAE proposals per top point (the paper's 10)."""
     necessity_threshold: float = 0.8
+    """Grasp score (mean C2 over the proposals) at or above which no push is made (the paper's 0.8)."""
     max_pushes: int = 3
+    """Closed-loop pushes before the grasp is tried regardless (open_loop: one)."""
     seed: int = 0
+    """Seed of the episodes (objects, poses, cameras) and of the proposals; every method meets the same episodes."""
     out: pathlib.Path | None = None
     """Folder for results.json and tables.md (optional)."""
     progress: bool = True
