@@ -27,11 +27,16 @@ class DecompositionParams:
     """coacd settings. The caps keep MJX cheap: each hull is a collision call, and cost grows
     with vertices per hull (MJX-NOTES: < 32 vertices for convex-convex)."""
 
-    threshold: float = 0.05  # coacd concavity threshold (0.01 fine ... 1 coarse)
+    threshold: float = 0.08  # coacd concavity threshold (0.01 fine ... 1 coarse)
     max_hulls: int = 8  # hull count cap (coacd merges down to it)
     max_hull_vertices: int = 32  # vertex cap per hull
-    resolution: int = 2000  # coacd sampling resolution
+    resolution: int = 1000  # coacd sampling resolution
     preprocess_resolution: int = 50  # manifold preprocessing voxel resolution
+    # coacd's cut search (a Monte Carlo tree search per cut): its own defaults are 150
+    # iterations, depth 3, 20 nodes. These are measured in BENCHMARKS.md ("coacd settings").
+    mcts_iterations: int = 40
+    mcts_max_depth: int = 2
+    mcts_nodes: int = 10
     seed: int = 0
 
 
@@ -68,6 +73,21 @@ def cache_key(vertices: np.ndarray, faces: np.ndarray, params: DecompositionPara
     return h.hexdigest()
 
 
+def run_coacd(vertices: np.ndarray, faces: np.ndarray, params: DecompositionParams) -> list[np.ndarray]:
+    """coacd on a mesh, uncached: hull vertex arrays (Vi, 3) float64, each capped at the vertex cap
+    (hulls of fewer than 4 vertices dropped)."""
+    import coacd  # imported here: only loaded meshes need it
+
+    coacd.set_log_level("error")
+    result = coacd.run_coacd(coacd.Mesh(np.asarray(vertices, np.float64), np.asarray(faces, np.int64)),
+                             threshold=params.threshold, max_convex_hull=params.max_hulls,
+                             max_ch_vertex=params.max_hull_vertices, resolution=params.resolution,
+                             preprocess_resolution=params.preprocess_resolution, mcts_iterations=params.mcts_iterations,
+                             mcts_max_depth=params.mcts_max_depth, mcts_nodes=params.mcts_nodes, seed=params.seed)
+    return [cap_vertices(np.asarray(hv, dtype=np.float64), params.max_hull_vertices) for hv, _ in result
+            if len(hv) >= 4]
+
+
 def decompose(vertices, faces, params: DecompositionParams = DecompositionParams(), cache_dir=None,
               what: str = "mesh") -> tuple[list[np.ndarray], bool]:
     """Convex hulls of a mesh. -> (hull vertex arrays, each (Vi, 3) float64; cache hit?).
@@ -83,13 +103,7 @@ def decompose(vertices, faces, params: DecompositionParams = DecompositionParams
             counts = data["counts"]
             flat = data["vertices"]
         return np.split(flat, np.cumsum(counts)[:-1]), True
-    import coacd  # imported here: only loaded meshes need it
-
-    coacd.set_log_level("error")
-    result = coacd.run_coacd(coacd.Mesh(v, f), threshold=params.threshold, max_convex_hull=params.max_hulls,
-                             max_ch_vertex=params.max_hull_vertices, resolution=params.resolution,
-                             preprocess_resolution=params.preprocess_resolution, seed=params.seed)
-    hulls = [cap_vertices(np.asarray(hv, dtype=np.float64), params.max_hull_vertices) for hv, _ in result if len(hv) >= 4]
+    hulls = run_coacd(v, f, params)
     if not hulls:  # a degenerate (flat, sliver) mesh: nothing to collide with, and nothing to cache
         raise ObjectError(f"convex decomposition of {what} gave no hull of 4 or more vertices "
                           f"(a flat or degenerate mesh?)")
