@@ -34,8 +34,10 @@ class ObjectAsset:
       category, split ("train" | "test"), difficulty ("hard" | "easy"): from the category table.
       visual_vertices: (V, 3) float64, m, object frame; visual_faces: (F, 3) int64.
       hulls: convex collision parts, each (Vi, 3) float64 hull vertices (Vi <= the vertex cap).
-      boxes: (K, 10) float64, one oriented box per hull: centre xyz (m), quaternion wxyz,
-        half extents (m). The shared-program representation uses these.
+      boxes: (K, 10) float64 oriented boxes: centre xyz (m), quaternion wxyz, half extents (m).
+        The shared-program representation uses these. Procedural objects: one bounding box per
+        hull; loaded meshes: boxes fitted to the hulls' union (`boxfit.fit_boxes`), whose count
+        may differ from the hulls'.
       mass: kg; com: (3,) m, object frame; inertia: (3, 3) kg m^2 about the centre of mass.
       density: kg/m^3 used for mass and inertia.
       source: where it came from ("procedural:<category>:<seed>" or a file path).
@@ -57,7 +59,9 @@ class ObjectAsset:
 
     @property
     def num_parts(self) -> int:
-        return len(self.hulls)
+        """Collision parts of the larger representation (hulls or boxes): what a box signature
+        must hold."""
+        return max(len(self.hulls), len(self.boxes))
 
     @property
     def extents(self) -> np.ndarray:
@@ -109,7 +113,8 @@ class ObjectAsset:
         if k == n:
             return self.boxes.copy()
         largest = int(np.argmax([np.prod(b[7:10]) for b in self.boxes]))
-        centre = self.hulls[largest].mean(axis=0)
+        # One box per hull: the hull's vertex mean (as ever); fitted boxes: the box's centre.
+        centre = self.hulls[largest].mean(axis=0) if len(self.hulls) == n else self.boxes[largest, :3]
         pad = np.concatenate([centre, [1.0, 0.0, 0.0, 0.0], [PAD_BOX_HALF] * 3])
         return np.concatenate([self.boxes, np.tile(pad, (k - n, 1))], axis=0)
 
@@ -203,8 +208,14 @@ def mass_properties(visual: trimesh.Trimesh, hulls: list[np.ndarray], density: f
 
 
 def make_asset(*, name: str, category: str, split: str, difficulty: str, visual: trimesh.Trimesh,
-               hulls: list[np.ndarray], density: float, source: str, max_hull_vertices: int = 32) -> ObjectAsset:
-    """Normalises the frame, checks every piece, fits boxes, computes mass: -> ObjectAsset."""
+               hulls: list[np.ndarray], density: float, source: str, max_hull_vertices: int = 32,
+               mass: float | None = None, box_fit=None) -> ObjectAsset:
+    """Normalises the frame, checks every piece, fits boxes, computes mass: -> ObjectAsset.
+
+    mass: kg; given, it overrides `density` (the density becomes mass / volume).
+    box_fit: None: one minimum-volume bounding box per hull; else a function of the hulls in
+      the normalised frame (list of (Vi, 3)) that returns the boxes (K, 10).
+    """
     v, f = validate_mesh(visual.vertices, visual.faces, f"{name} (visual mesh)")
     if not hulls:
         raise ObjectError(f"{name}: no convex collision parts")
@@ -221,8 +232,15 @@ def make_asset(*, name: str, category: str, split: str, difficulty: str, visual:
             raise ObjectError(f"{name}: collision part {i} has {len(pts)} hull vertices, over the cap {max_hull_vertices}")
         clean.append(pts)
     visual_mesh = trimesh.Trimesh(v, f, process=False)
+    if mass is not None:
+        if not (np.isfinite(mass) and mass > 0):
+            raise ObjectError(f"{name}: mass must be a positive number of kilograms, got {mass!r}")
+        unit_mass = mass_properties(visual_mesh, clean, 1.0)[0]  # = the volume (m^3)
+        density = float(mass) / unit_mass
+    if not (np.isfinite(density) and density > 0):
+        raise ObjectError(f"{name}: density must be a positive number of kg/m^3, got {density!r}")
     mass, com, inertia = mass_properties(visual_mesh, clean, density)
-    boxes = np.stack([fit_box(h) for h in clean])
+    boxes = np.stack([fit_box(h) for h in clean]) if box_fit is None else np.asarray(box_fit(clean), np.float64)
     return ObjectAsset(name=name, category=category, split=split, difficulty=difficulty, visual_vertices=v,
                        visual_faces=f, hulls=tuple(clean), boxes=boxes, mass=mass, com=com, inertia=inertia,
                        density=float(density), source=source)
