@@ -56,6 +56,16 @@ class CollectConfig:
     """A ShapeNetCore.v2 folder: its models of the chosen categories are used instead of procedural ones."""
     shapenet_limit: int = 20
     """At most this many ShapeNet models per category."""
+    meshes: tuple[str, ...] = ()
+    """Your own mesh files instead of procedural objects, each CATEGORY:PATH (OBJ, STL, PLY,
+    GLB, GLTF, OFF), e.g. plate:tray.obj; the category gives the rest rule, size range and
+    default density (docs/user-meshes.md)."""
+    up_axis: str = ""
+    """The meshes' up axis: x, y, z, -x, -y or -z; empty = y for ShapeNet, z for --meshes files."""
+    density: float = 0.0
+    """kg/m^3 of every loaded mesh (0 = its category's)."""
+    mass: float = 0.0
+    """kg of every loaded mesh (0 = from the density); not with --density."""
     seed: int = 0
     """Same seed, same dataset."""
     representation: Literal["boxes", "hulls"] = "boxes"
@@ -142,6 +152,12 @@ class CollectConfig:
             raise PreAffordError(f"--max-contacts must be >= 0 (0 = no cap), got {self.max_contacts}")
         if self.shapenet_root is not None and not self.shapenet_root.is_dir():
             raise PreAffordError(f"--shapenet-root {self.shapenet_root} does not exist or is not a folder")
+        from mjx_preafford.objects.loaders import check_mesh_options, parse_mesh_spec
+        check_mesh_options(up_axis=self.up_axis or None, density=self.density or None, mass=self.mass or None)
+        for spec in self.meshes:
+            parse_mesh_spec(spec)
+        if self.meshes and self.shapenet_root is not None:
+            raise PreAffordError("--meshes and --shapenet-root are two object sources: give one")
         if self.cloud_points < 1 or self.camera_resolution < 8:
             raise PreAffordError(f"--cloud-points ({self.cloud_points}) and --camera-resolution "
                                  f"({self.camera_resolution}) are too small")
@@ -165,6 +181,13 @@ class CollectConfig:
         d["categories"] = list(self.category_list())
         d["scenes"] = list(self.scenes)
         d["shapenet_root"] = str(self.shapenet_root) if self.shapenet_root else None
+        # Mesh options at their defaults are left out, so datasets collected before they
+        # existed keep their key (and resume).
+        for k, v in (("meshes", ()), ("up_axis", ""), ("density", 0.0), ("mass", 0.0)):
+            if d[k] == v:
+                d.pop(k)
+            elif k == "meshes":
+                d[k] = list(self.meshes)
         from mjx_preafford.scene import physics_key
         d["physics"] = physics_key()  # a dataset never mixes episodes of two physics settings
         d["quota_rule"] = QUOTA_RULE  # nor batches chosen under two balancing rules

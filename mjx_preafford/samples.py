@@ -95,7 +95,7 @@ def collect_config(key: dict) -> CollectConfig:
         raise PreAffordError(f"dataset config has keys {unknown} unknown to this CollectConfig "
                              "(collected by another version of mjx_preafford?)")
     kw = dict(key)
-    for k in ("scenes", "categories"):
+    for k in ("scenes", "categories", "meshes"):
         kw[k] = tuple(kw.get(k, ()))
     if kw.get("shapenet_root") is not None:
         kw["shapenet_root"] = Path(kw["shapenet_root"])

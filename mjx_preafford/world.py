@@ -22,7 +22,7 @@ from mjx_preafford.cache import LRUCache
 from mjx_preafford.camera import CameraConfig, Intrinsics, sample_camera
 from mjx_preafford.config import CollectConfig
 from mjx_preafford.errors import PreAffordError
-from mjx_preafford.objects import ObjectAsset, load_shapenet, make_object
+from mjx_preafford.objects import ObjectAsset, load_shapenet, load_user_meshes, make_object
 from mjx_preafford.placement import point_bank, sample_pose
 from mjx_preafford.pointcloud import CloudConfig, render_clouds
 from mjx_preafford.scene import SIGNATURES, ModelIndex, SceneFeatures, build_model, env_geom_count, signature_for
@@ -50,11 +50,15 @@ def check_ids(ids, count: int, what: str) -> None:
 
 
 def load_objects(cfg: CollectConfig, categories: tuple[str, ...]) -> list[ObjectAsset]:
-    """Procedural instances, or the user's ShapeNet models of these categories."""
+    """Procedural instances, or the user's ShapeNet models of these categories, or the user's
+    --meshes files (all of them: their categories are their own)."""
     first = cfg.first_instance
+    mesh_options = dict(density=cfg.density or None, mass=cfg.mass or None, progress=cfg.progress)
+    if cfg.meshes:
+        return load_user_meshes(cfg.meshes, up_axis=cfg.up_axis or "z", **mesh_options)
     if cfg.shapenet_root is not None:
         objs = load_shapenet(cfg.shapenet_root, list(categories), limit_per_category=cfg.shapenet_limit,
-                             skip_per_category=first)
+                             skip_per_category=first, up_axis=cfg.up_axis or "y", **mesh_options)
         missing = sorted(set(categories) - {o.category for o in objs})
         if missing:
             raise PreAffordError(f"--shapenet-root {cfg.shapenet_root} has no models of {missing}"
