@@ -6,7 +6,8 @@ holds 4/pi = 1.27x its volume, a sphere's 6/pi = 1.91x. `fit_boxes` instead fits
 the parts' union R (the solid the "hulls" representation collides with) and measures:
 
   error: vol(B xor R) / vol(R), the share of the object's volume that collision gets wrong
-    (added or missing), B the union of the boxes. Estimated on a fixed grid of sample points.
+    (added or missing), B the union of the boxes. Estimated on sample points (a scrambled
+    Sobol sequence): the fit's own, then, for the figure returned, 4x as many fresh ones.
 
 Fit: each box starts as its part's minimum-volume box; then each of its six faces moves, in
 turn, to the position on a grid across the box that minimises the error of the whole union
@@ -14,7 +15,9 @@ turn, to the position on a grid across the box that minimises the error of the w
 `max_boxes` boxes are used, the move that lowers it most is made: either split a part in two
 across its longest axis (a box for each half), or add a second box around a part turned 45 deg
 about one of its axes (a square and a turned square make an octagon: a cylinder's error goes
-from 18 % to 10 %). What the fit reaches is returned, met or not; the caller reports it.
+from 18 % to 10 %). What the fit reaches is returned, met or not; the caller reports it. Measured (fresh points):
+a sphere ~18 % with 6-7 boxes, a torus ~28 % with 8: curved objects can miss the bound, and
+those are the ones to collect with the "hulls" representation.
 """
 
 from __future__ import annotations
@@ -287,14 +290,14 @@ def _refine(fit: _Fit, boxes: list[_Box], parts: list[list[np.ndarray]], bound: 
         # A box's share of the misfit: wrong points within its part's extent.
         blame = [((fit.local(b) >= b.limit_lo) & (fit.local(b) <= b.limit_hi)).all(axis=1)[wrong].sum() for b in boxes]
         best = None
-        for j in np.argsort(blame)[::-1][:1]:
+        for j in np.argsort(blame)[::-1][:2]:
             for cand, cand_parts, which in _moves(fit, _copy(boxes), parts, int(j)):
                 cand = _copy(cand)
                 fit.optimise(cand, which, sweeps=2)
                 e = fit.error(cand)
                 if best is None or e < best[0]:
                     best = (e, cand, cand_parts)
-        if best is None or best[0] >= err - 1e-3:  # no move helps any more
+        if best is None or best[0] >= err - 1e-4:  # no move helps any more
             break
         _, boxes, parts = best
         fit.optimise(boxes, list(range(len(boxes))), sweeps=1)
@@ -313,12 +316,16 @@ def fit_boxes(hulls: list[np.ndarray], *, bound: float = BOUND, max_boxes: int =
     hulls = [np.asarray(h, np.float64) for h in hulls]
     fit = _Fit(hulls, samples, seed)
     bounding = [_box_around(h) for h in hulls]
-    bounding_error = fit.error(bounding)
     results = [_refine(fit, _copy(bounding), [[h] for h in hulls], bound, max(max_boxes, len(hulls)))]
     if len(hulls) > 1 and results[0][1] > bound:
         whole = _box_around(np.concatenate(hulls))
         results.append(_refine(fit, [whole], [hulls], bound, max_boxes))
-    boxes, err = min(results, key=lambda r: (max(r[1], bound), len(r[0])))
+    boxes, _ = min(results, key=lambda r: (max(r[1], bound), len(r[0])))
+    # The faces were chosen on these points, so their error is optimistic (a sphere: 14.8 % on
+    # them, 18 % measured apart): the figures returned come from 4x as many fresh points.
+    check = _Fit(hulls, 4 * samples, seed + 1000)
+    err = check.error(boxes)
     rows = np.stack([b.row() for b in boxes])
-    ratio = fit.box_volume(boxes)  # the union's volume: overlaps counted once
-    return BoxFit(boxes=rows, error=err, volume_ratio=ratio, bounding_error=bounding_error, met=err <= bound)
+    ratio = check.box_volume(boxes)  # the union's volume: overlaps counted once
+    return BoxFit(boxes=rows, error=err, volume_ratio=ratio, bounding_error=check.error(bounding),
+                  met=err <= bound)
