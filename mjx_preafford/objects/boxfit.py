@@ -16,7 +16,7 @@ turn, to the position on a grid across the box that minimises the error of the w
 across its longest axis (a box for each half), or add a second box around a part turned 45 deg
 about one of its axes (a square and a turned square make an octagon: a cylinder's error goes
 from 18 % to 10 %). What the fit reaches is returned, met or not; the caller reports it. Measured (fresh points):
-a sphere ~18 % with 6-7 boxes, a torus ~28 % with 8: curved objects can miss the bound, and
+a sphere 19 % with 6 boxes, a torus 28 % with 8 (own points): curved objects can miss the bound, and
 those are the ones to collect with the "hulls" representation.
 """
 

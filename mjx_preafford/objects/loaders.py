@@ -167,8 +167,10 @@ class LoadInfo:
 
     def line(self) -> str:
         coacd = "cached" if self.cached else f"coacd {self.coacd_seconds:.1f} s"
-        met = "" if self.fit.met else (f"; over the {100 * boxfit.BOUND:.0f} % bound with the most boxes a "
-                                       f"signature holds ({boxfit.MAX_BOXES}): --representation hulls collides as it looks")
+        n = len(self.fit.boxes)
+        why = "the most a signature holds" if n >= boxfit.MAX_BOXES else "no further box helped"
+        met = "" if self.fit.met else (f"; over the {100 * boxfit.BOUND:.0f} % bound at {n} boxes ({why}): "
+                                       f"--representation hulls collides as it looks")
         return f"{self.name}: {self.hulls} hulls ({coacd}); {self.fit.summary()}; {1000 * self.mass:.0f} g{met}"
 
 
