@@ -278,11 +278,12 @@ def test_sample_actions_says_which_grasps_are_rim_pinches():
     from mjx_preafford.world import build_worlds, load_objects
 
     cats = ("phone",)
-    cfg = CollectConfig(task="grasp", categories=cats, instances=1, scenes=("edge",), grasp_pinch=1.0)
+    cfg = CollectConfig(task="grasp", categories=cats, instances=1, scenes=("edge",), grasp_pinch=0.5)
     world = build_worlds(cfg, load_objects(cfg, cats), cats)["edge"]
     out = staging.sample_actions(world, jax.random.key(1), np.zeros(64, np.int32))
     assert out.pinch.shape == (64,) and not out.toward.any()
-    # A pinch is used wherever one is clear of the table (an overhanging phone), else uniform.
+    # Half the grasps of a flat phone are pinches (clear where it overhangs, attempted blocked
+    # where it lies flat on the table), the rest uniform.
     assert out.pinch.sum() >= 4 and (~out.pinch).sum() >= 4
     rot = np.asarray(jax.vmap(euler_zyx_to_mat)(out.episodes.action[:, 3:6]))
     opening_z = np.abs(rot[:, 2, 1])  # the fingers open along the gripper's local y
