@@ -1,4 +1,4 @@
-"""Throughput of the batched virtual depth camera (mjx_preafford.pointcloud): clouds per second.
+"""Throughput of the batched virtual depth camera (mjx_preafford.perception.pointcloud): clouds per second.
 
 A batch mixes objects and scenes (one compiled program). Two stages are timed: "view" (ray cast
 of the scenery + object z-buffer: the depth image and mask) and "cloud" (view + camera-base
@@ -29,10 +29,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from mjx_preafford.camera import Intrinsics, PoseConfig, sample_cameras  # noqa: E402
+from mjx_preafford.perception.camera import Intrinsics, PoseConfig, sample_cameras  # noqa: E402
 from mjx_preafford.objects import make_object  # noqa: E402
-from mjx_preafford.banks import make_object_bank, make_scene_bank  # noqa: E402
-from mjx_preafford.pointcloud import CloudConfig, render_clouds, render_view  # noqa: E402
+from mjx_preafford.perception.banks import make_object_bank, make_scene_bank  # noqa: E402
+from mjx_preafford.perception.pointcloud import CloudConfig, render_clouds, render_view  # noqa: E402
 
 CATEGORIES = ("phone", "keyboard", "cap", "bowl", "laptop", "display")
 SCENES = ("edge", "wall", "slope", "slot", "multi")
@@ -69,8 +69,8 @@ def compare_ray(repeats: int) -> dict:
     import mujoco
     from mujoco import mjx
 
-    from mjx_preafford.camera import look_at
-    from mjx_preafford.scene import ModelIndex, build_model
+    from mjx_preafford.perception.camera import look_at
+    from mjx_preafford.sim.scene import ModelIndex, build_model
 
     intr = Intrinsics(32, 32)
     obj = make_object("cap", 0)

@@ -31,7 +31,7 @@ from bench_collect import counts_from_rows, episodes_still_needed, shares_for  #
 from cells import add_cell_args, cell_episodes, cell_worlds  # noqa: E402
 from common import header, print_table, write_json  # noqa: E402
 
-from mjx_preafford.collect import Quotas  # noqa: E402
+from mjx_preafford.data.collect import Quotas  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
 

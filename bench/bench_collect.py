@@ -35,9 +35,9 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from common import header, print_table, write_json  # noqa: E402
 
-from mjx_preafford import collect as C  # noqa: E402
-from mjx_preafford.config import CollectConfig  # noqa: E402
-from mjx_preafford.groups import choose_group, group_shares, signature_groups  # noqa: E402
+from mjx_preafford.data import collect as C  # noqa: E402
+from mjx_preafford.data.config import CollectConfig  # noqa: E402
+from mjx_preafford.data.groups import choose_group, group_shares, signature_groups  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
 
@@ -74,7 +74,7 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
     finally:
         C.accept, C.choose_batch = orig_accept, orig_choose
     wall = time.perf_counter() - t_start
-    from mjx_preafford.dataset import open_dataset
+    from mjx_preafford.data.dataset import open_dataset
     ds = open_dataset(out)
     counts = ds.manifest.get("counts") or summary or {}
     n = len(ds)
@@ -95,7 +95,7 @@ def run(task: str, args) -> tuple[dict, list[dict]]:
         row["target"] = "/".join(str(plan["targets"][name][lab]) for lab in quotas.target) if plan else None
         row["given_up"] = ",".join(plan["given_up"][name]) if plan and plan["given_up"][name] else None
         cells.append(row)
-    from mjx_preafford.world import build_worlds, load_objects
+    from mjx_preafford.data.world import build_worlds, load_objects
     cats = cfg.category_list()
     objects = load_objects(cfg, cats)  # for the groups' shares and the MuJoCo C world below
     shares = shares_for(cfg, quotas.cells, objects)
@@ -137,7 +137,7 @@ def shares_for(cfg: CollectConfig, cells: list[tuple[str, str]], objects=None) -
     """The collection's `group_shares` (G, n_cells) of its quotas' cells, from its objects' box
     signatures (no programs built; objects: the collection's, loaded here when None)."""
     if objects is None:
-        from mjx_preafford.world import load_objects
+        from mjx_preafford.data.world import load_objects
         objects = load_objects(cfg, cfg.category_list())
     return group_shares(signature_groups(cfg, objects), np.array([o.category for o in objects]), cells)
 

@@ -1,4 +1,4 @@
-"""What the CLIs' persistent compilation cache (mjx_preafford.compile_cache) saves a later process.
+"""What the CLIs' persistent compilation cache (mjx_preafford.core.compile_cache) saves a later process.
 
 Each row is a fresh Python process that builds a pre-grasp world (phones, edge scene, 1 box)
 and times `lower + compile` of its push program (batch --batch), with the cache folder empty
@@ -24,11 +24,11 @@ from common import header, print_table, write_json  # noqa: E402
 CHILD = """
 import json, sys, time
 t0 = time.perf_counter()
-from mjx_preafford import compile_cache
+from mjx_preafford.core import compile_cache
 compile_cache.enable()
 import jax, jax.numpy as jnp
-from mjx_preafford.config import CollectConfig
-from mjx_preafford.world import build_world, load_objects
+from mjx_preafford.data.config import CollectConfig
+from mjx_preafford.data.world import build_world, load_objects
 cats = ("phone",)
 cfg = CollectConfig(engine="mjx", task="pregrasp", categories=cats, instances=2, scenes=("edge",), signature=1)
 world = build_world("edge", load_objects(cfg, cats), cfg, cats)

@@ -32,9 +32,9 @@ import jax  # noqa: E402
 
 from bench_networks import make_batch_np, time_train_step  # noqa: E402
 from common import header, print_table, write_json  # noqa: E402
-from mjx_preafford import losses as L  # noqa: E402
-from mjx_preafford.distributed import data_parallel  # noqa: E402
-from mjx_preafford.networks import ModuleNetConfig  # noqa: E402
+from mjx_preafford.learning import losses as L  # noqa: E402
+from mjx_preafford.core.distributed import data_parallel  # noqa: E402
+from mjx_preafford.nets.networks import ModuleNetConfig  # noqa: E402
 from mjx_preafford.objects import make_object  # noqa: E402
 
 
@@ -67,9 +67,9 @@ def render_rate(k: int, per_device: int, points: int, resolution: int, placement
     import jax.numpy as jnp
     import numpy as np
 
-    from mjx_preafford.camera import Intrinsics, PoseConfig, sample_cameras
-    from mjx_preafford.banks import make_object_bank, make_scene_bank
-    from mjx_preafford.pointcloud import CloudConfig, render_clouds
+    from mjx_preafford.perception.camera import Intrinsics, PoseConfig, sample_cameras
+    from mjx_preafford.perception.banks import make_object_bank, make_scene_bank
+    from mjx_preafford.perception.pointcloud import CloudConfig, render_clouds
     intr, b = Intrinsics(resolution, resolution, 35.0), k * per_device
     banks = (make_object_bank([make_object("phone", 0)], intrinsics=intr), make_scene_bank(["edge"]))
     rng = np.random.default_rng(0)

@@ -23,7 +23,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 from common import header, print_table, write_json  # noqa: E402
-from mjx_preafford import explore, policy  # noqa: E402
+from mjx_preafford.policy import explore, policy  # noqa: E402
 
 
 def op_by_op(view, nets, seed: int, cfg: policy.PolicyConfig):

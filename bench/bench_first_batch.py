@@ -27,10 +27,10 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from common import header, print_table, write_json  # noqa: E402
 
-from mjx_preafford import collect as C  # noqa: E402
-from mjx_preafford.config import CollectConfig  # noqa: E402
-from mjx_preafford.groups import Groups  # noqa: E402
-from mjx_preafford.world import load_objects  # noqa: E402
+from mjx_preafford.data import collect as C  # noqa: E402
+from mjx_preafford.data.config import CollectConfig  # noqa: E402
+from mjx_preafford.data.groups import Groups  # noqa: E402
+from mjx_preafford.data.world import load_objects  # noqa: E402
 
 
 _EVENTS = {"/jax/core/compile/jaxpr_trace_duration": "trace_s",

@@ -31,11 +31,11 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from common import header, print_table, write_json  # noqa: E402
 
-from mjx_preafford.config import CollectConfig  # noqa: E402
-from mjx_preafford.mechanisms import best_of, toward_pushes  # noqa: E402
+from mjx_preafford.data.config import CollectConfig  # noqa: E402
+from mjx_preafford.sim.mechanisms import best_of, toward_pushes  # noqa: E402
 from mjx_preafford.objects import categories  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
-from mjx_preafford.world import build_worlds, load_objects  # noqa: E402
+from mjx_preafford.data.world import build_worlds, load_objects  # noqa: E402
 
 OPEN_HALF = 0.15  # m: a flat object "in the open" has its centre within this of the table centre
 

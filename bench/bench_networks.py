@@ -42,8 +42,8 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mjx_preafford import losses as L  # noqa: E402
-from mjx_preafford.networks import ModuleNetConfig, ModuleNets  # noqa: E402
+from mjx_preafford.learning import losses as L  # noqa: E402
+from mjx_preafford.nets.networks import ModuleNetConfig, ModuleNets  # noqa: E402
 
 GiB = 2.0 ** 30
 
@@ -147,7 +147,7 @@ def bench_jax(cfg, train, batch_np, steps, warmup):
 
 def bench_components(batch_np, steps, warmup, cfg):
     """Forward time of the level-1 geometry primitives alone (JAX), for profiling."""
-    from mjx_preafford.pointnet2 import (ball_query, farthest_point_sample, gather_points,
+    from mjx_preafford.nets.pointnet2 import (ball_query, farthest_point_sample, gather_points,
                                          three_nn_interpolate)
     bb = cfg.backbone
     xyz = jnp.asarray(batch_np["xyz"])

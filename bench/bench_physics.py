@@ -30,7 +30,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from cells import add_cell_args, cell_episodes, cell_worlds  # noqa: E402
 from common import header, print_table, write_json  # noqa: E402
 
-from mjx_preafford.scene import OBJECT_SOLREF  # noqa: E402
+from mjx_preafford.sim.scene import OBJECT_SOLREF  # noqa: E402
 from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 from mjx_preafford.sim.rollout import Simulator  # noqa: E402

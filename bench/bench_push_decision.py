@@ -25,8 +25,8 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from common import header, print_table, write_json  # noqa: E402
-from mjx_preafford import policy  # noqa: E402
-from mjx_preafford.networks import ModuleNetConfig, init_params  # noqa: E402
+from mjx_preafford.policy import policy  # noqa: E402
+from mjx_preafford.nets.networks import ModuleNetConfig, init_params  # noqa: E402
 
 
 def clouds(batch: int, points: int, seed: int = 0) -> jax.Array:

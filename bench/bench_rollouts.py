@@ -25,10 +25,10 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from common import header, print_table, write_json  # noqa: E402
 
-from mjx_preafford.config import CollectConfig  # noqa: E402
+from mjx_preafford.data.config import CollectConfig  # noqa: E402
 from mjx_preafford.objects import make_object  # noqa: E402
 from mjx_preafford.sim import Episodes  # noqa: E402
-from mjx_preafford.world import build_world  # noqa: E402
+from mjx_preafford.data.world import build_world  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
 CATEGORY_FOR_GEOMS = {1: "phone", 4: "bottle", 8: "pot"}

@@ -27,9 +27,9 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from common import header, print_table, write_json  # noqa: E402
 
-from mjx_preafford import world as W  # noqa: E402
-from mjx_preafford.collect import Quotas  # noqa: E402
-from mjx_preafford.config import CollectConfig  # noqa: E402
+from mjx_preafford.data import world as W  # noqa: E402
+from mjx_preafford.data.collect import Quotas  # noqa: E402
+from mjx_preafford.data.config import CollectConfig  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 
 DEFAULT_SETTINGS = ["5,4,96", "10,8,96", "5,4,64", "5,8,96", "10,4,96"]  # the collector's first

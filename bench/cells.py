@@ -7,8 +7,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_preafford.config import CollectConfig
-from mjx_preafford.world import build_worlds, load_objects
+from mjx_preafford.data.config import CollectConfig
+from mjx_preafford.data.world import build_worlds, load_objects
 
 
 def add_cell_args(ap, episodes: int, instances: int) -> None:

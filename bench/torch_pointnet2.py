@@ -1,7 +1,7 @@
 """Plain-PyTorch baseline of the grasp module (backbone + heads + train step).
 
 Same layer sizes, LayerNorm, channels-last layout and ball-query semantics as
-``mjx_preafford.pointnet2`` / ``networks`` / ``losses`` (first K in-radius
+``mjx_preafford.nets.pointnet2`` / ``networks`` / ``losses`` (first K in-radius
 points in index order, padded with the first found), written with ordinary
 torch ops only (no ``pointnet2_ops`` CUDA extension, no ``torch.compile``), so
 the benchmark compares frameworks rather than hand-written kernels.  FPS is a
@@ -84,7 +84,7 @@ class SharedMLP(nn.Sequential):
 
 
 class PointNet2SSG(nn.Module):
-    """Mirror of ``mjx_preafford.pointnet2.PointNet2SSG`` (takes its config)."""
+    """Mirror of ``mjx_preafford.nets.pointnet2.PointNet2SSG`` (takes its config)."""
 
     def __init__(self, cfg, c_in: int = 4):
         super().__init__()

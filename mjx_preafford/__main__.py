@@ -1,3 +1,3 @@
-from mjx_preafford.collect import main
+from mjx_preafford.data.collect import main
 
 main()

@@ -83,7 +83,7 @@
     </body>
   </worldbody>
   <!-- "home": parked, fingers open, actuator targets equal to the pose so nothing moves. Scene
-       assembly (mjx_preafford.scene) rebuilds this key when it adds an object. -->
+       assembly (mjx_preafford.sim.scene) rebuilds this key when it adds an object. -->
   <keyframe>
     <key name="home" qpos="0 0 1.25 0 0 0 0.035 0.035" ctrl="0 0 1.25 0 0 0 0.035 0.035"/>
   </keyframe>

@@ -91,7 +91,8 @@ def _map_count() -> int:
 def _bounded_compiled_programs():
     yield
     if _map_count() > MAP_BUDGET:
-        from mjx_preafford import train, world
+        from mjx_preafford.learning import train
+        from mjx_preafford.data import world
         world._CACHE.clear()
         world._SIMULATORS.clear()
         train._COMPILED.clear()
@@ -109,8 +110,8 @@ class SimCase:
     """A compiled Simulator and what built it (scene, objects, MjModels)."""
 
     def __init__(self, scene: str, objects):
-        from mjx_preafford.batched import stack_models
-        from mjx_preafford.scene import ModelIndex, build_model
+        from mjx_preafford.sim.batched import stack_models
+        from mjx_preafford.sim.scene import ModelIndex, build_model
         from mjx_preafford.sim import Simulator
 
         self.scene, self.objects = scene, objects

@@ -15,14 +15,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_preafford.camera import Intrinsics, look_at
-from mjx_preafford.collect import columns
-from mjx_preafford.config import CollectConfig
-from mjx_preafford.dataset import Column, DatasetWriter
-from mjx_preafford.placement import FEATURES
-from mjx_preafford.banks import make_object_bank, make_scene_bank
-from mjx_preafford.pointcloud import CloudConfig, render_clouds
-from mjx_preafford.world import load_objects
+from mjx_preafford.perception.camera import Intrinsics, look_at
+from mjx_preafford.data.collect import columns
+from mjx_preafford.data.config import CollectConfig
+from mjx_preafford.data.dataset import Column, DatasetWriter
+from mjx_preafford.sim.placement import FEATURES
+from mjx_preafford.perception.banks import make_object_bank, make_scene_bank
+from mjx_preafford.perception.pointcloud import CloudConfig, render_clouds
+from mjx_preafford.data.world import load_objects
 
 TABLE_TOP = 0.75
 

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from mjx_preafford.cache import LRUCache
+from mjx_preafford.core.cache import LRUCache
 
 
 def test_lru_cache_drops_the_least_recently_used_entry():
@@ -35,7 +35,7 @@ CLI_RUN = """
 import jax, jax.numpy as jnp
 events = []
 jax.monitoring.register_event_listener(lambda event, **kw: events.append(event))
-from mjx_preafford import cli
+from mjx_preafford.core import cli
 cli.run(lambda: jax.jit(lambda x: jnp.sin(x) * 2 + 1)(jnp.arange(3.0)).block_until_ready())
 print('HITS', events.count('/jax/compilation_cache/cache_hits'))
 """

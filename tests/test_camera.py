@@ -14,15 +14,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjx_preafford import depth as D
-from mjx_preafford.camera import (Camera, CameraError, Intrinsics, PoseConfig, base_rotation, look_at,
+from mjx_preafford.perception import depth as D
+from mjx_preafford.perception.camera import (Camera, CameraError, Intrinsics, PoseConfig, base_rotation, look_at,
                                   pixel_footprint, quat_to_mat, sample_camera, sample_cameras, world_to_base)
-from mjx_preafford.errors import PreAffordError
+from mjx_preafford.core.errors import PreAffordError
 from mjx_preafford.objects import make_object
-from mjx_preafford.banks import make_object_bank, make_scene_bank, sample_surface, scene_boxes
-from mjx_preafford.pointcloud import (DEPTH_TOL, CloudConfig, DepthNoise, _thin, check_clouds, render_clouds,
+from mjx_preafford.perception.banks import make_object_bank, make_scene_bank, sample_surface, scene_boxes
+from mjx_preafford.perception.pointcloud import (DEPTH_TOL, CloudConfig, DepthNoise, _thin, check_clouds, render_clouds,
                                       render_view, split_counts)
-from mjx_preafford.scene import ModelIndex, build_model, scene_path
+from mjx_preafford.sim.scene import ModelIndex, build_model, scene_path
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -549,7 +549,7 @@ def test_a_valid_cloud_has_object_rows():
     """min_object 0 and an object of 1 pixel among 400: its share floor(2 x 64 x 1 / 400) is 0
     rows, but a cloud that saw the object (valid) gets at least 1 (it had none); with 40 object
     pixels the share, 12 rows; with none, no row and not valid."""
-    from mjx_preafford.pointcloud import cloud_from_pixels
+    from mjx_preafford.perception.pointcloud import cloud_from_pixels
     cfg = CloudConfig(n_points=64, min_object=0, max_object=32, crop=10.0)
     pts = np.random.default_rng(0).uniform(-1, 1, (400, 3)).astype(np.float32)
     for n_obj_px, rows in ((1, 1), (40, 12), (0, 0)):

@@ -12,10 +12,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_preafford import checkpoint as ck
-from mjx_preafford.losses import TrainConfig, init_train_state
-from mjx_preafford.networks import ModuleNetConfig
-from mjx_preafford.pointnet2 import BackboneConfig
+from mjx_preafford.learning import checkpoint as ck
+from mjx_preafford.learning.losses import TrainConfig, init_train_state
+from mjx_preafford.nets.networks import ModuleNetConfig
+from mjx_preafford.nets.pointnet2 import BackboneConfig
 
 SMOKE = ModuleNetConfig.smoke("push")
 

@@ -13,8 +13,13 @@ import typing
 
 import pytest
 
-from mjx_preafford import cli, collect, evaluate, pipeline, relay, report, train
-from mjx_preafford.warp_quiet import DROPPED, drop_warp_lines
+from mjx_preafford.core import cli
+from mjx_preafford.data import collect
+from mjx_preafford.evaluation import evaluate
+from mjx_preafford.experiment import pipeline, report
+from mjx_preafford.policy import relay
+from mjx_preafford.learning import train
+from mjx_preafford.core.warp_quiet import DROPPED, drop_warp_lines
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 

@@ -16,13 +16,13 @@ import jax
 import numpy as np
 import pytest
 
-from mjx_preafford.collect import Quotas, accept, cell_weights, collect, parse
-from mjx_preafford.config import CollectConfig
-from mjx_preafford.dataset import open_dataset
-from mjx_preafford.errors import PreAffordError
-from mjx_preafford.placement import CLEARANCE
-from mjx_preafford.scene import scenes_dir
-from mjx_preafford.stats import wilson
+from mjx_preafford.data.collect import Quotas, accept, cell_weights, collect, parse
+from mjx_preafford.data.config import CollectConfig
+from mjx_preafford.data.dataset import open_dataset
+from mjx_preafford.core.errors import PreAffordError
+from mjx_preafford.sim.placement import CLEARANCE
+from mjx_preafford.sim.scene import scenes_dir
+from mjx_preafford.core.stats import wilson
 from tests.compiles import backend_compiles
 
 TINY = CollectConfig(engine="mjx", task="grasp", batch=8, successes=2, failures=4, scenes=("edge",), categories=("phone", "book"),
@@ -83,7 +83,7 @@ def test_grasps_marked_as_pinches_close_across_the_objects_thickness(grasp_run):
     stored placed pose and sampled action); fewer of the unmarked grasps (drawn in the
     hemisphere above the surface) do."""
     from scipy.spatial.transform import Rotation
-    from mjx_preafford.world import load_objects
+    from mjx_preafford.data.world import load_objects
 
     ds = open_dataset(grasp_run[0])
     objects = load_objects(TINY, TINY.categories)
@@ -95,7 +95,7 @@ def test_grasps_marked_as_pinches_close_across_the_objects_thickness(grasp_run):
     assert pinch.any() and (~pinch).any() and across[pinch].all()
     assert across[~pinch].mean() < across[pinch].mean()
     # The closing summary's line on them, counted by hand from the columns.
-    from mjx_preafford.collect import format_modes
+    from mjx_preafford.data.collect import format_modes
     k, won = int(pinch.sum()), ds["success"]
     assert format_modes(grasp_run[0], "grasp") == (
         f"rim pinches: {k} of {len(ds)} records ({100 * won[pinch].sum() / k:.1f} % succeed); "
@@ -120,9 +120,9 @@ def test_collector_grasps_get_the_same_labels_from_both_engines(grasp_run):
     """The MJX program of the tiny collection and MuJoCo C (the c engine's code path, contact
     sensors included) on 32 collector grasps of phones and books at the edge, half of them rim
     pinches: success and invalid agree on >= 95 % (31 of 32), and both engines lift some."""
-    from mjx_preafford.groups import Groups
+    from mjx_preafford.data.groups import Groups
     from mjx_preafford.sim.reference import c_outcomes
-    from mjx_preafford.world import load_objects
+    from mjx_preafford.data.world import load_objects
     objects = load_objects(TINY, TINY.category_list())
     mix = Groups(TINY, objects, TINY.category_list()).groups[0].mix
     sim = mix.first.sim.shared
@@ -143,7 +143,7 @@ def test_a_c_engine_collection_records_its_engine_and_is_read_like_an_mjx_one(gr
     """--engine c: the same episodes (placements, actions, cameras) as the MJX run's first batch,
     every column of the same dtype and shape, the engine named in the manifest's meta and
     session, and the training loader reads it unchanged."""
-    from mjx_preafford import samples
+    from mjx_preafford.learning import samples
     out_mjx, _ = grasp_run
     out = tmp_path / "c"
     collect(dataclasses.replace(TINY, out=out, engine="c", max_batches=1))
@@ -292,7 +292,7 @@ def test_a_run_makes_up_a_given_up_cell_from_the_others(grasp_run, tmp_path, mon
     """The collector's loop with the labels fixed (the real episodes, success overridden: the
     phone never succeeds, the book on every second episode): the phone gives its success up and
     the book holds both of the dataset's successes, so the stored totals equal the flags."""
-    import mjx_preafford.collect as C
+    import mjx_preafford.data.collect as C
     real = C.run_batch
 
     def labelled(group, cfg, key, scene_ids, ids):
@@ -365,7 +365,7 @@ def test_pregrasp_collection_finishes(tmp_path, monkeypatch):
     cfg = dataclasses.replace(TINY, task="pregrasp", out=tmp_path / "pg", successes=3, failures=3, max_batches=2)
     # Killed after the last batch's records were committed, before the manifest was marked
     # complete: the rerun finds the quotas full, simulates nothing and completes it.
-    from mjx_preafford.dataset import DatasetWriter
+    from mjx_preafford.data.dataset import DatasetWriter
     real_done = DatasetWriter.done
 
     def killed(self, summary):
@@ -385,7 +385,7 @@ def test_pregrasp_collection_finishes(tmp_path, monkeypatch):
     assert all(c["record"] <= 3 for c in counts["cells"].values())  # ceil(6 / 2 cells)
     push = ds["action"][:, 3:5]
     assert (np.linalg.norm(push, axis=1) <= 0.3 + 1e-6).all()
-    from mjx_preafford.collect import format_modes
+    from mjx_preafford.data.collect import format_modes
     k = int(ds["toward_feature"].sum())
     assert format_modes(cfg.out, "pregrasp") == (f"pushes toward the feature: {k} of {len(ds)} records "
                                                  f"({100 * k / len(ds):.1f} %)")
@@ -402,7 +402,7 @@ def test_pregrasp_collection_finishes(tmp_path, monkeypatch):
 def test_another_config_in_the_same_out_is_a_clear_error(grasp_run, monkeypatch):
     out, _ = grasp_run
     # Said before any object is built (ShapeNet models would first take minutes of coacd).
-    monkeypatch.setattr("mjx_preafford.collect.load_objects", lambda *a: pytest.fail("objects were built"))
+    monkeypatch.setattr("mjx_preafford.data.collect.load_objects", lambda *a: pytest.fail("objects were built"))
     with pytest.raises(PreAffordError, match="successes"):
         collect(dataclasses.replace(TINY, out=out, successes=5))
 
@@ -426,7 +426,7 @@ def test_a_dataset_of_other_object_geometry_is_neither_resumed_nor_trained_on(gr
     a resumed collection nor training (which re-renders clouds from the objects) uses the
     records; training reads the visual fields alone (its clouds; not the collision parts or
     mass). A table of names alone (datasets written before fingerprints) still loads."""
-    from mjx_preafford.samples import load_records
+    from mjx_preafford.learning.samples import load_records
     out, _ = grasp_run
     ds = tmp_path / "ds"
     shutil.copytree(out, ds)
@@ -455,7 +455,7 @@ def test_a_dataset_of_other_object_geometry_is_neither_resumed_nor_trained_on(gr
 def test_the_physics_key_ignores_comments_and_layout_of_the_scene_xmls(tmp_path, monkeypatch):
     """A comment added and the indentation changed: the same physics, the same key; one
     attribute changed (a friction): another key."""
-    from mjx_preafford.scene import physics_key
+    from mjx_preafford.sim.scene import physics_key
     key = physics_key()
     scenes = tmp_path / "scenes"
     shutil.copytree(scenes_dir(), scenes)
@@ -471,7 +471,7 @@ def test_the_physics_key_ignores_comments_and_layout_of_the_scene_xmls(tmp_path,
 
 
 def test_signature_zero_pads_objects_to_the_smallest_signature_that_fits_them_all():
-    from mjx_preafford.world import build_worlds, load_objects
+    from mjx_preafford.data.world import build_worlds, load_objects
     for cats, boxes in ((("phone",), 1), (("phone", "laptop"), 4)):  # laptops have 2 parts
         cfg = CollectConfig(engine="mjx", task="pregrasp", categories=cats, instances=1, scenes=("edge",))
         assert cfg.signature == 0
@@ -506,7 +506,7 @@ def test_bad_flags_are_clear_errors(tmp_path, flags, message):
 def test_a_batch_the_devices_do_not_divide_is_named_as_asked(tmp_path, monkeypatch):
     """--batch 0 resolves to the CPU's 16 episodes, which 3 devices do not divide: the error says
     that the automatic batch is meant (the user never typed 16); an explicit batch is named as is."""
-    import mjx_preafford.collect as collect_module
+    import mjx_preafford.data.collect as collect_module
     monkeypatch.setattr(collect_module.jax, "device_count", lambda: 3)
     with pytest.raises(PreAffordError, match=r"^--batch 0 \(automatic\) = 16 is not divisible by the 3 local "
                                              r"devices; use --batch with a multiple of 3$"):
@@ -527,8 +527,8 @@ def test_an_out_that_cannot_be_looked_at_and_file_errors_end_in_one_line(tmp_pat
     """`--out` with a name the file system refuses (ENAMETOOLONG, which pathlib raises as EACCES
     for a folder one may not enter) ends in `error: ...` naming it, before any object is built;
     cli.run turns any OSError about a named file into such a line, and leaves others alone."""
-    from mjx_preafford import cli
-    from mjx_preafford.collect import main
+    from mjx_preafford.core import cli
+    from mjx_preafford.data.collect import main
     bad = tmp_path / ("x" * 300) / "ds"
     with pytest.raises(SystemExit, match="error: cannot look at .*xxxx.*: File name too long"):
         main(["--preset", "smoke", "--out", str(bad), "--no-progress"])
@@ -564,9 +564,9 @@ def _assert_same_records(out_a, out_b):
 
 TWO_HOSTS = """
 import dataclasses, json, sys
-from mjx_preafford.collect import collect
-from mjx_preafford.config import CollectConfig
-from mjx_preafford.errors import PreAffordError
+from mjx_preafford.data.collect import collect
+from mjx_preafford.data.config import CollectConfig
+from mjx_preafford.core.errors import PreAffordError
 cfg = CollectConfig(**json.loads(sys.argv[1]))
 cfg = dataclasses.replace(cfg, coordinator=sys.argv[2], num_processes=2, process_id=int(sys.argv[3]))
 try:
@@ -581,10 +581,10 @@ print("COUNTS", json.dumps(counts, sort_keys=True))
 # episodes it renders), and every process gets the whole batch's clouds.
 import jax
 import numpy as np
-from mjx_preafford import world as world_module
-from mjx_preafford.camera import Camera
-from mjx_preafford.groups import Groups
-from mjx_preafford.world import load_objects
+from mjx_preafford.data import world as world_module
+from mjx_preafford.perception.camera import Camera
+from mjx_preafford.data.groups import Groups
+from mjx_preafford.data.world import load_objects
 rendered, render_clouds = [], world_module.render_clouds
 def spy(*args, **kwargs):
     rendered.append(args[2].shape[0])  # (object bank, scene bank, ids (B,), ...)
@@ -598,7 +598,7 @@ assert rendered == [len(x["object"]) // 2] and cloud.shape == (len(x["object"]),
 np.save(f"{sys.argv[5]}{jax.process_index()}.npy", cloud)
 # A write that fails on process 0 (a full disk) stops both processes with its error, at once.
 import pathlib, time
-from mjx_preafford.dataset import DatasetWriter
+from mjx_preafford.data.dataset import DatasetWriter
 def disk_full(self, *args, **kwargs):
     raise OSError(28, "No space left on device")
 DatasetWriter._sync_rows = disk_full  # inside append, after the rows are written
@@ -621,9 +621,9 @@ def test_two_process_run_through_jax_distributed_equals_one_device(grasp_run, tm
 
     import jax
 
-    from mjx_preafford.camera import Camera
-    from mjx_preafford.groups import Groups
-    from mjx_preafford.world import load_objects
+    from mjx_preafford.perception.camera import Camera
+    from mjx_preafford.data.groups import Groups
+    from mjx_preafford.data.world import load_objects
 
     out_one, _ = grasp_run
     out = tmp_path / "hosts"
@@ -700,7 +700,7 @@ def test_clouds_are_stored_on_request(tmp_path):
 
 
 def _columns_of(cfg):
-    from mjx_preafford.collect import columns
+    from mjx_preafford.data.collect import columns
     return columns(cfg)
 
 
@@ -725,8 +725,8 @@ def test_each_signature_group_compiles_once_and_simulates_whole_batches_of_its_o
     one group's; the records' object ids are the manifest's, of the right category. The 1-box
     group is TINY's world, whose programs grasp_run may have left in this process or the run's
     persistent cache: it then compiles nothing, the cap group once."""
-    from mjx_preafford.groups import Groups
-    from mjx_preafford.world import load_objects
+    from mjx_preafford.data.groups import Groups
+    from mjx_preafford.data.world import load_objects
 
     cats = ("phone", "book", "cap")
     # 3 cells: 1 success and 2 failures each (with TINY's 2 and 4 the 1-box cells alone could fill them).
@@ -766,8 +766,8 @@ def test_each_signature_group_compiles_once_and_simulates_whole_batches_of_its_o
 
 
 def test_one_program_pads_every_object_to_the_largest_signature():
-    from mjx_preafford.groups import Groups
-    from mjx_preafford.world import load_objects
+    from mjx_preafford.data.groups import Groups
+    from mjx_preafford.data.world import load_objects
 
     for cfg in (dataclasses.replace(TINY, categories=("phone", "cap"), signature=0, split_signatures=False),
                 dataclasses.replace(TINY, categories=("phone", "cap"), signature=8)):
@@ -781,7 +781,7 @@ def test_a_cell_that_gave_up_a_label_others_made_up_is_not_called_given_up():
     cannot bring the second within the 30-episode budget); the book holds 2. With the total
     reached the phone holds its final target: the others made it up. With the book at 1 the
     total is short: then the phone's failures are given up."""
-    from mjx_preafford.collect import format_summary
+    from mjx_preafford.data.collect import format_summary
     cfg = CollectConfig(engine="mjx", task="grasp", categories=("phone", "book"), scenes=("edge",), successes=2,
                         failures=3, cell_budget=10.0)
     q = Quotas(cfg, ("phone", "book"))
@@ -801,7 +801,7 @@ def test_a_batch_that_cannot_fit_is_refused_before_any_program_compiles(tmp_path
     """The estimate of memory.collection_bytes against 1 GiB (the host's, monkeypatched): a
     batch past it is a one-line error naming the batch that fits, before the dataset folder is
     made and before the sampler or the simulator compiles."""
-    from mjx_preafford import memory
+    from mjx_preafford.data import memory
     monkeypatch.setattr(memory, "available", lambda device=None: (1 << 30, "the host has"))
     monkeypatch.setattr(memory, "host_ram", lambda: 1 << 30)
     out = tmp_path / "ds"
@@ -824,9 +824,9 @@ def test_the_memory_estimate_tracks_what_xla_allocates():
     (1 box; the pre-grasp fit had 8 boxes) and MJX push rollout (the fit: grasp rollouts).
     test_pregrasp_collection_finishes compiled them, so the persistent cache serves them. The
     estimate must lie within a factor of 2 either way of each."""
-    from mjx_preafford import memory
-    from mjx_preafford.groups import Groups
-    from mjx_preafford.world import load_objects
+    from mjx_preafford.data import memory
+    from mjx_preafford.data.groups import Groups
+    from mjx_preafford.data.world import load_objects
     cfg = dataclasses.replace(TINY, task="pregrasp")
     mix = Groups(cfg, load_objects(cfg, cfg.categories), cfg.categories).groups[0].mix
     estimate = memory.collection_bytes(mix.first.sim.shared, "pregrasp", 0, 0)
@@ -841,7 +841,7 @@ def test_a_stopped_run_says_what_it_holds_and_a_rerun_that_it_resumes(grasp_run,
     another config, which the run replaces (a one-line note); 20 successes cannot come from one
     batch of 8, so the run stops at --max-batches 1 with a summary in the manifest (complete
     false); the rerun says from how many records it resumes."""
-    from mjx_preafford.dataset import Column, DatasetWriter
+    from mjx_preafford.data.dataset import Column, DatasetWriter
     out = tmp_path / "ds"
     DatasetWriter(out, {"another": "config"}, {"x": Column("int8")}, seed=0).close()
     cfg = dataclasses.replace(TINY, out=out, successes=20, max_batches=1)

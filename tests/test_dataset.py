@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import zarr
 
-from mjx_preafford.dataset import Column, Dataset, DatasetError, DatasetWriter, check_resumable, open_dataset
+from mjx_preafford.data.dataset import Column, Dataset, DatasetError, DatasetWriter, check_resumable, open_dataset
 
 CONFIG = {"scene": "edge", "sim": {"n_envs": 64, "steps": [10, 20]}, "cells": 4}
 # Small chunks so that a few hundred records span several chunks and shards (pos: 4-record
@@ -127,7 +127,7 @@ CHILD = textwrap.dedent("""
     import os, signal, sys
     sys.path.insert(0, sys.argv[2])
     from tests.test_dataset import COLUMNS, CONFIG, counts_after, make_batch
-    from mjx_preafford.dataset import DatasetWriter
+    from mjx_preafford.data.dataset import DatasetWriter
     w = DatasetWriter(sys.argv[1], CONFIG, COLUMNS, seed=7, meta={"objects": ["phone", "box"]})
     w.append(0, make_batch(0), counts_after(0))
     # Batch 1 as a nondeterministic collector might write it (other values, more rows): its rows
@@ -193,7 +193,7 @@ def test_other_config_names_the_keys(tmp_path):
 
 
 def test_check_resumable_reads_only_the_manifest(tmp_path):
-    from mjx_preafford.dataset import check_resumable
+    from mjx_preafford.data.dataset import check_resumable
 
     write(tmp_path / "ds", [0]).close()
     check_resumable(tmp_path / "ds", CONFIG, COLUMNS, seed=7)
@@ -306,7 +306,7 @@ def test_appends_fsync_every_new_folder_of_a_chunk_key(tmp_path, monkeypatch):
     """The cloud column's shard keys are c/<i>/0/0 (one 512-record shard here): every folder
     on the way (c/0/0, c/0, and c, which gained the entry 0) is synced, as are the shard file
     and the array's folder."""
-    import mjx_preafford.dataset as dataset_module
+    import mjx_preafford.data.dataset as dataset_module
 
     w = write(tmp_path / "ds", [])
     synced = []
@@ -382,7 +382,7 @@ def test_failed_commit_keeps_the_writer_consistent(tmp_path):
 def test_interrupt_after_the_manifest_was_replaced_keeps_the_batch(tmp_path, monkeypatch):
     """Ctrl-C between os.replace of the manifest and the folder fsync: the batch is committed on
     disk, so its rows must stay (cutting them would leave a manifest no array can satisfy)."""
-    import mjx_preafford.dataset as dataset_module
+    import mjx_preafford.data.dataset as dataset_module
 
     w = write(tmp_path / "ds", [0])
     real = dataset_module._fsync
@@ -408,7 +408,7 @@ def test_interrupt_after_the_manifest_was_replaced_keeps_the_batch(tmp_path, mon
 
 def test_all_fill_records_and_empty_batches_append(tmp_path):
     """Zarr writes no file for an all-fill chunk: committing zeros must still work."""
-    from mjx_preafford.dataset import Column, DatasetWriter, open_dataset
+    from mjx_preafford.data.dataset import Column, DatasetWriter, open_dataset
     with DatasetWriter(tmp_path / "z", {"a": 1}, {"x": Column("int32"), "y": Column("float32", (3,))}, seed=0) as w:
         w.append(0, {"x": np.zeros(0, np.int32), "y": np.zeros((0, 3), np.float32)}, {})
         w.append(1, {"x": np.zeros(2, np.int32), "y": np.zeros((2, 3), np.float32)}, {})

@@ -9,10 +9,11 @@ import jax
 import numpy as np
 import pytest
 
-from mjx_preafford import checkpoint, evaluate
-from mjx_preafford.config import CollectConfig
-from mjx_preafford.networks import ModuleNetConfig, init_params
-from mjx_preafford.world import build_world, load_objects
+from mjx_preafford.learning import checkpoint
+from mjx_preafford.evaluation import evaluate
+from mjx_preafford.data.config import CollectConfig
+from mjx_preafford.nets.networks import ModuleNetConfig, init_params
+from mjx_preafford.data.world import build_world, load_objects
 from tests.compiles import backend_compiles
 
 B = 8

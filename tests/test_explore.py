@@ -6,7 +6,7 @@ import pathlib
 import numpy as np
 import pytest
 
-from mjx_preafford import explore
+from mjx_preafford.policy import explore
 
 NOTEBOOK = pathlib.Path(__file__).parents[1] / "notebooks" / "affordance_maps.ipynb"
 
@@ -40,7 +40,7 @@ def test_later_maps_compile_nothing_and_match_grasp_score(view, tmp_path):
     in a program of its own with the same key stream."""
     import jax
 
-    from mjx_preafford import checkpoint
+    from mjx_preafford.learning import checkpoint
     from tests.compiles import backend_compiles
 
     cfg = explore.policy.PolicyConfig(top_points=4, proposals=4)
@@ -63,7 +63,7 @@ def test_later_maps_compile_nothing_and_match_grasp_score(view, tmp_path):
 
 
 def test_an_instance_beyond_the_loaded_ones_is_a_clear_error():
-    from mjx_preafford.errors import PreAffordError
+    from mjx_preafford.core.errors import PreAffordError
     with pytest.raises(PreAffordError, match=r"instance 2 must lie in 0 .. instances - 1 \(instances=2\)"):
         explore.scene_view("edge", "phone", instance=2, instances=2, signature=1)
 

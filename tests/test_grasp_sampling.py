@@ -13,10 +13,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_preafford.actions import GRASP_CANDIDATES, gripper_is_clear, sample_grasp
+from mjx_preafford.sim.actions import GRASP_CANDIDATES, gripper_is_clear, sample_grasp
 from mjx_preafford.objects import make_object
-from mjx_preafford.banks import sample_surface
-from mjx_preafford.scene import SceneFeatures, build_model
+from mjx_preafford.perception.banks import sample_surface
+from mjx_preafford.sim.scene import SceneFeatures, build_model
 from mjx_preafford.sim.kinematics import euler_zyx_to_mat, look_rotation
 from mjx_preafford.sim.primitives import GRIPPER_BOXES_OPEN
 
@@ -99,7 +99,7 @@ def test_where_no_pinch_is_clear_one_is_attempted_blocked(phone):
     fingers opening across the thickness, the approach near horizontal, and the open gripper at
     the closing pose inside the table top - the blocked attempts that teach the grasp critic
     that a pinch needs a clear rim."""
-    from mjx_preafford.actions import PINCH_CLEARANCE
+    from mjx_preafford.sim.actions import PINCH_CLEARANCE
     from mjx_preafford.sim.config import GraspConfig
     pos = [0.0, 0.0, TOP + 5e-4]
     g = _grasps(phone, pos, 1.0)
@@ -118,7 +118,7 @@ def test_no_blocked_pinch_on_a_tilted_object(phone):
     horizontal (the phone's 0.15 m length, wider than the stroke: no pinch across it is clear,
     checked with the pinch search itself), the thin axis is 90 deg from vertical, so pinch = 1
     gives exactly the uniform grasps of the same keys."""
-    from mjx_preafford.actions import _pinch, _world, boxes_in_world
+    from mjx_preafford.sim.actions import _pinch, _world, boxes_in_world
     obj, pts, nrm, boxes, scenery = phone
     pos = jnp.asarray([0.0, 0.0, TOP + 5e-4], jnp.float32)
     ident = jnp.array([1.0, 0.0, 0.0, 0.0])
@@ -156,8 +156,8 @@ def test_pinch_share_is_the_probability_of_a_pinch(phone):
 
 @pytest.fixture(scope="module")
 def flat_worlds():
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.world import build_worlds, load_objects
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.data.world import build_worlds, load_objects
 
     cats = ("phone", "book")
     out = {}
@@ -217,7 +217,7 @@ def test_feature_placements_rest_where_they_are_put(flat_worlds, scene):
 
 @functools.partial(jax.jit, static_argnums=2)
 def _wall_poses(keys, pts, features):
-    from mjx_preafford.placement import sample_pose
+    from mjx_preafford.sim.placement import sample_pose
     return jax.vmap(lambda k: sample_pose(k, features, pts, "grasp"))(keys)
 
 
@@ -226,7 +226,7 @@ def test_wall_leans_stay_below_the_walls_top(category, leans):
     """Grasp placements at the wall: flat, or leaning lengthwise at 50-70 deg with the top below
     the wall's top (hand check on the placed collision points); a keyboard (~0.45 m) cannot lean
     that steeply under a 0.20 m wall, so it always lies flat."""
-    from mjx_preafford.placement import WALL_LEAN, collision_points
+    from mjx_preafford.sim.placement import WALL_LEAN, collision_points
     from mjx_preafford.sim.kinematics import quat_to_mat
 
     obj = make_object(category, 0)
@@ -250,7 +250,7 @@ def test_one_sampler_program_serves_every_scene(flat_worlds):
     scenery boxes, padded to one count) in one jitted program; every episode's placement and
     action are bit for bit those its own scene's World.sample gives it with the same key. A
     second mix of the same worlds, and another mix of scenes, reuse that one program."""
-    from mjx_preafford.world import SceneMix
+    from mjx_preafford.data.world import SceneMix
 
     mix = SceneMix(flat_worlds[1.0])
     n = 48  # the batch the tests above sampled each world at: their programs are reused
@@ -276,9 +276,9 @@ def test_object_and_scene_ids_out_of_range_are_clear_errors(flat_worlds):
     """jax clamps a gather index out of range, so object id 6 of 6 objects would silently be
     object 5's placement (and scene id 3 of 3 the slot's): the samplers, the renderer and the
     physics name the bad ids instead, before anything is traced."""
-    from mjx_preafford.errors import PreAffordError
+    from mjx_preafford.core.errors import PreAffordError
     from mjx_preafford.sim import Episodes
-    from mjx_preafford.world import SceneMix
+    from mjx_preafford.data.world import SceneMix
 
     mix = SceneMix(flat_worlds[1.0])
     world, n = mix.first, len(mix.first.objects)
@@ -305,9 +305,9 @@ def test_the_collector_keeps_blocked_grasps_as_failure_records(tmp_path):
     lying flat start blocked and are stored as failures (never dropped as invalid, never a
     success), so the dataset holds pinch-like negatives on flat states as well as the
     overhanging phones' successful pinches."""
-    from mjx_preafford.collect import collect
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.dataset import open_dataset
+    from mjx_preafford.data.collect import collect
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.data.dataset import open_dataset
     cfg = CollectConfig(task="grasp", categories=("phone",), instances=2, scenes=("edge",), engine="c", batch=64,
                         successes=8, failures=56, max_batches=2, out=tmp_path / "g", progress=False)
     collect(cfg)

@@ -41,7 +41,7 @@ def test_zero_euler_points_down_and_look_rotation_is_proper():
 
 def test_box_overlap_matches_sampling():
     """The separating-axis test against dense point sampling of random box pairs."""
-    from mjx_preafford.actions import boxes_overlap
+    from mjx_preafford.sim.actions import boxes_overlap
     rng = np.random.default_rng(3)
     agree = 0
     for _ in range(60):

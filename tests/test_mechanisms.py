@@ -16,8 +16,8 @@ HARD = ("phone", "laptop", "keyboard", "book", "cap")
 
 
 def _world(scene: str, cats: tuple[str, ...], instances: int = 2):
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.world import build_worlds, load_objects
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.data.world import build_worlds, load_objects
 
     cfg = CollectConfig(engine="c", task="pregrasp", categories=cats, instances=instances, scenes=(scene,))
     return build_worlds(cfg, load_objects(cfg, cats), cats)[scene]
@@ -27,7 +27,7 @@ def test_toward_push_lengths_carry_the_leading_end_past_the_feature_line():
     """A toward push's length, projected on the feature direction, is the gap from the object's
     leading end to the feature's line plus a share in TOWARD_REACH of its extent along it
     (numpy on the same surface samples), unless clipped; inward pushes keep |N(0.12, 0.05)|."""
-    from mjx_preafford.actions import FEATURE_DIRECTIONS, PUSH_LENGTH, TOWARD_REACH, sample_push
+    from mjx_preafford.sim.actions import FEATURE_DIRECTIONS, PUSH_LENGTH, TOWARD_REACH, sample_push
     from mjx_preafford.sim.config import PushConfig
     from mjx_preafford.sim.kinematics import quat_to_mat
 
@@ -60,7 +60,7 @@ def test_toward_pushes_make_flat_phones_graspable(scene):
     seed), no pushed-from state is graspable (best of 16 collector grasps fails), and at least
     2 of the states they push to are (one of 16 grasps lifts the phone), the push safe and
     the phone still on the table."""
-    from mjx_preafford.mechanisms import best_of, toward_pushes
+    from mjx_preafford.sim.mechanisms import best_of, toward_pushes
     from mjx_preafford.sim.reference import c_outcomes
 
     world = _world(scene, ("phone",))
@@ -78,7 +78,7 @@ def test_flat_hard_objects_in_the_open_are_ungraspable():
     """Lying flat in the middle of the table (no feature within 0.2 m), no state of any hard
     training category is lifted by any of 16 collector grasps (rim pinches included: the lower
     finger would be in the table)."""
-    from mjx_preafford.mechanisms import best_of
+    from mjx_preafford.sim.mechanisms import best_of
 
     world = _world("edge", HARD, instances=1)
     n = 3

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_preafford.batched import stack_models
-from mjx_preafford.errors import SceneError
+from mjx_preafford.sim.batched import stack_models
+from mjx_preafford.core.errors import SceneError
 from mjx_preafford.objects import make_object
-from mjx_preafford.scene import ModelIndex, build_model
+from mjx_preafford.sim.scene import ModelIndex, build_model
 
 STEPS = 150  # 0.6 s at the 4 ms step: a drop from 3 cm lands and settles
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mjx_preafford import losses as L
-from mjx_preafford.networks import (ModuleNetConfig, ModuleNets, init_params,
+from mjx_preafford.learning import losses as L
+from mjx_preafford.nets.networks import (ModuleNetConfig, ModuleNets, init_params,
                                     matrix_to_rotation_6d, rotation_6d_to_matrix)
-from mjx_preafford.pointnet2 import gather_points
+from mjx_preafford.nets.pointnet2 import gather_points
 
 KINDS = ["push", "grasp"]
 B, N = 6, 128
@@ -374,7 +374,7 @@ def test_separate_backbones_keep_each_network_to_its_own_parameters(separate):
     """Each head reads only its own backbone's third of the 3 x F map and its own encoders:
     changing the other networks' parameters leaves its outputs bit-identical, changing its own
     changes them. The shared layout keeps its parameter names (saved modules still load)."""
-    from mjx_preafford.networks import NETWORKS
+    from mjx_preafford.nets.networks import NETWORKS
     cfg, params, batch = separate
     assert sorted(params["params"]) == sorted(n for names in NETWORKS.values() for n in names)
     shared = init_params(ModuleNetConfig.smoke("grasp"), jax.random.PRNGKey(0))
@@ -396,7 +396,7 @@ def test_a_stage_trains_its_own_network_alone(separate):
     """only_terms_networks: the critic stage lowers the critic loss and leaves every proposal and
     affordance parameter exactly as initialised (weight decay included); the affordance stage
     then moves the affordance network alone. A shared backbone cannot be staged."""
-    from mjx_preafford.networks import NETWORKS
+    from mjx_preafford.nets.networks import NETWORKS
     cfg, params0, batch = separate
     batch = dict(batch, affordance_target=jnp.linspace(0.1, 0.9, B))
     for stage, steps in (("critic", 12), ("affordance", 4)):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from mjx_preafford.errors import ObjectError
+from mjx_preafford.core.errors import ObjectError
 from mjx_preafford.objects import (CATEGORIES, DecompositionParams, categories, decompose, get_category,
                                    load_mesh_object, load_shapenet, make_object)
 from mjx_preafford.objects.record import fit_box
@@ -111,7 +111,7 @@ def test_shapenet_round_trip(tmp_path, tmp_cache):
     assert m.split == "train" and p.difficulty == "hard"
     assert 0.02 < p.mass < 1.0
     # Same code path downstream as procedural objects.
-    from mjx_preafford.scene import build_model
+    from mjx_preafford.sim.scene import build_model
     build_model("edge", p, "hulls")
     build_model("edge", m, "boxes")
     assert len(load_shapenet(root, ["mug"], params=FAST, cache_dir=tmp_cache)) == 1
@@ -152,9 +152,9 @@ def test_open_meshes_get_outward_action_normals_from_their_hulls(tmp_path, tmp_c
     the world's samples for the action samplers are the box's outward normals, oriented by the
     object's collision hulls (before, they were zero too: 70 % of pushes had no length and every
     grasp one fixed approach)."""
-    from mjx_preafford.banks import sample_surface
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.world import build_world
+    from mjx_preafford.perception.banks import sample_surface
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.data.world import build_world
     box = trimesh.creation.box([0.16, 0.08, 0.01])
     faces = box.faces[box.face_normals[:, 2] < 0.5].copy()
     flip = np.random.default_rng(0).random(len(faces)) < 0.5

@@ -9,12 +9,12 @@ import json
 
 import pytest
 
-from mjx_preafford import pipeline
-from mjx_preafford.config import CollectConfig
-from mjx_preafford.dataset import open_dataset
-from mjx_preafford.evaluate import EvalConfig
-from mjx_preafford.relay import RelayRunConfig
-from mjx_preafford.train import TrainRunConfig
+from mjx_preafford.experiment import pipeline
+from mjx_preafford.data.config import CollectConfig
+from mjx_preafford.data.dataset import open_dataset
+from mjx_preafford.evaluation.evaluate import EvalConfig
+from mjx_preafford.policy.relay import RelayRunConfig
+from mjx_preafford.learning.train import TrainRunConfig
 
 
 def _toy(out) -> pipeline.PipelineConfig:

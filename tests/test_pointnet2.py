@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_preafford.pointnet2 import (BackboneConfig, PointNet2SSG, ball_query,
+from mjx_preafford.nets.pointnet2 import (BackboneConfig, PointNet2SSG, ball_query,
                                      farthest_point_sample, gather_points,
                                      three_nn_interpolate)
 

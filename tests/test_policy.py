@@ -8,9 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_preafford import frames, policy, relay
-from mjx_preafford.camera import look_at, world_to_base
-from mjx_preafford.networks import ModuleNetConfig, ModuleNets, init_params, rotation_6d_to_matrix
+from mjx_preafford.perception import frames
+from mjx_preafford.policy import policy, relay
+from mjx_preafford.perception.camera import look_at, world_to_base
+from mjx_preafford.nets.networks import ModuleNetConfig, ModuleNets, init_params, rotation_6d_to_matrix
 from mjx_preafford.sim.kinematics import euler_zyx_to_mat
 
 B, N = 3, 128
@@ -103,7 +104,7 @@ def test_grasp_score_is_mean_c2_and_in_unit_interval(nets):
 def test_a_staged_module_ranks_by_its_affordance_net_and_scores_by_its_critic():
     """Separate backbones (--schedule staged) in the policy: a changed critic changes the scores
     alone (same candidate points, same proposals), a changed affordance net the ranking alone."""
-    from mjx_preafford.networks import NETWORKS
+    from mjx_preafford.nets.networks import NETWORKS
     g = ModuleNetConfig.smoke("grasp", separate_backbones=True)
     pg = init_params(g, jax.random.key(0))
 

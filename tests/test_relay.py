@@ -11,15 +11,16 @@ import jax
 import numpy as np
 import pytest
 
-from mjx_preafford import checkpoint, relay
-from mjx_preafford.camera import Camera, Intrinsics
-from mjx_preafford.dataset import DatasetWriter, open_dataset
-from mjx_preafford.errors import PreAffordError
-from mjx_preafford.networks import ModuleNetConfig, init_params
-from mjx_preafford.banks import make_object_bank, make_scene_bank
-from mjx_preafford.pointcloud import CloudConfig, render_clouds
-from mjx_preafford.policy import PolicyConfig, grasp_score
-from mjx_preafford.world import load_objects
+from mjx_preafford.learning import checkpoint
+from mjx_preafford.policy import relay
+from mjx_preafford.perception.camera import Camera, Intrinsics
+from mjx_preafford.data.dataset import DatasetWriter, open_dataset
+from mjx_preafford.core.errors import PreAffordError
+from mjx_preafford.nets.networks import ModuleNetConfig, init_params
+from mjx_preafford.perception.banks import make_object_bank, make_scene_bank
+from mjx_preafford.perception.pointcloud import CloudConfig, render_clouds
+from mjx_preafford.policy.policy import PolicyConfig, grasp_score
+from mjx_preafford.data.world import load_objects
 from tests.synthetic import make_records, tiny_config, write_dataset
 
 N, RES, PTS = 10, 64, 256
@@ -175,7 +176,7 @@ def test_bad_inputs(inputs, tmp_path):
 
 
 def test_pregrasp_module_trains_on_the_relay(inputs, tmp_path):
-    from mjx_preafford.train import main
+    from mjx_preafford.learning.train import main
     root = inputs[0]
     _run(root, tmp_path / "relay")
     main(["--preset", "smoke", "--task", "pregrasp", "--data", str(root / "pregrasp"), "--relay",

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from mjx_preafford import report
-from mjx_preafford.errors import PreAffordError
+from mjx_preafford.experiment import report
+from mjx_preafford.core.errors import PreAffordError
 
 
 def _run(tmp_path):
@@ -48,8 +48,8 @@ def test_a_run_without_its_evaluation_is_a_clear_error(tmp_path):
 def test_the_relay_figure_counts_valid_records_and_successes(tmp_path):
     """Hand-made relay rows: 6 records, 5 valid, 2 of them successes, targets summing to 0.3."""
     import numpy as np
-    from mjx_preafford.dataset import DatasetWriter
-    from mjx_preafford.relay import COLUMNS
+    from mjx_preafford.data.dataset import DatasetWriter
+    from mjx_preafford.policy.relay import COLUMNS
     run = tmp_path / "run"
     run.mkdir()
     rows = dict(record=np.arange(6), target=np.array([0.0, 0.2, 0.15, -0.05, 0.0, 9.0]),

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mjx_preafford import frames, samples
-from mjx_preafford.camera import Camera, Intrinsics
-from mjx_preafford.errors import PreAffordError
-from mjx_preafford.networks import rotation_6d_to_matrix
-from mjx_preafford.pointcloud import CloudConfig, render_clouds
+from mjx_preafford.perception import frames
+from mjx_preafford.learning import samples
+from mjx_preafford.perception.camera import Camera, Intrinsics
+from mjx_preafford.core.errors import PreAffordError
+from mjx_preafford.nets.networks import rotation_6d_to_matrix
+from mjx_preafford.perception.pointcloud import CloudConfig, render_clouds
 from tests.synthetic import make_records, tiny_config, write_dataset, write_relay
 
 N, RES = 512, 64

@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjx_preafford.errors import SceneError
+from mjx_preafford.core.errors import SceneError
 from mjx_preafford.objects import make_object
-from mjx_preafford.scene import SCENES, ModelIndex, build_model, scene_path, scenes_dir
+from mjx_preafford.sim.scene import SCENES, ModelIndex, build_model, scene_path, scenes_dir
 
 
 @pytest.mark.parametrize("name", list(SCENES) + ["gripper"])
@@ -276,7 +276,7 @@ def test_an_object_padded_to_more_boxes_moves_exactly_as_unpadded_in_mujoco_c():
 def test_parked_padding_boxes_change_nothing_in_mujoco_c():
     """Scenes padded to a common box count (to share one MJX program) simulate exactly like the
     plain scene: the parked boxes sit below the floor and never touch anything."""
-    from mjx_preafford.scene import PARKED_Z, env_geom_count
+    from mjx_preafford.sim.scene import PARKED_Z, env_geom_count
 
     phone = make_object("phone", 0)
     plain = build_model("wall", phone, object_pos=(-0.1, 0.0))

@@ -183,8 +183,8 @@ def test_scenes_share_one_program_and_each_keeps_its_own_unsafe_geoms():
     padded with a parked box where the wall scene has its wall). The same episodes: in the wall
     scene, fingers driven into the wall are flagged unsafe; in the edge scene there is no wall
     and nothing is; pushes away from the wall move the phone alike in both scenes."""
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.world import build_worlds, load_objects
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.data.world import build_worlds, load_objects
 
     cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"))
     worlds = build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",))
@@ -221,10 +221,10 @@ def test_the_c_engine_is_mujoco_c_behind_the_simulators_interface():
     `sim.push` is exactly the MuJoCo C reference on the same models; the same batch twice gives
     the same outcomes (MuJoCo C is deterministic); a model without the contact sensors is a
     clear error rather than a silently safe push."""
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.errors import PreAffordError
-    from mjx_preafford.scene import build_model
-    from mjx_preafford.world import build_worlds, load_objects
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.core.errors import PreAffordError
+    from mjx_preafford.sim.scene import build_model
+    from mjx_preafford.data.world import build_worlds, load_objects
 
     cfg = CollectConfig(engine="c", task="pregrasp", categories=("phone",), instances=1, signature=1,
                         scenes=("edge", "wall"))
@@ -250,8 +250,8 @@ def test_collector_pushes_get_the_same_labels_from_both_engines():
     tests above, batches of 8), toward and away from the features, in MJX and in the c engine:
     fell, unsafe and invalid agree on >= 95 % (31 of 32) each; displacements agree to a
     centimetre where the phone stays on the table."""
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.world import SceneMix, build_worlds, load_objects
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.data.world import SceneMix, build_worlds, load_objects
 
     base = dict(task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"))
     mixes = {e: SceneMix(build_worlds(CollectConfig(engine=e, **base), load_objects(CollectConfig(**base), ("phone",)),
@@ -273,8 +273,8 @@ def test_a_batch_mixing_scenes_equals_each_scene_run_alone():
     """SceneMix (the collector's batches): episodes alternating between the edge and the wall
     scene get their own scene's placements and actions, physics and clouds, row for row the
     same as a batch of that scene alone, from the one shared program (no new compile)."""
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.world import SceneMix, build_worlds, load_objects
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.data.world import SceneMix, build_worlds, load_objects
 
     cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge", "wall"))
     worlds = build_worlds(cfg, load_objects(cfg, ("phone",)), ("phone",))
@@ -312,9 +312,9 @@ def test_a_batch_mixing_scenes_equals_each_scene_run_alone():
 def test_capped_contacts_of_8_box_objects_agree_with_uncapped_mujoco_c():
     """Bowls (7-8 boxes) in the slot scene: MJX keeps the deepest MAX_CONTACTS of its 248
     contact slots, MuJoCo C keeps every contact. Collector pushes give the same outcomes."""
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.scene import MAX_CONTACTS
-    from mjx_preafford.world import build_worlds, load_objects
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.sim.scene import MAX_CONTACTS
+    from mjx_preafford.data.world import build_worlds, load_objects
 
     cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("bowl",), instances=2, signature=8, scenes=("slot",))
     world = build_worlds(cfg, load_objects(cfg, ("bowl",)), ("bowl",))["slot"]
@@ -336,8 +336,8 @@ def test_capped_contacts_of_8_box_objects_agree_with_uncapped_mujoco_c():
 def test_a_saturated_contact_cap_makes_the_episode_invalid():
     """With a cap of 2 contacts, a phone resting on the table (4 contacts) saturates it: the
     episode cannot be trusted and is invalid, neither success nor failure."""
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.world import build_worlds, load_objects
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.data.world import build_worlds, load_objects
 
     cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("phone",), instances=1, signature=1, scenes=("edge",),
                         max_contacts=2)
@@ -351,10 +351,10 @@ def test_collector_pushes_start_clear_of_a_caps_brim():
     """Push sampling keeps the first of 16 same-mode pushes whose closed-gripper start pose is
     clear of the object: in MuJoCo C, pushes on caps (concave brim and crown) that start with the
     gripper touching something drop from the plain sampler's share to (almost) none."""
-    from mjx_preafford.actions import sample_push
-    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.sim.actions import sample_push
+    from mjx_preafford.data.config import CollectConfig
     from mjx_preafford.sim.reference import c_traces
-    from mjx_preafford.world import build_worlds, load_objects
+    from mjx_preafford.data.world import build_worlds, load_objects
 
     cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("cap",), instances=4, signature=8, scenes=("edge",))
     world = build_worlds(cfg, load_objects(cfg, ("cap",)), ("cap",))["edge"]
@@ -374,8 +374,8 @@ def test_collector_pushes_start_clear_of_a_caps_brim():
 def wall_pushes():
     """Collector pushes of 192 wall-scene episodes on phones and books: (world, ids, episodes,
     feature, toward)."""
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.world import build_worlds, load_objects
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.data.world import build_worlds, load_objects
 
     cats = ("phone", "book")
     cfg = CollectConfig(engine="mjx", task="pregrasp", categories=cats, instances=2, signature=1, scenes=("wall",))
@@ -388,7 +388,7 @@ def test_collector_pushes_start_clear_of_the_wall(wall_pushes):
     """Pushes away from a wall close by start with the gripper inside it unless the start pose is
     checked against the scenery: in MuJoCo C, of 192 wall-scene pushes on phones and books, those
     checked against the table top only start in contact ~5 % of the time, the collector's none."""
-    from mjx_preafford.actions import sample_push
+    from mjx_preafford.sim.actions import sample_push
     from mjx_preafford.sim.reference import c_traces
 
     world, ids, ep, feature, _ = wall_pushes
@@ -407,7 +407,7 @@ def test_pushes_marked_toward_the_feature_are_the_share_that_go_toward_it(wall_p
     marked toward the feature, and those head for the wall (-x) within 4 sd (80 deg) of their
     Gaussian angle, half of them within 20 deg; the other pushes go inward from any side, so
     fewer than half of them head for the wall that closely."""
-    from mjx_preafford.actions import TOWARD_FEATURE
+    from mjx_preafford.sim.actions import TOWARD_FEATURE
 
     _, _, ep, feature, toward = wall_pushes
     feature, toward, push = np.asarray(feature), np.asarray(toward), np.asarray(ep.action)[:, 3:5]

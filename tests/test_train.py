@@ -18,10 +18,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_preafford import checkpoint, losses
-from mjx_preafford.errors import PreAffordError
-from mjx_preafford.networks import ModuleNetConfig, init_params, matrix_to_rotation_6d
-from mjx_preafford.train import PRESETS, TrainRunConfig, aggregate_validation, main, parse, train
+from mjx_preafford.learning import checkpoint, losses
+from mjx_preafford.core.errors import PreAffordError
+from mjx_preafford.nets.networks import ModuleNetConfig, init_params, matrix_to_rotation_6d
+from mjx_preafford.learning.train import PRESETS, TrainRunConfig, aggregate_validation, main, parse, train
 from tests.compiles import backend_compiles
 from tests.synthetic import make_records, tiny_config, write_dataset, write_relay
 
@@ -110,7 +110,7 @@ def test_staged_training_runs_the_authors_stages_and_resumes_at_a_stage_boundary
     the affordance, each network frozen once its stage ends, each stage logging its own terms.
     A run killed right after the proposal stage's last checkpoint (step 4) resumes into the
     affordance stage with a fresh optimiser, exactly as the uninterrupted run went on."""
-    from mjx_preafford.networks import NETWORKS
+    from mjx_preafford.nets.networks import NETWORKS
     # No validation split: one program less to compile (the stages' programs are what is tested).
     cfg = _cfg(data, tmp_path / "staged", schedule="staged", stage_steps=(2, 2), checkpoint_every=2, val_fraction=0.0)
     assert cfg.stage_starts() == {"critic": 0, "proposal": 2, "affordance": 4}
@@ -159,9 +159,9 @@ def test_a_training_state_from_before_the_schedules_resumes_as_joint(data, full_
 TWO_DEVICES = """
 import pathlib, sys
 import jax, numpy as np
-from mjx_preafford.errors import PreAffordError
-from mjx_preafford.relay import relay
-from mjx_preafford.train import train
+from mjx_preafford.core.errors import PreAffordError
+from mjx_preafford.policy.relay import relay
+from mjx_preafford.learning.train import train
 from tests.test_train import _cfg, _relay_cfg
 data, out, grasp = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2]), pathlib.Path(sys.argv[3])
 assert jax.local_device_count() == 2, jax.devices()
@@ -176,9 +176,9 @@ assert all(len(x.sharding.device_set) == 2 and x.sharding.is_fully_replicated fo
 np.savez(out / "params.npz", *[np.asarray(x) for x in leaves])
 relay(_relay_cfg(data, grasp, out / "relay"))
 # Evaluation splits its rollouts over the devices too: a batch they do not divide fails at once.
-from mjx_preafford import evaluate
-from mjx_preafford.config import CollectConfig
-from mjx_preafford.world import build_world, load_objects
+from mjx_preafford.evaluation import evaluate
+from mjx_preafford.data.config import CollectConfig
+from mjx_preafford.data.world import build_world, load_objects
 try:
     # A tiny sweep: should the check regress, the failure comes after building one small world, not all.
     evaluate.sweep(evaluate.EvalConfig(random_init=True, batch=3, scenes=("edge",), categories=("phone",),
@@ -230,7 +230,7 @@ for a, b in zip(jax.tree_util.tree_leaves(split), jax.tree_util.tree_leaves(firs
 
 
 def _relay_cfg(data, grasp, out):
-    from mjx_preafford.relay import RelayRunConfig
+    from mjx_preafford.policy.relay import RelayRunConfig
     return RelayRunConfig(pregrasp=data / "pregrasp", grasp=grasp, out=out, batch=4, top_points=3, proposals=2,
                           progress=False)
 
@@ -245,8 +245,8 @@ def test_two_local_devices_train_and_relay_as_one(data, full_run, tmp_path):
     runs closed-loop episodes with every stage split over both devices, and its clouds and
     decisions equal the first device's alone. A batch the devices do not divide is a clear
     error, in training and in evaluation (before anything is compiled)."""
-    from mjx_preafford.dataset import open_dataset
-    from mjx_preafford.relay import relay
+    from mjx_preafford.data.dataset import open_dataset
+    from mjx_preafford.policy.relay import relay
     full_dir, full = full_run
     assert train(_cfg(data, tmp_path / "run", steps=3))["step"] == 3
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
@@ -365,7 +365,7 @@ def test_validation_ignores_padded_points():
     """eval_fn honours the `valid (B, N)` padding mask as the loss does: padded points moved far
     away (valid False) change neither the loss terms nor the critic accuracy / L1, while the same
     move without the mask does change them (the mask is what holds them still)."""
-    from mjx_preafford.train import make_eval_fn
+    from mjx_preafford.learning.train import make_eval_fn
     rng = np.random.default_rng(2)
     n, n_valid = 128, 96
     xyz = rng.uniform(-0.3, 0.3, (4, n, 3)).astype(np.float32)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from mjx_preafford.errors import ObjectError, PreAffordError
+from mjx_preafford.core.errors import ObjectError, PreAffordError
 from mjx_preafford.objects import DecompositionParams, boxfit, load_mesh_object, make_object
 from mjx_preafford.objects.loaders import read_mesh
 
@@ -98,8 +98,8 @@ def test_collect_flags_give_the_mass_and_up_axis(tray_file, tmp_path, monkeypatc
     """--meshes plate:tray.obj --up-axis y --mass 0.2, parsed as the CLI parses them."""
     import tyro
 
-    from mjx_preafford.config import CollectConfig
-    from mjx_preafford.world import load_objects
+    from mjx_preafford.data.config import CollectConfig
+    from mjx_preafford.data.world import load_objects
 
     monkeypatch.setenv("MJX_PREAFFORD_CACHE", str(tmp_path / "cache"))
     cfg = tyro.cli(CollectConfig, args=["--meshes", f"plate:{tray_file}", "--up-axis", "y", "--mass", "0.2",
@@ -226,7 +226,7 @@ def phone():
 
 
 def test_rest_pose_rests_where_asked(phone):
-    from mjx_preafford import staging
+    from mjx_preafford.sim import staging
 
     f = staging.scene_features("edge", phone)
     pose = staging.rest_pose(phone, f, (0.0, 0.05), yaw=0.7)
@@ -245,7 +245,7 @@ def test_place_at_feature_rests_at_that_feature(phone, scene):
     """A phone placed at each feature (the collector's grasp-family rules) hardly moves while
     MuJoCo C settles it, and ends where the feature is: over the edge, against the wall, on the
     slope past its ridge, tipped into the slot."""
-    from mjx_preafford import staging
+    from mjx_preafford.sim import staging
 
     f = staging.scene_features(scene, phone)
     pose = staging.place_at_feature(jax.random.key(3), phone, f, scene)
@@ -272,10 +272,10 @@ def test_place_at_feature_rests_at_that_feature(phone, scene):
 def test_sample_actions_says_which_grasps_are_rim_pinches():
     """The pinch flag against the grasp's geometry: a rim pinch closes its fingers across the
     phone's thickness (opening axis near vertical for a phone lying flat or overhanging)."""
-    from mjx_preafford import staging
-    from mjx_preafford.config import CollectConfig
+    from mjx_preafford.sim import staging
+    from mjx_preafford.data.config import CollectConfig
     from mjx_preafford.sim.kinematics import euler_zyx_to_mat
-    from mjx_preafford.world import build_worlds, load_objects
+    from mjx_preafford.data.world import build_worlds, load_objects
 
     cats = ("phone",)
     cfg = CollectConfig(task="grasp", categories=cats, instances=1, scenes=("edge",), grasp_pinch=0.5)

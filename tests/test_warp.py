@@ -19,8 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_preafford.config import CollectConfig
-from mjx_preafford.errors import PreAffordError
+from mjx_preafford.data.config import CollectConfig
+from mjx_preafford.core.errors import PreAffordError
 from mjx_preafford.sim import warp_engine
 
 needs_warp = pytest.mark.skipif(not warp_engine.warp_installed(),
@@ -29,7 +29,7 @@ B = 20  # one batch per primitive; >= 95 % agreement is 19 of 20
 
 
 def _mixes(base: dict) -> dict:
-    from mjx_preafford.world import SceneMix, build_worlds, load_objects
+    from mjx_preafford.data.world import SceneMix, build_worlds, load_objects
     objects = load_objects(CollectConfig(**base), base["categories"])
     return {e: SceneMix(build_worlds(CollectConfig(engine=e, **base), objects, base["categories"]))
             for e in ("warp", "mjx")}
@@ -96,7 +96,7 @@ def test_a_contact_pool_too_small_makes_every_episode_invalid():
     bits, and every episode of the batch is invalid for unsound physics (not for a start
     contact), never a success. Grasps, then pushes of the same simulator (grasp and pre-grasp
     worlds share it): its second program works as its first."""
-    from mjx_preafford.world import SceneMix, build_worlds, load_objects
+    from mjx_preafford.data.world import SceneMix, build_worlds, load_objects
     base = dict(scenes=("edge",), categories=("phone",), instances=1, signature=1, max_contacts=2)
     objects = load_objects(CollectConfig(**base), ("phone",))
     mixes = [SceneMix(build_worlds(CollectConfig(engine="warp", task=t, **base), objects, ("phone",)))
@@ -148,7 +148,7 @@ def test_the_data_template_sizes_the_pool_per_world():
     constraint rows: 4 per pyramidal condim-3 contact plus the 2 finger limits and a row per dof
     (hand-counted for the phone-at-the-edge model: 14 dofs)."""
     from mjx_preafford.objects import make_object
-    from mjx_preafford.scene import build_model
+    from mjx_preafford.sim.scene import build_model
     obj = make_object("phone", 0)
     capped, uncapped = build_model("edge", obj, "boxes", k=1), build_model("edge", obj, "boxes", k=1, max_contacts=0)
     assert warp_engine.contacts_per_world(capped) == 64 and warp_engine.contacts_per_world(uncapped) == 256
@@ -171,7 +171,7 @@ def test_engine_warp_without_warp_lang_is_a_one_line_error_before_any_work(monke
     resolve_engine and the config say the same; the other engines do not need warp."""
     from mujoco.mjx import warp as mjx_warp
 
-    from mjx_preafford import collect, world
+    from mjx_preafford.data import collect, world
     from mjx_preafford.sim import resolve_engine
     monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
 

@@ -39,7 +39,7 @@ from typing import Callable
 import numpy as np
 import trimesh
 
-from mjx_preafford.errors import ObjectError
+from mjx_preafford.core.errors import ObjectError
 from mjx_preafford.objects import shapes as S
 
 Generator = Callable[[np.random.Generator], tuple[trimesh.Trimesh, list[np.ndarray]]]

@@ -17,8 +17,8 @@ import tempfile
 
 import numpy as np
 
-from mjx_preafford.cache import cache_root
-from mjx_preafford.errors import ObjectError
+from mjx_preafford.core.cache import cache_root
+from mjx_preafford.core.errors import ObjectError
 from mjx_preafford.objects.record import validate_mesh
 
 

@@ -19,7 +19,7 @@ import time
 import numpy as np
 import trimesh
 
-from mjx_preafford.errors import ObjectError
+from mjx_preafford.core.errors import ObjectError
 from mjx_preafford.objects import boxfit
 from mjx_preafford.objects.categories import CATEGORIES, get_category
 from mjx_preafford.objects.decompose import DecompositionParams, decompose

@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 import trimesh
 
-from mjx_preafford.errors import ObjectError
+from mjx_preafford.core.errors import ObjectError
 
 # Half-extent floor for fitted boxes (m): a hull that is planar to rounding (a decal-thin part)
 # still gets a box MuJoCo accepts and that collides like a 1 mm sheet.

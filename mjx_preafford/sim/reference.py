@@ -28,8 +28,8 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from mjx_preafford.errors import PreAffordError
-from mjx_preafford.scene import HOME_GRIPPER
+from mjx_preafford.core.errors import PreAffordError
+from mjx_preafford.sim.scene import HOME_GRIPPER
 from mjx_preafford.sim.rollout import MAX_SPEED, Episodes, GraspOutcome, PushOutcome, Simulator, Trace, carry_action
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS

@@ -23,10 +23,10 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjx_preafford.warp_quiet import mjx  # mujoco.mjx, without its two lines about Warp
-from mjx_preafford.batched import ObjectBank
-from mjx_preafford.distributed import on_local_device
-from mjx_preafford.scene import HOME_GRIPPER, ModelIndex
+from mjx_preafford.core.warp_quiet import mjx  # mujoco.mjx, without its two lines about Warp
+from mjx_preafford.sim.batched import ObjectBank
+from mjx_preafford.core.distributed import on_local_device
+from mjx_preafford.sim.scene import HOME_GRIPPER, ModelIndex
 from mjx_preafford.sim import primitives as prim
 from mjx_preafford.sim import warp_engine
 from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig, steps

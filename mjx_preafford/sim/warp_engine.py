@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjx_preafford.errors import PreAffordError
+from mjx_preafford.core.errors import PreAffordError
 
 INSTALL_HINT = 'pip install -e ".[warp]" (i.e. warp-lang==1.20.1)'
 

@@ -1,0 +1,3 @@
+from mjx_preafford.data.collect import main
+
+main()

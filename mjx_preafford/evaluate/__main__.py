@@ -1,0 +1,3 @@
+from mjx_preafford.evaluation.evaluate import main
+
+main()

@@ -1,0 +1,1 @@
+"""Training one module: records into network batches, the losses, checkpoints and the trainer."""

@@ -1,0 +1,3 @@
+from mjx_preafford.experiment.pipeline import main
+
+main()

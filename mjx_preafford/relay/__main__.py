@@ -1,0 +1,3 @@
+from mjx_preafford.policy.relay import main
+
+main()

@@ -1,0 +1,3 @@
+from mjx_preafford.experiment.report import main
+
+main()

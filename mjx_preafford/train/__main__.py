@@ -1,0 +1,3 @@
+from mjx_preafford.learning.train import main
+
+main()
