@@ -21,6 +21,7 @@ from __future__ import annotations
 import functools
 import os
 import time
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
@@ -30,7 +31,10 @@ import numpy as np
 
 from mjx_preafford.core.errors import PreAffordError
 from mjx_preafford.sim.scene import HOME_GRIPPER
-from mjx_preafford.sim.rollout import MAX_SPEED, Episodes, GraspOutcome, PushOutcome, Simulator, Trace, carry_action
+from mjx_preafford.sim.episodes import MAX_SPEED, Episodes, GraspOutcome, PushOutcome, Trace, carry_action
+
+if TYPE_CHECKING:  # annotations only: the Simulator imports this module as its c engine
+    from mjx_preafford.sim.rollout import Simulator
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 TOUCH_PREFIX = "gripper_touch_"  # scene.build_spec's contact sensor names

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -30,7 +29,9 @@ from mjx_preafford.sim.scene import HOME_GRIPPER, ModelIndex
 from mjx_preafford.sim import primitives as prim
 from mjx_preafford.sim import warp_engine
 from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig, steps
-from mjx_preafford.sim.kinematics import euler_zyx_to_mat, mat_to_euler_zyx, quat_angle, quat_to_mat
+from mjx_preafford.sim.episodes import MAX_SPEED, Episodes, GraspOutcome, PushOutcome, Trace, carry_action
+from mjx_preafford.sim.kinematics import euler_zyx_to_mat, quat_angle
+from mjx_preafford.sim.reference import c_outcomes
 
 # The physics engines behind one set of episode definitions: "mjx" (MJX's JAX implementation),
 # "warp" (MJX's Warp implementation, MuJoCo Warp behind the same mjx.step; needs warp-lang) and
@@ -52,99 +53,6 @@ def resolve_engine(engine: str) -> str:
     if engine == "warp":
         warp_engine.check_warp()
     return engine
-
-# A joint speed above this (m/s or rad/s) is a physics blow-up, not motion: the gripper
-# moves at < 0.5 m/s and a falling object reaches 4 m/s after a 0.75 m drop.
-MAX_SPEED = 100.0
-
-
-class Episodes(NamedTuple):
-    """A batch of episodes (leading axis B).
-
-    object_id: (B,) int32, index into the simulator's ObjectBank;
-    object_pos: (B, 3) float32, world position of the object frame (m);
-    object_quat: (B, 4) float32, its orientation (wxyz);
-    action: (B, 5) push (p1 xyz, dx, dy) or (B, 6) grasp (p2 xyz, yaw, pitch, roll), m / rad.
-    """
-
-    object_id: jnp.ndarray
-    object_pos: jnp.ndarray
-    object_quat: jnp.ndarray
-    action: jnp.ndarray
-
-
-class Trace(NamedTuple):
-    """What one simulated episode records for its labels.
-
-    snapshots: (S, nq) qpos after the snapshot step counts of the primitive (0 = its start, after
-    settling); nonfinite / unstable: bool, at any step; unsafe: bool, a gripper geom touched a
-    wall or slope at any step; penetration: (m) deepest object-scenery penetration as placed;
-    gripper_contact: bool, the gripper started the primitive touching something;
-    saturated: bool, at some step every contact slot the solver got was penetrating, so the
-    contact cap (scene.MAX_CONTACTS) may have dropped real contacts; in Warp, contacts or
-    constraint rows were dropped (its overflow bits); always False in MuJoCo C.
-    """
-
-    snapshots: jnp.ndarray
-    nonfinite: jnp.ndarray
-    unstable: jnp.ndarray
-    unsafe: jnp.ndarray
-    penetration: jnp.ndarray
-    gripper_contact: jnp.ndarray
-    saturated: jnp.ndarray
-
-
-class PushOutcome(NamedTuple):
-    """Per-episode push results, each with leading axis B. Positions m, angles rad.
-
-    object_displacement: after - before (3,); gripper_displacement: the TCP's actual motion
-    during the push phase (3,); object_push_displacement: the object's motion during that same
-    phase (3,): its difference from gripper_displacement is the paper's Delta x_go (for p_d);
-    rotation: angle between the object's orientations before and after (for p_r);
-    fell: the object ended below the table; unsafe: the gripper touched the wall or slope (p_s).
-    invalid: dropped from datasets (see Simulator.invalid); start_contact: the invalid ones whose
-    only fault is the gripper starting in contact, with physics that stayed sound: an action
-    problem rather than a simulation one (evaluation scores it as the policy's failure).
-    "before" is the settled pose the push starts from; action: (5,) the push as executed, in
-    the world frame (the input action carried along with the object while it settled).
-    """
-
-    object_pos_before: jnp.ndarray
-    object_quat_before: jnp.ndarray
-    object_pos_after: jnp.ndarray
-    object_quat_after: jnp.ndarray
-    object_displacement: jnp.ndarray
-    gripper_displacement: jnp.ndarray
-    object_push_displacement: jnp.ndarray
-    rotation: jnp.ndarray
-    fell: jnp.ndarray
-    unsafe: jnp.ndarray
-    invalid: jnp.ndarray
-    action: jnp.ndarray
-    start_contact: jnp.ndarray
-
-
-class GraspOutcome(NamedTuple):
-    """Per-episode grasp results (leading axis B).
-
-    lift: object rise (m) from the end of closing to the end of the hold; rotation: its turn
-    (rad) over that time; drift: its motion (m) in the gripper frame over that time;
-    invalid, start_contact: as PushOutcome; action: (6,) the grasp as executed (world frame, after settling).
-    """
-
-    object_pos_before: jnp.ndarray
-    object_quat_before: jnp.ndarray
-    object_pos_after: jnp.ndarray
-    object_quat_after: jnp.ndarray
-    lift: jnp.ndarray
-    rotation: jnp.ndarray
-    drift: jnp.ndarray
-    success: jnp.ndarray
-    fell: jnp.ndarray
-    unsafe: jnp.ndarray
-    invalid: jnp.ndarray
-    action: jnp.ndarray
-    start_contact: jnp.ndarray
 
 
 def _pair_mask(geom: jnp.ndarray, a: np.ndarray, b: np.ndarray) -> jnp.ndarray:
@@ -242,7 +150,6 @@ class Simulator:
         return self.grasp_program(on_local_device(ep))
 
     def _c_outcomes(self, ep: Episodes, kind: str):
-        from mjx_preafford.sim.reference import c_outcomes  # it imports this module
         return c_outcomes(self, self.c_models, jax.tree_util.tree_map(np.asarray, ep), kind)
 
     def compile(self, kind: str, ep: Episodes):
@@ -476,19 +383,3 @@ class SimulatorView:
 
     def __getattr__(self, name):
         return getattr(self.shared, name)
-
-
-def carry_action(action: jnp.ndarray, pos0, quat0, pos1, quat1, kind: str) -> jnp.ndarray:
-    """Moves an action sampled on the object at pose 0 with the object to pose 1.
-
-    The contact point moves rigidly with the object. A push keeps its length and turns its
-    horizontal direction with the object's turn; a grasp orientation turns with the object.
-    """
-    rel = quat_to_mat(quat1) @ quat_to_mat(quat0).T
-    point = rel @ (action[:3] - pos0) + pos1
-    if kind == "push":
-        d = jnp.concatenate([action[3:5], jnp.zeros(1)])
-        turned = (rel @ d)[:2]
-        turned = turned * jnp.linalg.norm(action[3:5]) / jnp.maximum(jnp.linalg.norm(turned), 1e-9)
-        return jnp.concatenate([point, turned])
-    return jnp.concatenate([point, mat_to_euler_zyx(rel @ euler_zyx_to_mat(action[3:6]))])

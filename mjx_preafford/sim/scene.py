@@ -28,6 +28,9 @@ import numpy as np
 
 from mjx_preafford.core.errors import SceneError
 from mjx_preafford.objects.record import ObjectAsset
+from mjx_preafford.sim import primitives as prim
+from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig
+from mjx_preafford.sim.episodes import MAX_SPEED
 
 SCENES = ("edge", "wall", "slope", "slot", "multi")
 REPRESENTATIONS = ("boxes", "hulls")
@@ -66,9 +69,6 @@ def physics_key() -> dict:
     layout keeps the key), the object contact constants, the primitives' configs and their
     finger targets, and the speed above which an episode is invalid. Stored in every dataset's
     config and compared on resume."""
-    from mjx_preafford.sim import primitives as prim
-    from mjx_preafford.sim.rollout import MAX_SPEED
-    from mjx_preafford.sim.config import GraspConfig, OutcomeConfig, PushConfig
     digest = hashlib.sha256()
     for path in sorted(scenes_dir().glob("*.xml")):
         digest.update(path.name.encode() + b"\0" + _xml_content(path.read_text()).encode())
