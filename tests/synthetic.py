@@ -72,7 +72,7 @@ def make_records(cfg: CollectConfig, n: int, *, seed: int = 0, off_object=(), lo
                    fell=False, unsafe=False, camera_rotation=np.asarray(cam.rotation),
                    camera_position=np.asarray(cam.position))
         if cfg.task == "grasp":
-            row.update(success=bool(i % 2 == 0), lift=0.2 * (i % 2 == 0), drift=0.0, pinch=False)
+            row.update(success=bool(i % 2 == 0), lift=0.2 * (i % 2 == 0), drift=0.0, pinch=False, blocked=False)
         else:
             row.update(object_displacement=np.zeros(3), gripper_displacement=np.zeros(3),
                        object_push_displacement=np.zeros(3), toward_feature=False)
