@@ -25,8 +25,10 @@ from mjx_preafford.sim.scene import scenes_dir
 from mjx_preafford.core.stats import wilson
 from tests.compiles import backend_compiles
 
+# Half the flat objects' grasps are rim pinches (as against 0.75 by default), so the six
+# records hold both kinds (tests of the pinch column).
 TINY = CollectConfig(engine="mjx", task="grasp", batch=8, successes=2, failures=4, scenes=("edge",), categories=("phone", "book"),
-                     instances=2, signature=1, max_batches=3, progress=False)
+                     instances=2, signature=1, max_batches=3, progress=False, grasp_pinch=0.5)
 
 
 def _columns(path):
@@ -384,7 +386,12 @@ def test_pregrasp_collection_finishes(tmp_path, monkeypatch):
     assert len(ds) == sum(c["record"] for c in counts["cells"].values()) > 0
     assert all(c["record"] <= 3 for c in counts["cells"].values())  # ceil(6 / 2 cells)
     push = ds["action"][:, 3:5]
-    assert (np.linalg.norm(push, axis=1) <= 0.3 + 1e-6).all()
+    # Pushes into the surface are at most 0.30 m (actions.PUSH_LENGTH); toward the feature, as long
+    # as the gap needs, up to what the push primitive executes.
+    from mjx_preafford.sim.actions import PUSH_LENGTH
+    from mjx_preafford.sim.config import PushConfig
+    limit = np.where(ds["toward_feature"], PushConfig().max_push, PUSH_LENGTH[3])
+    assert (np.linalg.norm(push, axis=1) <= limit + 1e-6).all()
     from mjx_preafford.data.collect import format_modes
     k = int(ds["toward_feature"].sum())
     assert format_modes(cfg.out, "pregrasp") == (f"pushes toward the feature: {k} of {len(ds)} records "
@@ -820,8 +827,8 @@ def test_a_batch_that_cannot_fit_is_refused_before_any_program_compiles(tmp_path
 @pytest.mark.slow
 def test_the_memory_estimate_tracks_what_xla_allocates():
     """memory.collection_bytes against XLA's own accounting (temp + output bytes per episode at
-    batch 8) of programs its constants were not fitted to (memory.py): TINY's pre-grasp sampler
-    (1 box; the pre-grasp fit had 8 boxes) and MJX push rollout (the fit: grasp rollouts).
+    batch 8) of TINY's pre-grasp sampler (1 box: one of the two points of its fit, so a sampler
+    that grows is caught) and MJX push rollout (not fitted: the fit is of grasp rollouts).
     test_pregrasp_collection_finishes compiled them, so the persistent cache serves them. The
     estimate must lie within a factor of 2 either way of each."""
     from mjx_preafford.data import memory

@@ -41,9 +41,12 @@ def test_toy_pipeline_runs_every_stage_and_resumes(tmp_path):
     for stage in ("grasp_data", "push_data", "relay"):
         assert len(open_dataset(tmp_path / stage)) > 0, stage
     assert (tmp_path / "grasp_model" / "final").is_dir() and (tmp_path / "push_model" / "final").is_dir()
+    calibration = [r for r in rows if r["table"] == "calibration"]
+    rows = [r for r in rows if r["table"] != "calibration"]
     assert {(r["method"], r["scene"], r["split"]) for r in rows} == {("no_pregrasp", "edge", "custom"),
                                                                      ("preafford", "edge", "custom")}
-    saved = json.loads((tmp_path / "evaluate" / "results.json").read_text())
+    assert {(r["scene"], r["split"]) for r in calibration} == {("edge", "custom")}  # the necessity score's table
+    saved = [r for r in json.loads((tmp_path / "evaluate" / "results.json").read_text()) if r["table"] != "calibration"]
     assert [r["successes"] for r in saved] == [r["successes"] for r in rows]
     # Both methods met the same 8 phones (instances 10, 11: not the collections' 0, 1); the paired
     # rates count the episodes valid for both.

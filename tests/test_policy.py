@@ -220,7 +220,7 @@ def test_nearest_object_point_matches_numpy():
 
 
 def test_relay_target_hand_computed():
-    cfg = relay.RelayConfig(displacement_scale=0.5, rotation_scale=math.pi / 2)
+    cfg = relay.RelayConfig(displacement_scale=0.5, rotation=True, rotation_scale=math.pi / 2)  # the term is off by default
     t, p_d, p_r, p_s = relay.relay_target(jnp.array([0.2, 0.2, 0.9]), jnp.array([0.9, 0.9, 0.1]),
                                           jnp.array([[0.3, 0.4, 0.1], [0.0, 0.0, 0.0], [0.1, 0.0, 0.0]]),
                                           jnp.array([math.pi / 2, 0.0, 0.0]),

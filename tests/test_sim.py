@@ -319,18 +319,24 @@ def test_capped_contacts_of_8_box_objects_agree_with_uncapped_mujoco_c():
     cfg = CollectConfig(engine="mjx", task="pregrasp", categories=("bowl",), instances=2, signature=8, scenes=("slot",))
     world = build_worlds(cfg, load_objects(cfg, ("bowl",)), ("bowl",))["slot"]
     assert world.models[0].numeric("max_contact_points").data[0] == MAX_CONTACTS
-    ep, *_ = world.sample(jax.random.key(7), jnp.arange(8, dtype=jnp.int32) % 2)
-    out = world.sim.push(ep)
-    ref = c_outcomes(world.sim, world.models, jax.tree_util.tree_map(np.asarray, ep), "push")
-    invalid = np.asarray(out.invalid)
-    assert (invalid == ref.invalid).all()  # C has no cap: no MJX episode saturated it
+    # Three batches of 8 through one program: one batch's median wandered from 2 to 11 mm over
+    # seeds (float32 MJX against float64 C on long pushes of 8-box bowls; 40 episodes: median
+    # 2.7 mm, 88 % within 2 cm, every `fell` label the same).
+    outs, refs = [], []
+    for seed in (7, 8, 9):
+        ep, *_ = world.sample(jax.random.key(seed), jnp.arange(8, dtype=jnp.int32) % 2)
+        outs.append(jax.tree_util.tree_map(np.asarray, world.sim.push(ep)))
+        refs.append(c_outcomes(world.sim, world.models, jax.tree_util.tree_map(np.asarray, ep), "push"))
+    invalid = np.concatenate([o.invalid for o in outs])
+    assert (invalid == np.concatenate([r.invalid for r in refs])).all()  # C has no cap: no MJX episode saturated it
     ok = ~invalid
-    assert ok.sum() >= 6
-    moved = np.linalg.norm(ref.object_displacement[ok, :2], axis=1)
-    assert (moved > 0.02).sum() >= 4  # the pushes reach the bowls
-    err = np.linalg.norm(np.asarray(out.object_displacement)[ok] - ref.object_displacement[ok], axis=1)
+    assert ok.sum() >= 18
+    mjx_d = np.concatenate([o.object_displacement for o in outs])[ok]
+    c_d = np.concatenate([r.object_displacement for r in refs])[ok]
+    assert (np.linalg.norm(c_d[:, :2], axis=1) > 0.02).sum() >= 12  # the pushes reach the bowls
+    err = np.linalg.norm(mjx_d - c_d, axis=1)
     assert np.median(err) < 0.005 and (err < 0.02).mean() >= 0.75
-    assert (np.asarray(out.fell)[ok] == ref.fell[ok]).all()
+    assert (np.concatenate([o.fell for o in outs])[ok] == np.concatenate([r.fell for r in refs])[ok]).all()
 
 
 def test_a_saturated_contact_cap_makes_the_episode_invalid():

@@ -18,8 +18,10 @@ The sampler and the simulator run one after the other; the clouds are added to t
 Calibration (XLA `memory_analysis`, temp bytes per episode, the same at batches 8 and 16; 2-core
 AMD EPYC, jax 0.10, 2026-12-22; BENCHMARKS.md): the grasp sampler took 73,835 B with 1 box per
 object (phones and books on the edge table) and 344,336 B with 8 (the smoke preset: edge and
-wall), the pre-grasp sampler 119,896 B with 8 (smoke; its base and per-box bytes are taken in the
-grasp sampler's proportion); the MJX grasp program 35,997 B with 1 box and 175,564 B with 8.
+wall), the pre-grasp sampler 87,687 B with 1 box (phones and books on the edge table) and 119,919 B
+with 8 (smoke), measured again once toward-feature pushes aimed through the object's middle (the
+aim weighs every surface point, so its bytes do not grow with the boxes); the MJX grasp program
+35,997 B with 1 box and 175,564 B with 8.
 (In proportion to one episode's mjx.Data, 20,968 and 36,200 B, it is not: 1.7x and 4.85x.)
 XLA on a GPU fuses more, so the estimate errs on the large side there.
 """
@@ -32,7 +34,7 @@ import os
 from mjx_preafford.core.errors import PreAffordError
 
 # Sampler bytes per episode by task: (base, per collision box of an object) (module docstring).
-SAMPLER_BYTES = {"grasp": (35_192.0, 38_643.0), "pregrasp": (12_254.0, 13_455.0)}
+SAMPLER_BYTES = {"grasp": (35_192.0, 38_643.0), "pregrasp": (83_082.0, 4_605.0)}
 # MJX rollout bytes per episode: (base, per collision box of an object) (module docstring).
 SIM_BYTES = (16_059.0, 19_938.0)
 
