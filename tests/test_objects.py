@@ -47,11 +47,79 @@ def test_each_category_yields_10_distinct_valid_seeded_instances(category):
 
 
 def test_hard_flat_objects_are_too_wide_and_too_thin_for_the_gripper():
-    for category in ("phone", "tablet", "laptop", "keyboard", "book", "cutting_board", "plate"):
+    for category in ("phone", "laptop", "keyboard", "book", "tray", "plate", "frisbee", "paddle_board"):
         for seed in range(5):
             e = np.sort(make_object(category, seed).extents)
             assert e[1] > 0.070, f"{category}_{seed} fits the 70 mm stroke across its width"
             assert e[0] < 0.05
+
+
+def _occupancy(parts, n: int = 24) -> np.ndarray:
+    """Which cells of an n^3 grid over the parts' bounding box, stretched to the unit cube (each
+    axis on its own), lie inside some convex part (half-space test on its hull's faces).
+    -> (n, n, n) bool. Stretching each axis makes a resized twin (a phone made larger) coincide."""
+    pts = np.concatenate(parts)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    g = (np.arange(n) + 0.5) / n
+    grid = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    inside = np.zeros(len(grid), bool)
+    for p in parts:
+        hull = trimesh.convex.convex_hull((p - lo) / (hi - lo))
+        offset = np.einsum("fk,fk->f", hull.face_normals, hull.triangles[:, 0])
+        inside |= (grid @ hull.face_normals.T <= offset + 1e-9).all(axis=1)
+    return inside.reshape(n, n, n)
+
+
+def _twin_iou(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest intersection over union of two stretched occupancies over the 16 ways of
+    mirroring each axis and swapping x and y: 1 for a resized, flipped or turned twin."""
+    best = 0.0
+    for swap in (False, True):
+        c = b.transpose(1, 0, 2) if swap else b
+        for flips in range(8):
+            d = c[tuple(slice(None, None, -1 if flips >> i & 1 else 1) for i in range(3))]
+            best = max(best, float((a & d).sum() / (a | d).sum()))
+    return best
+
+
+def test_unseen_hard_shapes_are_not_resized_twins_of_training_shapes():
+    """Stretched to a unit cube (each axis on its own), mirrored or turned, no unseen hard object
+    overlaps any training object by more than 0.8 of their union (tray, paddle board, frisbee
+    and plate: 0.50, 0.66, 0.71, 0.47 at most, the last three against the rectangular slabs).
+    The statistic finds twins: a book against a phone, and a bowl turned upside down (the
+    former inverted_bowl) against the training bowls, overlap by more than 0.9."""
+    train = {c: [_occupancy(make_object(c, s).hulls) for s in range(3)] for c in categories("train")}
+    for category in categories("test", "hard"):
+        for seed in (0, 5):
+            occ = _occupancy(make_object(category, seed).hulls)
+            worst = max((_twin_iou(occ, t), c) for c, ts in train.items() for t in ts)
+            assert worst[0] < 0.8, f"{category}_{seed} is a twin of {worst[1]} (IoU {worst[0]:.2f})"
+    assert max(_twin_iou(_occupancy(make_object("book", 4).hulls), t) for t in train["phone"]) > 0.9
+    flipped = _occupancy([h * [1.0, -1.0, -1.0] for h in make_object("bowl", 7).hulls])
+    assert max(_twin_iou(flipped, t) for t in train["bowl"]) > 0.9
+
+
+def test_unseen_hard_shapes_have_what_makes_them_distinct():
+    """What each generator adds, measured on its collision parts: the tray's rim stands above
+    its base (the top surface at the centre is 6-16 mm below the rim's); the paddle board's
+    outline is curved and non-convex (a handle 35-45 mm wide beyond an ellipse: at the handle
+    the board is narrower than 0.3 of its width); the frisbee is an inverted dish whose
+    top is highest at the centre and whose depth is 0.09-0.15 of its diameter (a bowl's 0.28-0.63)."""
+    for seed in range(5):
+        tray = make_object("tray", seed)
+        top = lambda x, y: max(h[:, 2].max() for h in tray.hulls  # noqa: E731
+                               if h[:, 0].min() <= x <= h[:, 0].max() and h[:, 1].min() <= y <= h[:, 1].max())
+        ex = tray.extents
+        assert 0.006 <= top(ex[0] / 2 - 0.002, 0.0) - top(0.0, 0.0) <= 0.016
+        board = make_object("paddle_board", seed)
+        pts = np.concatenate(board.hulls)
+        near_end = pts[pts[:, 0] > pts[:, 0].max() - 0.02]
+        assert 0.035 <= np.ptp(near_end[:, 1]) <= 0.045 < 0.3 * np.ptp(pts[:, 1])
+        disc = make_object("frisbee", seed)
+        pts = np.concatenate(disc.hulls)
+        r = np.hypot(pts[:, 0], pts[:, 1])
+        assert pts[np.argmax(pts[:, 2]), :2] == pytest.approx([0.0, 0.0], abs=1e-6)
+        assert 0.09 <= np.ptp(pts[:, 2]) / (2 * r.max()) <= 0.15
 
 
 def test_fit_box_of_a_rotated_box_recovers_it():

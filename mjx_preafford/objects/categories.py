@@ -3,11 +3,24 @@
 Split by category (test categories are unseen in training), as in the paper:
   hard-to-grasp train: phone, laptop (closed), keyboard, book, cap
   easy-to-grasp train: bowl, bucket, pot, basket, mug
-  hard-to-grasp test:  tablet, plate, inverted_bowl, cutting_board
+  hard-to-grasp test:  tray, plate, frisbee, paddle_board
   easy-to-grasp test:  box, bottle, can, display
 Hard: lying flat or concave-down, nothing a two-finger gripper with a 70 mm stroke can close on
 without help from the environment (every flat object is wider than 70 mm and thinner than the
 fingertip clearance). Easy: a rim, handle, lug or a side narrower than 70 mm.
+
+The unseen hard categories come from generators no training category uses, so that "unseen"
+tests generalisation to new shapes, not to new sizes: a tray (a base inside a raised rim: open
+on top, where every training slab is solid), a paddle board (an elliptic outline with a handle
+tab: curved and non-convex, where the training slabs are rectangles) and a frisbee (a shallow
+inverted dish on its rim, depth/diameter 0.09-0.15: no training category is dome-up without a
+brim); the plate (a shallow dish) was already its own shape. Stretched to a unit cube, mirrored
+or turned, none overlaps a training object by more than 0.71 of their union, where a book and a
+phone overlap fully and the bowl turned over (the former inverted_bowl) 0.92
+(tests/test_objects.py). All three lie too flat and too wide for the stroke and are lifted by a
+rim pinch once they stick out over a feature (docs/mechanisms.md). They replace tablet and
+cutting_board (the phone's and book's slab generator at other sizes) and inverted_bowl (the
+training bowl upside down).
 
 Each generator draws its dimensions from a seeded `numpy.random.Generator` (uniform ranges of
 real products, metres) and returns (visual mesh, convex parts). Parts are exact convex pieces
@@ -16,11 +29,11 @@ no convex decomposition; loaded meshes get theirs from coacd (`decompose.py`). A
 per object, so that every object fits a 1-, 4- or 8-box signature.
 
 Densities (kg/m^3) are effective densities of the whole object, chosen so the masses land on
-real products: phone 2000 (a 150x71x8 mm phone: 170 g), tablet 1900 (~550 g), closed laptop
+real products: phone 2000 (a 150x71x8 mm phone: 170 g), closed laptop
 300 (~0.5 kg, a third of a real one's: see below), keyboard 500 (hollow: ~0.7 kg), book 800 (~0.8 kg), cap 550 (fabric shell:
 ~100 g), bowl and mug and plate 2300 (ceramic walls: 0.3-0.5 kg), bucket 950 (polyethylene walls),
-pot 2700 (aluminium, 3 mm walls: ~0.8 kg), basket 400 (wicker), cutting board 700 (wood),
-box 300 (a filled carton), bottle 900 and can 900 (filled), display 450 (~3 kg).
+pot 2700 (aluminium, 3 mm walls: ~0.8 kg), basket 400 (wicker), tray 700 (wood: ~0.33 kg),
+paddle board 700 (wood, 10-14 mm: ~0.33 kg), frisbee 950 (polyethylene, 2.5 mm shell: ~0.16 kg), box 300 (a filled carton), bottle 900 and can 900 (filled), display 450 (~3 kg).
 
 The laptop is light for its kind on purpose: a flat object is lifted by a rim pinch, and the
 gripper's two 25 N pads hold at most about 1 N m about the rim there, while a real 1.5 kg laptop
@@ -70,7 +83,7 @@ def u(rng: np.random.Generator, lo: float, hi: float) -> float:
 
 
 def _slab(rng, length, width, thick):
-    """A flat rectangular object lying on its large face (phone, tablet, book, board)."""
+    """A flat rectangular object lying on its large face (phone, book)."""
     half = (u(rng, *length) / 2, u(rng, *width) / 2, u(rng, *thick) / 2)
     pts = S.box_points(half, (0, 0, half[2]))
     return S.hull_mesh(pts), [pts]
@@ -80,16 +93,8 @@ def phone(rng):
     return _slab(rng, (0.135, 0.165), (0.071, 0.080), (0.0075, 0.0095))
 
 
-def tablet(rng):
-    return _slab(rng, (0.20, 0.28), (0.14, 0.19), (0.006, 0.009))
-
-
 def book(rng):
     return _slab(rng, (0.18, 0.26), (0.13, 0.19), (0.015, 0.045))
-
-
-def cutting_board(rng):
-    return _slab(rng, (0.30, 0.40), (0.20, 0.26), (0.012, 0.020))
 
 
 def laptop(rng):
@@ -142,13 +147,59 @@ def bowl(rng):
     return visual, parts
 
 
-def inverted_bowl(rng):
-    """A bowl upside down: its rim on the table, the inside unreachable."""
-    *_, visual, parts = _container(rng, (0.06, 0.09), (0.50, 0.65), (0.05, 0.075), (0.004, 0.006), 6)
-    flip = np.diag([1.0, -1.0, -1.0])
-    v = visual.copy()
-    v.apply_transform(np.diag([1.0, -1.0, -1.0, 1.0]))
-    return v, [p @ flip.T for p in parts]
+def tray(rng):
+    """A serving tray: a thin base inside a raised rim of four walls (the rim 12-20 mm above the
+    table, the base's top 4-6 mm): a rimmed, open-topped shape that no slab generator makes.
+    Lying flat its rim is too low and its sides too far apart for the 70 mm stroke; the pinch
+    that lifts it closes across rim and base where they stick out over an edge."""
+    lx, ly = u(rng, 0.30, 0.40) / 2, u(rng, 0.20, 0.28) / 2
+    tb, h, t = u(rng, 0.004, 0.006), u(rng, 0.012, 0.020), u(rng, 0.006, 0.008)
+    # Walls stand on the table around the base; the long (x) walls run the full width and the
+    # short ones fit between them, so no two parts overlap (the visual's volume is the tray's).
+    parts = [S.box_points((lx - t, ly - t, tb / 2), (0, 0, tb / 2))]
+    parts += [S.box_points((t / 2, ly, h / 2), (sx * (lx - t / 2), 0, h / 2)) for sx in (-1, 1)]
+    parts += [S.box_points((lx - t, t / 2, h / 2), (0, sy * (ly - t / 2), h / 2)) for sy in (-1, 1)]
+    return S.union_mesh([S.hull_mesh(p) for p in parts]), parts
+
+
+def paddle_board(rng):
+    """A paddle cutting board: an elliptic board (semi-axes 0.12-0.15 x 0.08-0.10 m, 10-14 mm
+    thick) with a handle tab 35-45 mm wide on +x: a curved, non-convex outline, where every
+    training slab is a rectangle. Collision: the ellipse cut into 5 convex strips across x
+    (narrower at the ends, so the boxes fitted to them follow the curve) and the handle.
+    The handle fits the stroke, but a pinch there holds a board whose centre of mass lies
+    ~0.2 m away only by the pads' torsional friction: it swings down. Thin and light for a
+    cutting board (~0.33 kg) for the laptop's reason (module doc): a rim pinch holds ~1 N m."""
+    a, b, t = u(rng, 0.12, 0.15), u(rng, 0.08, 0.10), u(rng, 0.010, 0.014)
+    w, length = u(rng, 0.035, 0.045), u(rng, 0.07, 0.09)
+    # Beyond x0 the ellipse is narrower than the handle, which covers it: the strips end there.
+    x0 = a * np.sqrt(1.0 - (w / (2 * b)) ** 2)
+    breaks = a * np.sin(np.linspace(-np.pi / 2, np.arcsin(x0 / a), 6))
+    parts = []
+    for xa, xb in zip(breaks[:-1], breaks[1:]):
+        xs = np.linspace(xa, xb, 4)
+        ys = b * np.sqrt(np.clip(1.0 - (xs / a) ** 2, 0.0, 1.0))
+        ys = np.maximum(ys, 1e-3)  # the tip at x = -a: two points 2 mm apart, not one
+        ring = np.concatenate([np.c_[xs, ys], np.c_[xs[::-1], -ys[::-1]]])
+        parts.append(np.concatenate([np.c_[ring, np.zeros(len(ring))], np.c_[ring, np.full(len(ring), t)]]))
+    parts.append(S.box_points((length / 2, w / 2, t / 2), (x0 + length / 2, 0, t / 2)))
+    return S.union_mesh([S.hull_mesh(p) for p in parts]), parts
+
+
+def frisbee(rng):
+    """A flying disc lying dome-up: a shell 2.5 mm thick, a nearly flat top 22-27 cm across and a
+    rolled lip 25-32 mm deep whose rim stands on the table: an inverted dish far flatter than any
+    bowl (depth/diameter 0.10-0.15; a bowl's is 0.3-0.6) and with no brim (the cap). Collision:
+    the outer profile as 8 solid pie slices (nothing enters it from below on a table)."""
+    r, h, t = u(rng, 0.11, 0.135), u(rng, 0.025, 0.032), 0.0025
+    # The outer profile from the rim up to the centre of the top (radius, height), m.
+    outer = np.array([(r, 0.0), (r, 0.35 * h), (0.985 * r, 0.65 * h), (0.95 * r, 0.85 * h), (0.88 * r, 0.96 * h),
+                      (0.6 * r, h - 0.001), (0.0, h)])
+    inner = np.array([(0.0, h - t), (0.6 * r, h - t - 0.001), (0.87 * r, 0.96 * h - t), (0.935 * r, 0.85 * h - t),
+                      (r - t - 0.0015, 0.65 * h - t), (r - t, 0.35 * h - t), (r - t, 0.0)])
+    visual = S.revolve_mesh(np.concatenate([outer, inner]))
+    slices = S.revolved_parts(np.concatenate([[(0.0, 0.0)], outer]), 8, n_sub=2)
+    return visual, slices
 
 
 def bucket(rng):
@@ -236,10 +287,10 @@ CATEGORIES: dict[str, Category] = {c.name: c for c in [
     Category("pot", "train", "easy", 2700.0, pot, (0.20, 0.28), "upright", ("03991062",)),
     Category("basket", "train", "easy", 400.0, basket, (0.22, 0.30), "upright", ("02801938",)),
     Category("mug", "train", "easy", 2300.0, mug, (0.09, 0.12), "upright", ("03797390",)),
-    Category("tablet", "test", "hard", 1900.0, tablet, (0.20, 0.28), "flat"),
+    Category("tray", "test", "hard", 700.0, tray, (0.30, 0.40), "flat"),
     Category("plate", "test", "hard", 2300.0, plate, (0.20, 0.27), "flat"),
-    Category("inverted_bowl", "test", "hard", 2300.0, inverted_bowl, (0.12, 0.18), "inverted"),
-    Category("cutting_board", "test", "hard", 700.0, cutting_board, (0.30, 0.40), "flat"),
+    Category("frisbee", "test", "hard", 950.0, frisbee, (0.22, 0.27), "upright"),
+    Category("paddle_board", "test", "hard", 700.0, paddle_board, (0.31, 0.39), "flat"),
     Category("box", "test", "easy", 300.0, box, (0.10, 0.18), "upright"),
     Category("bottle", "test", "easy", 900.0, bottle, (0.20, 0.28), "upright", ("02876657",)),
     Category("can", "test", "easy", 900.0, can, (0.10, 0.13), "upright", ("02946921",)),
