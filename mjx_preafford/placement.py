@@ -104,7 +104,7 @@ def scenery_height(f: SceneFeatures, xy: jnp.ndarray, margin: float = 0.0) -> jn
         h = jnp.where(up, f.table_top + (jnp.clip(y + margin, y0, ridge) - y0) * jnp.tan(angle), h)
     if f.wall is not None:
         face, w0, w1, top = f.wall
-        h = jnp.where((x <= face) & (x >= face - 0.03) & (y >= w0) & (y <= w1), top, h)
+        h = jnp.where((x <= face) & (x >= face - f.wall_thickness) & (y >= w0) & (y <= w1), top, h)
     return h
 
 

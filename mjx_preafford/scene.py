@@ -307,7 +307,8 @@ class ModelIndex:
 class SceneFeatures:
     """Where a scene's features are, read from its compiled model (host floats, metres).
 
-    edge_x: the table border on +x. wall: (face x, y min, y max, top z) or None.
+    edge_x: the table border on +x. wall: (face x, y min, y max, top z) or None;
+      wall_thickness: its extent behind the face along -x (m; 0 without a wall).
     slope: (start y, ridge y, ridge z, angle rad, x min, x max) or None.
     slot: (far y, near y, bottom z) or None: the trench spans far < y < near.
     boxes: the static scenery boxes (table parts, wall, slope), each (10,): centre (3,),
@@ -323,16 +324,19 @@ class SceneFeatures:
     slope: tuple[float, float, float, float, float, float] | None
     slot: tuple[float, float, float] | None
     boxes: tuple[tuple[float, ...], ...] = ()
+    wall_thickness: float = 0.0
 
     @classmethod
     def from_model(cls, m: mujoco.MjModel, scene: str) -> "SceneFeatures":
         idx = ModelIndex.from_model(m, scene)
         wall = slope = slot = None
+        wall_thickness = 0.0
         names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g): g for g in range(m.ngeom)}
         if "wall" in names:
             g = names["wall"]
             p, s = m.geom_pos[g], m.geom_size[g]
             wall = (float(p[0] + s[0]), float(p[1] - s[1]), float(p[1] + s[1]), float(p[2] + s[2]))
+            wall_thickness = float(2.0 * s[0])
         if "slope" in names:
             g = names["slope"]
             rot = np.zeros(9)
@@ -351,7 +355,8 @@ class SceneFeatures:
                       for g in idx.env_geoms
                       if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX and m.geom_pos[g][2] > PARKED_Z + 1.0)
         return cls(scene=scene, table_top=idx.table_top, table_x=idx.table_x, table_y=idx.table_y,
-                   edge_x=idx.table_x[1], wall=wall, slope=slope, slot=slot, boxes=boxes)
+                   edge_x=idx.table_x[1], wall=wall, slope=slope, slot=slot, boxes=boxes,
+                   wall_thickness=wall_thickness)
 
     @property
     def features(self) -> tuple[str, ...]:

@@ -24,50 +24,102 @@ def test_every_xml_loads_and_holds_its_home_pose(name):
     assert m.nmat > 0 or name == "gripper"  # mjx.ray needs a material
 
 
+def _slope_top(m):
+    """(foot (3,), ridge (3,)) of the slope geom's top face, world frame (m)."""
+    slope = m.geom("slope")
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, slope.quat)
+    rot = rot.reshape(3, 3)
+    return (slope.pos + rot @ np.array([0.0, -slope.size[1], slope.size[2]]),
+            slope.pos + rot @ np.array([0.0, slope.size[1], slope.size[2]]))
+
+
 def test_scene_features_are_where_the_docs_say():
     edge = ModelIndex.from_model(build_model("edge", make_object("phone", 0)), "edge")
     assert edge.table_top == pytest.approx(0.75)
     assert edge.table_x == pytest.approx((-0.45, 0.45))
     assert len(edge.feature_geoms) == 0
+    for scene, (face, top, wall_y, foot_y, angle, ridge_h, slot_y, depth, table_x) in {
+            # training scenes; the multi scene (held out) puts each feature elsewhere (multi.xml)
+            "wall": (-0.30, 0.95, (-0.17, 0.14), None, None, None, None, None, 0.45),
+            "slope": (None, None, None, 0.15, 20.0, 0.07, None, None, 0.45),
+            "slot": (None, None, None, None, None, None, (-0.30, -0.18), 0.08, 0.45),
+            "multi": (-0.24, 0.89, (-0.20, 0.20), 0.22, 22.0, 0.055, (-0.32, -0.22), 0.07, 0.40)}.items():
+        m = build_model(scene, make_object("phone", 0))
+        idx = ModelIndex.from_model(m, scene)
+        assert idx.table_x[1] == pytest.approx(table_x)
+        if face is not None:
+            wall = m.geom("wall")
+            assert wall.pos[0] + wall.size[0] == pytest.approx(face)  # wall face
+            assert wall.pos[2] - wall.size[2] == pytest.approx(0.75)  # stands on the table
+            assert wall.pos[2] + wall.size[2] == pytest.approx(top)
+            assert (wall.pos[1] - wall.size[1], wall.pos[1] + wall.size[1]) == pytest.approx(wall_y)
+        if foot_y is not None:  # the top face starts at the table surface and rises at `angle`
+            foot, ridge = _slope_top(m)
+            np.testing.assert_allclose(foot[1:], [foot_y, 0.75], atol=1e-4)
+            assert np.degrees(np.arctan2(ridge[2] - foot[2], ridge[1] - foot[1])) == pytest.approx(angle, abs=1e-3)
+            assert ridge[2] - 0.75 == pytest.approx(ridge_h, abs=1e-4)
+        if slot_y is not None:
+            far, bottom, table = m.geom("table_far"), m.geom("slot_bottom"), m.geom("table")
+            assert (far.pos[1] + far.size[1], table.pos[1] - table.size[1]) == pytest.approx(slot_y)
+            assert 0.75 - (bottom.pos[2] + bottom.size[2]) == pytest.approx(depth)
+            # the slot's bottom and the strip beyond it span the table, no more
+            for g in (far, bottom):
+                assert (g.pos[0] - g.size[0], g.pos[0] + g.size[0]) == pytest.approx(idx.table_x)
     multi = build_model("multi", make_object("phone", 0))
     idx = ModelIndex.from_model(multi, "multi")
     names = {mujoco.mj_id2name(multi, mujoco.mjtObj.mjOBJ_GEOM, g) for g in idx.env_geoms}
     assert names == {"table", "table_far", "slot_bottom", "wall", "slope"}
-    wall = multi.geom("wall")
-    assert wall.pos[0] + wall.size[0] == pytest.approx(-0.30)  # wall face
-    assert wall.pos[2] - wall.size[2] == pytest.approx(0.75)  # stands on the table
-    # The slope's top face starts at the table surface at y = 0.15 and rises 20 degrees.
-    slope = multi.geom("slope")
-    rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, slope.quat)
-    rot = rot.reshape(3, 3)
-    top_start = slope.pos + rot @ np.array([0.0, -slope.size[1], slope.size[2]])
-    ridge = slope.pos + rot @ np.array([0.0, slope.size[1], slope.size[2]])
-    np.testing.assert_allclose(top_start[1:], [0.15, 0.75], atol=1e-4)
-    assert np.degrees(np.arctan2(ridge[2] - top_start[2], ridge[1] - top_start[1])) == pytest.approx(20.0, abs=1e-3)
-    assert ridge[2] - 0.75 == pytest.approx(0.07, abs=1e-4)
-    # The slot is 0.12 m wide and 0.08 m deep.
-    far, bottom, table = multi.geom("table_far"), multi.geom("slot_bottom"), multi.geom("table")
-    assert (table.pos[1] - table.size[1]) - (far.pos[1] + far.size[1]) == pytest.approx(0.12)
-    assert 0.75 - (bottom.pos[2] + bottom.size[2]) == pytest.approx(0.08)
+
+
+def test_multi_features_differ_from_every_training_scene():
+    """The held-out multi scene: every feature's place and size differs from the training
+    scene's of that feature (SceneFeatures as every consumer reads them: placement, feature
+    lines, the height map) by at least 1 cm or 1 deg (the wall's thickness by 5 mm), and the toward pushes' targets
+    (placement.feature_lines) with it; no training default collects in it."""
+    from mjx_preafford.config import PRESETS as COLLECT
+    from mjx_preafford.pipeline import PRESETS as PIPELINE
+    from mjx_preafford.placement import feature_lines
+    from mjx_preafford.scene import SceneFeatures
+
+    f = {s: SceneFeatures.from_model(build_model(s, make_object("phone", 0)), s) for s in SCENES}
+    multi = f["multi"]
+    assert abs(multi.edge_x - f["edge"].edge_x) >= 0.01
+    train_wall = (*f["wall"].wall, f["wall"].wall_thickness)
+    for a, b in zip((*multi.wall, multi.wall_thickness), train_wall):
+        assert abs(a - b) >= 0.004, (multi.wall, train_wall)  # the thickness: 25 mm, not 30
+    for a, b, tol in zip(multi.slope, f["slope"].slope, (0.01, 0.01, 0.01, np.radians(1.0), 0.01, 0.01)):
+        assert abs(a - b) >= tol, (multi.slope, f["slope"].slope)
+    for a, b in zip(multi.slot, f["slot"].slot):
+        assert abs(a - b) >= 0.01, (multi.slot, f["slot"].slot)
+    lines = feature_lines(multi)
+    for j, s in enumerate(("edge", "wall", "slope", "slot")):
+        assert abs(lines[j] - feature_lines(f[s])[j]) >= 0.01, (s, lines, feature_lines(f[s]))
+    for preset in (*COLLECT.values(), *(p.grasp_data for p in PIPELINE.values()),
+                   *(p.push_data for p in PIPELINE.values())):
+        assert "multi" not in preset.scenes
 
 
 @pytest.mark.parametrize("scene", ["slope", "multi"])
 def test_nothing_slips_under_the_back_of_the_ramp(scene):
     """MuJoCo C rays cast from behind the ramp (+y) toward it, 1-15 mm above the table top,
-    hit its back face beyond y = 0.36 (the face leans 20 degrees from the ridge at y = 0.342:
-    hand-computed, at most 0.368 at the table), never a gap under the ramp's bottom face."""
+    hit its back face where it leans back from the ridge (hand-computed: at height z the face
+    is (ridge z - z) tan(angle) behind the ridge; slope: 0.36-0.37 m, multi: 0.36-0.38 m), never
+    a gap under the ramp's bottom face."""
     m = build_model(scene, make_object("phone", 0))
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     slope = m.geom("slope").id
+    foot, ridge = _slope_top(m)
+    angle = np.arctan2(ridge[2] - foot[2], ridge[1] - foot[1])
     geomid = np.zeros(1, np.int32)
     for z in (0.751, 0.755, 0.76, 0.765):
         start = np.array([0.025, 0.449, z])
         dist = mujoco.mj_ray(m, d, start, np.array([0.0, -1.0, 0.0]), None, 1, -1, geomid)
         assert geomid[0] == slope, (z, geomid[0])
         hit_y = start[1] - dist
-        assert 0.36 < hit_y < 0.37, (z, hit_y)
+        assert hit_y == pytest.approx(ridge[1] + (ridge[2] - z) * np.tan(angle), abs=1e-4), (z, hit_y)
+        assert 0.36 < hit_y < 0.38, (z, hit_y)
 
 
 def test_gripper_follows_position_targets_and_opens_70mm():
