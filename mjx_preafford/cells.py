@@ -76,18 +76,32 @@ CELL_ARRAYS = ("success", "invalid", "unsound", "pushes", "fell", "lost", "unsaf
 
 def fingerprint(cfg, metas: dict, batch: int) -> str:
     """What a kept cell depends on: the sweep's settings (not --out / --progress / which cells are
-    asked for) and the checkpoints' metas."""
+    asked for), the checkpoints' metas and the physics (`scene.physics_key`: the scene XMLs, so
+    a moved feature of the multi scene is a new store). The objects are checked per cell
+    (`objects_digest`)."""
+    from mjx_preafford.scene import physics_key
     keep = {k: v for k, v in dataclasses.asdict(cfg).items()
             if k not in ("out", "progress", "tables", "scenes", "splits", "methods")}
-    text = json.dumps(dict(cfg=keep, batch=batch, metas=metas), sort_keys=True, default=str)
+    text = json.dumps(dict(cfg=keep, batch=batch, metas=metas, physics=physics_key()), sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def load_cell(store: pathlib.Path | None, cell: Cell) -> dict | None:
+def objects_digest(objects) -> str:
+    """A digest of a cell's objects (names and `ObjectAsset.fingerprint`s): a category whose
+    generator changed under the same settings gives another digest."""
+    table = [o.table_entry() for o in objects]
+    return hashlib.sha256(json.dumps(table, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def load_cell(store: pathlib.Path | None, cell: Cell, objects: str | None = None) -> dict | None:
+    """A kept cell's arrays, or None: not kept, or kept for other objects (`objects`: their
+    `objects_digest`; cells kept before the digest existed count as other objects)."""
     path = None if store is None else store / f"{cell.name}.npz"
     if path is None or not path.exists():
         return None
     with np.load(path) as z:
+        if objects is not None and ("objects" not in z or str(z["objects"]) != objects):
+            return None
         return {k: z[k] for k in CELL_ARRAYS}
 
 

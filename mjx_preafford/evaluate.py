@@ -415,7 +415,8 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
     if cfg.out is not None:
         store = pathlib.Path(cfg.out) / "cells" / sweep_cells.fingerprint(cfg, metas, batch)
         store.mkdir(parents=True, exist_ok=True)
-    done = {c: sweep_cells.load_cell(store, c) for c in cells}
+    digests = {g: sweep_cells.objects_digest(objs) for g, (_, _, objs) in groups.items()}
+    done = {c: sweep_cells.load_cell(store, c, digests[c.split, c.difficulty]) for c in cells}
     done = {c: r for c, r in done.items() if r is not None}
     order = list(groups)
     todo = sorted((c for c in cells if c not in done), key=lambda c: order.index((c.split, c.difficulty)))
@@ -447,7 +448,7 @@ def sweep(cfg: EvalConfig, progress=None) -> list[dict]:
                 progress(f"{c.split} {c.difficulty} {c.scene} {c.method}/{c.grasper} batch {b}")
         done[c] = {k: np.concatenate(v)[:len(objects) * cfg.episodes] for k, v in acc.items()}
         if store is not None:
-            np.savez(store / f"{c.name}.npz", **done[c])
+            np.savez(store / f"{c.name}.npz", **done[c], objects=np.asarray(digests[c.split, c.difficulty]))
     if bar is not None:
         bar.close()
     engine = resolve_engine(cfg.engine)

@@ -289,7 +289,8 @@ def test_table_iv_counts_pushed_episodes_and_shares_table_ii_cells(monkeypatch, 
     """Table IV on stubbed episodes with known pushes: PreAfford pushes objects of even index and
     grasps those of index 0 mod 3, so the pre-grasping and success rates are hand-countable; its
     hard multi cell is Table II's preafford multi cell (run once); a second sweep with --out
-    resumes every cell from disk and calls no episode, another --seed runs them again."""
+    resumes every cell from disk and calls no episode, another --seed runs them again, and so do
+    other objects under the same settings."""
     outcome = lambda method, ids: (ids % 3 == 0, np.where(ids % 2 == 0, 1, 0).astype(np.int32))  # noqa: E731
     calls = _stub_sweep(monkeypatch, outcome)
     cfg = evaluate.EvalConfig(random_init=True, splits=("seen",), scenes=("multi",), methods=("preafford",),
@@ -315,6 +316,11 @@ def test_table_iv_counts_pushed_episodes_and_shares_table_ii_cells(monkeypatch, 
     assert [r["successes"] for r in evaluate.sweep(cfg)] == [r["successes"] for r in rows]
     assert calls == []
     evaluate.sweep(dataclasses.replace(cfg, seed=1))
+    assert len(calls) > 0
+    # Kept cells of other objects (a generator changed under the same settings) run again.
+    calls.clear()
+    monkeypatch.setattr(evaluate.sweep_cells, "objects_digest", lambda objects: "other objects")
+    evaluate.sweep(cfg)
     assert len(calls) > 0
 
 
