@@ -2,8 +2,10 @@
   Slope scene: a table with a ramp on it rising toward +y.
   Real scale, metres. The table top is at z = 0.75 m, 0.90 x 0.90 m (x, y in [-0.45, 0.45]); the
   floor (z = 0) lies 0.75 m below it so a fallen object is detectable. Objects start near the
-  table centre. Every scene puts its feature where multi.xml has it (edge +x, wall -x, slope +y,
-  slot -y), so a policy trained on one scene meets the same geometry in the multi scene.
+  table centre. The training scenes (edge, wall, slope, slot) put their features in the
+  directions multi.xml has them (edge +x, wall -x, slope +y, slot -y); the multi scene, held out
+  of training, places and sizes each differently (multi.xml), so evaluation on it tests new
+  feature geometry.
   Mechanism: a flat object pushed toward +y rides up the 20-degree ramp; once its leading end
   passes the ridge it overhangs 0.07 m above the table, high enough for the lower finger (12 mm
   thick) to pass beneath it. 20 degrees (tan = 0.36) is below the object-ramp friction of 0.5,

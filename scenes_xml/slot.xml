@@ -2,8 +2,10 @@
   Slot scene: a table with a trench across it (y in [-0.30, -0.18], along x).
   Real scale, metres. The table top is at z = 0.75 m, 0.90 x 0.90 m (x, y in [-0.45, 0.45]); the
   floor (z = 0) lies 0.75 m below it so a fallen object is detectable. Objects start near the
-  table centre. Every scene puts its feature where multi.xml has it (edge +x, wall -x, slope +y,
-  slot -y), so a policy trained on one scene meets the same geometry in the multi scene.
+  table centre. The training scenes (edge, wall, slope, slot) put their features in the
+  directions multi.xml has them (edge +x, wall -x, slope +y, slot -y); the multi scene, held out
+  of training, places and sizes each differently (multi.xml), so evaluation on it tests new
+  feature geometry.
   Mechanism: an object pushed toward -y tips into the 0.12 m wide, 0.08 m deep trench once its
   centre of mass passes the near edge; its leading end drops toward the bottom and it rests
   tilted (about 30-45 degrees) on the near edge with its trailing part protruding above the

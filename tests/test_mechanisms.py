@@ -89,3 +89,32 @@ def test_flat_hard_objects_in_the_open_are_ungraspable():
     graspable, single, valid = best_of(world, ids, pos, np.asarray(ep.object_quat), 16, jax.random.key(23))
     assert (valid > 0).all()
     assert not graspable.any(), {HARD[i // n]: float(s) for i, s in enumerate(single) if s > 0}
+
+
+UNSEEN_NEW = ("tray", "paddle_board", "frisbee")  # the unseen hard generators no training category uses
+
+
+def test_unseen_hard_objects_are_ungraspable_flat_and_graspable_past_the_edge():
+    """The unseen hard shapes keep the paper's premise: lying flat in the middle of the table no
+    state (3 per category) is lifted by any of 16 collector grasps, and of 6 collector pushes
+    toward the edge (fixed seed) at least one leaves a state that one of 16 collector grasps
+    lifts, the push safe and the object on the table (rates: docs/mechanisms.md)."""
+    from mjx_preafford.mechanisms import best_of, toward_pushes
+    from mjx_preafford.sim.reference import c_outcomes
+
+    world = _world("edge", UNSEEN_NEW, instances=1)
+    n = 3
+    ids = np.repeat(np.arange(len(UNSEEN_NEW)), n).astype(np.int32)
+    ep, *_ = world.sample(jax.random.key(31), jnp.asarray(ids))
+    pos = np.array(ep.object_pos)
+    pos[:, :2] = np.random.default_rng(32).uniform(-0.1, 0.1, (len(ids), 2))
+    graspable, single, valid = best_of(world, ids, pos, np.asarray(ep.object_quat), 16, jax.random.key(33))
+    assert (valid > 0).all()
+    assert not graspable.any(), {UNSEEN_NEW[i // n]: float(s) for i, s in enumerate(single) if s > 0}
+    for j, category in enumerate(UNSEEN_NEW):
+        push_ep = toward_pushes(world, category, 6, jax.random.fold_in(jax.random.key(34), j))
+        push = c_outcomes(world.sim, world.models, push_ep, "push")
+        after, *_ = best_of(world, push_ep.object_id, push.object_pos_after, push.object_quat_after, 16,
+                            jax.random.fold_in(jax.random.key(35), j))
+        reached = after & ~np.asarray(push.invalid) & ~np.asarray(push.unsafe) & ~np.asarray(push.fell)
+        assert reached.any(), (category, after, np.asarray(push.fell))
