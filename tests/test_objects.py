@@ -85,7 +85,8 @@ def _twin_iou(a: np.ndarray, b: np.ndarray) -> float:
 def test_unseen_hard_shapes_are_not_resized_twins_of_training_shapes():
     """Stretched to a unit cube (each axis on its own), mirrored or turned, no unseen hard object
     overlaps any training object by more than 0.8 of their union (tray, paddle board, frisbee
-    and plate: 0.50, 0.66, 0.71, 0.47 at most, the last three against the rectangular slabs).
+    and plate: 0.50, 0.66, 0.71, 0.78 at most, the last three against the rectangular slabs; a
+    disc in its bounding box fills pi/4 = 0.785 of it, and the plate collides as a round slab).
     The statistic finds twins: a book against a phone, and a bowl turned upside down (the
     former inverted_bowl) against the training bowls, overlap by more than 0.9."""
     train = {c: [_occupancy(make_object(c, s).hulls) for s in range(3)] for c in categories("train")}

@@ -14,8 +14,9 @@ tests generalisation to new shapes, not to new sizes: a tray (a base inside a ra
 on top, where every training slab is solid), a paddle board (an elliptic outline with a handle
 tab: curved and non-convex, where the training slabs are rectangles) and a frisbee (a shallow
 inverted dish on its rim, depth/diameter 0.09-0.15: no training category is dome-up without a
-brim); the plate (a shallow dish) was already its own shape. Stretched to a unit cube, mirrored
-or turned, none overlaps a training object by more than 0.71 of their union, where a book and a
+brim); the plate (a shallow dish, in collision a round slab) was already its own shape.
+Stretched to a unit cube, mirrored or turned, none of the three overlaps a training object by
+more than 0.71 of their union (the plate 0.78: a disc fills pi/4 of its box), where a book and a
 phone overlap fully and the bowl turned over (the former inverted_bowl) 0.92
 (tests/test_objects.py). All three lie too flat and too wide for the stroke and are lifted by a
 rim pinch once they stick out over a feature (docs/mechanisms.md). They replace tablet and
@@ -238,12 +239,30 @@ def basket(rng):
     return S.union_mesh([S.hull_mesh(p) for p in parts]), parts
 
 
+def _disc_strips(radius: float, height: float, n: int = 7) -> list[np.ndarray]:
+    """A solid disc (radius, height m) on z = 0 cut across x into n convex strips, narrower
+    toward the ends (equal steps of the angle), so the boxes fitted to them follow the circle
+    and none reaches past it. -> n point sets (16, 3)."""
+    breaks = radius * np.sin(np.linspace(-np.pi / 2, np.pi / 2, n + 1))
+    parts = []
+    for xa, xb in zip(breaks[:-1], breaks[1:]):
+        xs = np.linspace(xa, xb, 4)
+        ys = np.maximum(radius * np.sqrt(np.clip(1.0 - (xs / radius) ** 2, 0.0, 1.0)), 1e-3)
+        ring = np.concatenate([np.c_[xs, ys], np.c_[xs[::-1], -ys[::-1]]])
+        parts.append(np.concatenate([np.c_[ring, np.zeros(len(ring))], np.c_[ring, np.full(len(ring), height)]]))
+    return parts
+
+
 def plate(rng):
-    """A dinner plate: a shallow dish on a foot ring; collision as 8 solid pie slices."""
+    """A dinner plate: a shallow dish on a foot ring, with a rim band 4 mm tall at its edge.
+    Collision: the disc up to the rim's height in 7 strips (`_disc_strips`): the foot's slope
+    under the rim is left to the visual, since boxes fitted to pie slices of the dish (as
+    before 2026-12-22) were tilted and reached 2.7 cm past the rim and 6 mm below the foot, and
+    no collector pinch of a plate overhanging the edge succeeded (0 of 16 states)."""
     r, h = u(rng, 0.10, 0.135), u(rng, 0.015, 0.025)
-    profile = [(0, 0), (0.6 * r, 0), (r, h), (r - 0.01, h), (0.6 * r, 0.005), (0, 0.005)]
-    slices = S.revolved_parts([(0, 0), (0.6 * r, 0), (r, h), (r - 0.01, h), (0, h * 0.5)], 8, n_sub=2)
-    return S.revolve_mesh(profile), slices
+    band = 0.004
+    profile = [(0, 0), (0.6 * r, 0), (r, h - band), (r, h), (r - 0.01, h), (0.6 * r, 0.005), (0, 0.005)]
+    return S.revolve_mesh(profile), _disc_strips(r, h)
 
 
 def box(rng):
