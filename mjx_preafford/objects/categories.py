@@ -190,8 +190,10 @@ def paddle_board(rng):
 def frisbee(rng):
     """A flying disc lying dome-up: a shell 2.5 mm thick, a nearly flat top 22-27 cm across and a
     rolled lip 25-32 mm deep whose rim stands on the table: an inverted dish far flatter than any
-    bowl (depth/diameter 0.10-0.15; a bowl's is 0.3-0.6) and with no brim (the cap). Collision:
-    the outer profile as 8 solid pie slices (nothing enters it from below on a table)."""
+    bowl (depth/diameter 0.09-0.15; a bowl's is 0.28-0.63) and with no brim (the cap). Collision:
+    the outer profile as 8 solid pie slices (nothing enters it from below on a table); the boxes
+    fitted to them reach up to 0.22 r past the rim between the slices' corners, which the
+    measured reach includes (docs/mechanisms.md)."""
     r, h, t = u(rng, 0.11, 0.135), u(rng, 0.025, 0.032), 0.0025
     # The outer profile from the rim up to the centre of the top (radius, height), m.
     outer = np.array([(r, 0.0), (r, 0.35 * h), (0.985 * r, 0.65 * h), (0.95 * r, 0.85 * h), (0.88 * r, 0.96 * h),
