@@ -30,11 +30,13 @@ no convex decomposition; loaded meshes get theirs from coacd (`decompose.py`). A
 per object, so that every object fits a 1-, 4- or 8-box signature.
 
 Densities (kg/m^3) are effective densities of the whole object, chosen so the masses land on
-real products: phone 2000 (a 150x71x8 mm phone: 170 g), closed laptop
-300 (~0.5 kg, a third of a real one's: see below), keyboard 500 (hollow: ~0.7 kg), book 800 (~0.8 kg), cap 550 (fabric shell:
-~100 g), bowl and mug and plate 2300 (ceramic walls: 0.3-0.5 kg), bucket 950 (polyethylene walls),
-pot 2700 (aluminium, 3 mm walls: ~0.8 kg), basket 400 (wicker), tray 700 (wood: ~0.33 kg),
-paddle board 700 (wood, 10-14 mm: ~0.33 kg), frisbee 950 (polyethylene, 2.5 mm shell: ~0.16 kg), box 300 (a filled carton), bottle 900 and can 900 (filled), display 450 (~3 kg).
+real products: phone 2000 (a 150x71x8 mm phone: 170 g), closed laptop 300 (~0.5 kg, a third of
+a real one's: see below), keyboard 500 (hollow: ~0.7 kg), book 800 (~0.8 kg), cap 550 (fabric
+shell: ~100 g), bowl and mug 2300 (ceramic walls: 0.3-0.5 kg), plate 2300 (0.44-0.6 kg),
+bucket 950 (polyethylene walls), pot 2700 (aluminium, 3 mm walls: ~0.8 kg), basket 400
+(wicker), tray 700 (wood: ~0.33 kg), paddle board 700 (wood, 10-14 mm: ~0.33 kg), frisbee 950
+(polyethylene, 2.5 mm shell: ~0.16 kg), box 300 (a filled carton), bottle 900 and can 900
+(filled), display 450 (~3 kg).
 
 The laptop is light for its kind on purpose: a flat object is lifted by a rim pinch, and the
 gripper's two 25 N pads hold at most about 1 N m about the rim there, while a real 1.5 kg laptop
