@@ -363,3 +363,36 @@ def test_parked_padding_boxes_change_nothing_in_mujoco_c():
 def test_too_few_env_slots_is_a_clear_error():
     with pytest.raises(SceneError, match="env_slots 2 is less than scene 'slot'"):
         build_model("slot", make_object("phone", 0), env_slots=2)
+
+
+def test_pregrasp_placements_in_multi_follow_its_own_features():
+    """Pre-grasp placements in the multi scene (placement.sample_pose, as evaluation draws them)
+    put the object's leading end at a gap of 0 to GAP_MAX from multi's own feature (numpy on the
+    placed collision points: the table border at 0.40, the wall face at -0.24, the ramp's foot
+    at 0.22, the slot's near rim at -0.22), not the training scenes'; the object rests on the
+    table (its lowest point 0.5-1 mm above 0.75 m; near the ramp's foot up to 8 mm more)."""
+    import jax
+
+    from mjx_preafford.actions import FEATURE_DIRECTIONS
+    from mjx_preafford.placement import FEATURES, GAP_MAX, STEP_MARGIN, collision_points, sample_pose
+    from mjx_preafford.scene import SceneFeatures
+    from mjx_preafford.sim.kinematics import quat_to_mat
+
+    phone = make_object("phone", 0)
+    f = SceneFeatures.from_model(build_model("multi", phone), "multi")
+    pts = collision_points(phone, "boxes")
+    poses = jax.jit(jax.vmap(lambda k: sample_pose(k, f, pts, "pregrasp")))(jax.random.split(jax.random.key(3), 64))
+    line = {"edge": f.edge_x, "wall": -f.wall[0], "slope": f.slope[0], "slot": -f.slot[1]}
+    assert line == pytest.approx({"edge": 0.40, "wall": 0.24, "slope": 0.22, "slot": 0.22}, abs=1e-4)
+    seen = set()
+    for pos, quat, feature in zip(np.asarray(poses.pos), np.asarray(poses.quat), np.asarray(poses.feature)):
+        name = FEATURES[feature]
+        seen.add(name)
+        world = pts @ np.asarray(quat_to_mat(quat)).T + pos
+        gap = line[name] - (world[:, :2] @ FEATURE_DIRECTIONS[feature]).max()
+        assert -1e-4 <= gap <= GAP_MAX + 2e-3, (name, gap)
+        # Dropped with the steps widened by STEP_MARGIN: within it of the ramp's foot an object
+        # starts up to STEP_MARGIN tan(angle) higher and settles.
+        high = 1e-3 + (STEP_MARGIN * np.tan(f.slope[3]) if name == "slope" else 0.0)
+        assert 0.75 + 4e-4 <= world[:, 2].min() <= 0.75 + high, (name, world[:, 2].min())
+    assert seen == set(FEATURES)
