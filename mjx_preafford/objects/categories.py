@@ -25,7 +25,7 @@ training bowl upside down).
 
 Each generator draws its dimensions from a seeded `numpy.random.Generator` (uniform ranges of
 real products, metres) and returns (visual mesh, convex parts). Parts are exact convex pieces
-by construction (a box, a sector of a wall, a pie slice of a plate), so procedural objects need
+by construction (a box, a sector of a wall, a strip of a disc), so procedural objects need
 no convex decomposition; loaded meshes get theirs from coacd (`decompose.py`). At most 8 parts
 per object, so that every object fits a 1-, 4- or 8-box signature.
 
