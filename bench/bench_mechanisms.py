@@ -10,7 +10,8 @@ category, in MuJoCo C (no GPU):
 
 Printed per cell: valid pushes, the share of pushes that are safe, keep the object on the table
 and reach a graspable state ("reach"), and the grasp success before and after (share of graspable
-states, and the mean success of single grasps). Then per hard category the same for the object
+states, and the mean success of single grasps); in the multi scene also the reach by the
+feature each push went toward. Then per hard category the same for the object
 lying flat in the open (the edge scene's table centre, no feature within reach).
 
   python bench/bench_mechanisms.py --pushes 32 --scenes edge slot           # quick look
@@ -34,6 +35,7 @@ from common import header, print_table, write_json  # noqa: E402
 from mjx_preafford.config import CollectConfig  # noqa: E402
 from mjx_preafford.mechanisms import best_of, toward_pushes  # noqa: E402
 from mjx_preafford.objects import categories  # noqa: E402
+from mjx_preafford.placement import FEATURES  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 from mjx_preafford.world import build_worlds, load_objects  # noqa: E402
 
@@ -43,7 +45,7 @@ OPEN_HALF = 0.15  # m: a flat object "in the open" has its centre within this of
 def cell(world, category: str, n: int, grasps: int, key, nthread=None) -> dict:
     """One feature x category cell (module doc)."""
     k_push, k_before, k_after = jax.random.split(key, 3)
-    ep = toward_pushes(world, category, n, k_push)
+    ep, feature = toward_pushes(world, category, n, k_push, with_feature=True)
     push = c_outcomes(world.sim, world.models, ep, "push", nthread)
     valid = ~np.asarray(push.invalid)
     safe = valid & ~np.asarray(push.unsafe) & ~np.asarray(push.fell)
@@ -52,7 +54,11 @@ def cell(world, category: str, n: int, grasps: int, key, nthread=None) -> dict:
     after, single_after, _ = best_of(world, ep.object_id, push.object_pos_after, push.object_quat_after, grasps,
                                      k_after, nthread)
     nv = max(int(valid.sum()), 1)
-    return dict(cell=f"{world.scene}/{category}", pushes=int(valid.sum()),
+    # Per feature where the scene has several (multi): reach over that feature's valid pushes.
+    split = {} if len(world.features.features) < 2 else {
+        f"reach_{name}": float((safe & after)[valid & (feature == FEATURES.index(name))].mean())
+        if (valid & (feature == FEATURES.index(name))).any() else None for name in world.features.features}
+    return dict(cell=f"{world.scene}/{category}", pushes=int(valid.sum()), **split,
                 unsafe=float(np.asarray(push.unsafe)[valid].mean()) if valid.any() else 0.0,
                 fell=float(np.asarray(push.fell)[valid].mean()) if valid.any() else 0.0,
                 reach=float((safe & after).sum() / nv),
@@ -107,6 +113,10 @@ def main(argv=None):
                   f"after {r['after_best']:.3f}  ({time.perf_counter() - t0:.0f} s)", flush=True)
     cols = ["cell", "pushes", "unsafe", "fell", "reach", "before_best", "after_best", "before_single", "after_single"]
     print_table(rows, cols)
+    split = [r for r in rows if "reach_edge" in r]
+    if split:  # the multi scene's reach by the feature each push went toward
+        print()
+        print_table(split, ["cell"] + [f"reach_{f}" for f in FEATURES])
     n_open = args.pushes if args.open is None else args.open
     open_rows = []
     if n_open > 0:

@@ -17,23 +17,27 @@ from mjx_preafford.sim import Episodes
 from mjx_preafford.sim.reference import c_outcomes
 
 
-def toward_pushes(world, category: str, n: int, key: jax.Array) -> Episodes:
+def toward_pushes(world, category: str, n: int, key: jax.Array, with_feature: bool = False):
     """n pre-grasp episodes (numpy Episodes) of `category` in `world` whose push goes toward the
     feature, from the collector's own sampler (`World.sample`, a pre-grasp world): batches are
     drawn and their toward-feature pushes kept, so the pushes follow the collector's
-    toward-feature distribution (the placement's gap included)."""
+    toward-feature distribution (the placement's gap included). with_feature: also return each
+    episode's feature (n,) int32, an index into placement.FEATURES (the multi scene draws one of
+    four per episode): -> (Episodes, feature)."""
     if world.task != "pregrasp":
         raise ValueError(f"toward_pushes needs a pre-grasp world, got task {world.task!r}")
-    kept, have, i = [], 0, 0
+    kept, features, have, i = [], [], 0, 0
     seed = int(jax.random.randint(key, (), 0, 2**31 - 1))
     rng = np.random.default_rng(seed)
     while have < n:
         ids = jnp.asarray(rng.choice(world.objects_of[category], 4 * n).astype(np.int32))
-        ep, _, toward = world.sample(jax.random.fold_in(key, i), ids)
+        ep, feature, toward = world.sample(jax.random.fold_in(key, i), ids)
         keep = np.flatnonzero(np.asarray(toward))[:n - have]
         kept.append(jax.tree_util.tree_map(lambda x: np.asarray(x)[keep], ep))
+        features.append(np.asarray(feature)[keep].astype(np.int32))
         have, i = have + len(keep), i + 1
-    return jax.tree_util.tree_map(lambda *x: np.concatenate(x), *kept)
+    episodes = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *kept)
+    return (episodes, np.concatenate(features)) if with_feature else episodes
 
 
 def best_of(world, ids, pos, quat, grasps: int, key: jax.Array, nthread: int | None = None):
