@@ -35,7 +35,7 @@ from common import header, print_table, write_json  # noqa: E402
 from mjx_preafford.data.config import CollectConfig  # noqa: E402
 from mjx_preafford.sim.mechanisms import best_of, toward_pushes  # noqa: E402
 from mjx_preafford.objects import categories  # noqa: E402
-from mjx_preafford.placement import FEATURES  # noqa: E402
+from mjx_preafford.sim.placement import FEATURES  # noqa: E402
 from mjx_preafford.sim.reference import c_outcomes  # noqa: E402
 from mjx_preafford.data.world import build_worlds, load_objects  # noqa: E402
 

@@ -99,7 +99,7 @@ def test_unseen_hard_objects_are_ungraspable_flat_and_graspable_past_the_edge():
     state (3 per category) is lifted by any of 16 collector grasps, and of 6 collector pushes
     toward the edge (fixed seed) at least one leaves a state that one of 16 collector grasps
     lifts, the push safe and the object on the table (rates: docs/mechanisms.md)."""
-    from mjx_preafford.mechanisms import best_of, toward_pushes
+    from mjx_preafford.sim.mechanisms import best_of, toward_pushes
     from mjx_preafford.sim.reference import c_outcomes
 
     world = _world("edge", UNSEEN_NEW, instances=1)

@@ -77,10 +77,10 @@ def test_multi_features_differ_from_every_training_scene():
     scene's of that feature (SceneFeatures as every consumer reads them: placement, feature
     lines, the height map) by at least 1 cm or 1 deg (the wall's thickness by 5 mm), and the toward pushes' targets
     (placement.feature_lines) with it; no training default collects in it."""
-    from mjx_preafford.config import PRESETS as COLLECT
-    from mjx_preafford.pipeline import PRESETS as PIPELINE
-    from mjx_preafford.placement import feature_lines
-    from mjx_preafford.scene import SceneFeatures
+    from mjx_preafford.data.config import PRESETS as COLLECT
+    from mjx_preafford.experiment.pipeline import PRESETS as PIPELINE
+    from mjx_preafford.sim.placement import feature_lines
+    from mjx_preafford.sim.scene import SceneFeatures
 
     f = {s: SceneFeatures.from_model(build_model(s, make_object("phone", 0)), s) for s in SCENES}
     multi = f["multi"]
@@ -373,9 +373,9 @@ def test_pregrasp_placements_in_multi_follow_its_own_features():
     table (its lowest point 0.5-1 mm above 0.75 m; near the ramp's foot up to 8 mm more)."""
     import jax
 
-    from mjx_preafford.actions import FEATURE_DIRECTIONS
-    from mjx_preafford.placement import FEATURES, GAP_MAX, STEP_MARGIN, collision_points, sample_pose
-    from mjx_preafford.scene import SceneFeatures
+    from mjx_preafford.sim.actions import FEATURE_DIRECTIONS
+    from mjx_preafford.sim.placement import FEATURES, GAP_MAX, STEP_MARGIN, collision_points, sample_pose
+    from mjx_preafford.sim.scene import SceneFeatures
     from mjx_preafford.sim.kinematics import quat_to_mat
 
     phone = make_object("phone", 0)

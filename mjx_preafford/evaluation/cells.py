@@ -79,7 +79,7 @@ def fingerprint(cfg, metas: dict, batch: int) -> str:
     asked for), the checkpoints' metas and the physics (`scene.physics_key`: the scene XMLs, so
     a moved feature of the multi scene is a new store). The objects are checked per cell
     (`objects_digest`)."""
-    from mjx_preafford.scene import physics_key
+    from mjx_preafford.sim.scene import physics_key
     keep = {k: v for k, v in dataclasses.asdict(cfg).items()
             if k not in ("out", "progress", "tables", "scenes", "splits", "methods")}
     text = json.dumps(dict(cfg=keep, batch=batch, metas=metas, physics=physics_key()), sort_keys=True, default=str)
