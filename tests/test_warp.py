@@ -192,3 +192,19 @@ def test_engine_warp_without_warp_lang_is_a_one_line_error_before_any_work(monke
         CollectConfig(engine="warp").validate()
     assert resolve_engine("c") == "c" and resolve_engine("mjx") == "mjx"
     CollectConfig(engine="c").validate()
+
+
+def test_auto_picks_warp_on_one_gpu_with_warp_lang_else_mjx_and_c_without_a_gpu(monkeypatch):
+    """`auto` by what bench/bench_engines.py measured on an H200 (warp fastest there): warp on a
+    GPU with warp-lang and one local device; mjx on a GPU without warp-lang or with several
+    devices (Warp's batch stays on one); c without a GPU, warp-lang or not."""
+    from mujoco.mjx import warp as mjx_warp
+
+    from mjx_preafford.sim import resolve_engine
+    for backend, installed, devices, want in (("gpu", True, 1, "warp"), ("cuda", True, 1, "warp"),
+                                              ("gpu", False, 1, "mjx"), ("gpu", True, 2, "mjx"),
+                                              ("cpu", True, 1, "c"), ("cpu", False, 1, "c")):
+        monkeypatch.setattr(jax, "default_backend", lambda b=backend: b)
+        monkeypatch.setattr(jax, "local_device_count", lambda d=devices: d)
+        monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", installed)
+        assert resolve_engine("auto") == want, (backend, installed, devices)

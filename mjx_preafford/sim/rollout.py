@@ -42,12 +42,16 @@ IMPLS = {"mjx": "jax", "warp": "warp"}
 
 
 def resolve_engine(engine: str) -> str:
-    """The engine a flag names: "auto" is mjx where JAX has a GPU, else c (on a CPU MuJoCo C
-    ran these episodes 30-100x faster than MJX: BENCHMARKS.md; warp is not picked until a GPU
-    measurement says it is faster: docs/design.md). "warp" without warp-lang installed is a
-    one-line error naming the fix."""
+    """The engine a flag names. "auto": where JAX has a GPU, warp when warp-lang is installed and
+    the batch stays on one device (Warp's does), else mjx; without a GPU, c. Measured (one H200
+    against MuJoCo C on its host's 16 cores, bench/bench_engines.py, BENCHMARKS.md): warp ran the
+    collector's episodes 2.7-4.3x C and 1.7-2.4x MJX-JAX with labels agreeing on >= 97 %; on a
+    2-core CPU MuJoCo C ran them 30-100x faster than MJX. "warp" without warp-lang installed
+    is a one-line error naming the fix."""
     if engine == "auto":
-        return "mjx" if jax.default_backend() in ("gpu", "cuda", "rocm") else "c"
+        if jax.default_backend() not in ("gpu", "cuda", "rocm"):
+            return "c"
+        return "warp" if warp_engine.warp_installed() and jax.local_device_count() == 1 else "mjx"
     if engine not in ENGINES:
         raise ValueError(f"engine must be auto or one of {ENGINES}, got {engine!r}")
     if engine == "warp":
