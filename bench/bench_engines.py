@@ -18,16 +18,20 @@ the very same episodes). Benchmarks print tables and never assert.
 On the GPU machine (no package index; one call carries at most 64 MiB) warp-lang comes in two
 calls staged by `../shared/tools/device-warp` (read its header): once on this machine,
 `../shared/tools/device-warp` (writes .warp/a and .warp/b; add "/.warp/" to .git/info/exclude)
-and `../shared/tools/device-wheels .whl -- $(cat bench/gpu-wheels.txt)`. Then, on one warm
-machine, two calls in a row (a machine idle for ~30 s goes back and loses part a):
+and `../shared/tools/device-wheels .whl -- $(cat bench/gpu-wheels.txt)`. The wheels (~47 MB)
+and part a (42 MB) or b (38 MB) exceed one call's 64 MiB together, so split the wheels: mujoco's
+(27 MB) into .whl/p2, the rest into .whl/p1 (the viewer's pyopengl, glfw and websockets are not
+needed). Then, on one warm machine, two calls in a row (a machine idle for ~30 s goes back and
+loses what the first call staged):
 
-  call 1, carry [".whl", ".warp/a"]:
-    mkdir -p $HOME/warpstage && cp .warp/a/* $HOME/warpstage/ && bash bench/run_gpu.sh engines-smoke
-  call 2, carry [".warp/b"]:
+  call 1, carry [".whl/p1", ".warp/a"]:
+    mkdir -p $HOME/warpstage && cp .warp/a/* $HOME/warpstage/ && bash bench/run_gpu.sh install
+  call 2, carry [".whl/p2", ".warp/b"]:
     cp .warp/b/* $HOME/warpstage/ && bash bench/run_gpu.sh engines
 
-`run_gpu.sh` finds $HOME/warpstage, unpacks warp into $HOME/site and puts it on PYTHONPATH (the
-.whl install of call 1 stays in /tmp/site on the warm machine). Without warp-lang the warp rows
+`run_gpu.sh` adds each call's wheels to /tmp/site, finds $HOME/warpstage once both parts are
+there, unpacks warp into $HOME/site and puts both on PYTHONPATH; a third call on the same warm
+machine needs no carry (`ENGINES_ARGS="--batches 16384" bash bench/run_gpu.sh engines`). Without warp-lang the warp rows
 are skipped with a note and mjx and c still run. The trimmed wheel has no CPU compiler
 (warp-clang.so): on the GPU machine Warp compiles its kernels with NVRTC, on first use (first_s).
 """

@@ -63,14 +63,16 @@ def clouds(world, oid, sid, pos, quat, cams, keys, config=CFG, **kw):
                          jnp.asarray(quat, jnp.float32), cams, keys, intrinsics=INTR, config=config, **kw)
 
 
-def assert_same_cloud(x, y, atol=1e-5, max_moved=0.01):
+def assert_same_cloud(x, y, atol=1e-5, max_moved=0.02):
     """Two renderings of one episode's cloud (N, 4) agree: the same object flags slot by slot and,
     slot by slot, the same points up to atol, except at most a fraction max_moved of slots.
 
     Why not every slot: a batch of another shape may sum a centroid in another order, moving points
     by an ulp; farthest point sampling then breaks a near-tie between two points the other way and
     lists them in swapped slots (or, rarely, picks a neighbour). Such a slot's point must still be
-    one of the other cloud's points. Another episode's cloud (cross-talk) fails on most slots."""
+    one of the other cloud's points (6 of 512 slots, 1.2 %, in a single call against a batch of 4
+    once the multi scene's features moved). Another episode's cloud (cross-talk) fails on most
+    slots."""
     x, y = np.asarray(x), np.asarray(y)
     np.testing.assert_array_equal(x[:, 3], y[:, 3])
     moved = np.flatnonzero(np.abs(x[:, :3] - y[:, :3]).max(1) > atol)

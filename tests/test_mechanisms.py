@@ -78,17 +78,23 @@ def test_flat_hard_objects_in_the_open_are_ungraspable():
     """Lying flat in the middle of the table (no feature within 0.2 m), no state of any hard
     training category is lifted by any of 16 collector grasps (rim pinches included: the lower
     finger would be in the table)."""
-    from mjx_preafford.sim.mechanisms import best_of
 
-    world = _world("edge", HARD, instances=1)
     n = 3
-    ids = np.repeat(np.arange(len(HARD)), n).astype(np.int32)  # one instance per category
-    ep, *_ = world.sample(jax.random.key(21), jnp.asarray(ids))
-    pos = np.array(ep.object_pos)
-    pos[:, :2] = np.random.default_rng(22).uniform(-0.15, 0.15, (len(ids), 2))
-    graspable, single, valid = best_of(world, ids, pos, np.asarray(ep.object_quat), 16, jax.random.key(23))
+    graspable, single, valid = _flat_in_the_open(_world("edge", HARD, instances=1), len(HARD), n, 21, 0.15)
     assert (valid > 0).all()
     assert not graspable.any(), {HARD[i // n]: float(s) for i, s in enumerate(single) if s > 0}
+
+
+def _flat_in_the_open(world, categories: int, n: int, seed: int, spread: float):
+    """n collector placements of each of the world's first `categories` objects (one instance
+    per category), moved to lie within +-spread m of the table's centre, each tried with the
+    best of 16 collector grasps in MuJoCo C. -> mechanisms.best_of's (graspable, single, valid)."""
+    from mjx_preafford.sim.mechanisms import best_of
+    ids = np.repeat(np.arange(categories), n).astype(np.int32)
+    ep, *_ = world.sample(jax.random.key(seed), jnp.asarray(ids))
+    pos = np.array(ep.object_pos)
+    pos[:, :2] = np.random.default_rng(seed + 1).uniform(-spread, spread, (len(ids), 2))
+    return best_of(world, ids, pos, np.asarray(ep.object_quat), 16, jax.random.key(seed + 2))
 
 
 UNSEEN_NEW = ("tray", "paddle_board", "frisbee")  # the unseen hard generators no training category uses
@@ -104,11 +110,7 @@ def test_unseen_hard_objects_are_ungraspable_flat_and_graspable_past_the_edge():
 
     world = _world("edge", UNSEEN_NEW, instances=1)
     n = 3
-    ids = np.repeat(np.arange(len(UNSEEN_NEW)), n).astype(np.int32)
-    ep, *_ = world.sample(jax.random.key(31), jnp.asarray(ids))
-    pos = np.array(ep.object_pos)
-    pos[:, :2] = np.random.default_rng(32).uniform(-0.1, 0.1, (len(ids), 2))
-    graspable, single, valid = best_of(world, ids, pos, np.asarray(ep.object_quat), 16, jax.random.key(33))
+    graspable, single, valid = _flat_in_the_open(world, len(UNSEEN_NEW), n, 31, 0.1)
     assert (valid > 0).all()
     assert not graspable.any(), {UNSEEN_NEW[i // n]: float(s) for i, s in enumerate(single) if s > 0}
     for j, category in enumerate(UNSEEN_NEW):
