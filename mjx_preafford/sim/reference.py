@@ -110,13 +110,9 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
     pos0, quat0 = np.asarray(ep.object_pos, np.float64), np.asarray(ep.object_quat, np.float64)
     clock: list[float] = []
     # Stage 1: place, check penetration, settle with the gripper parked.
-    home = np.asarray(HOME_GRIPPER)
     states, penetration, bad_start = [], [], []
     for e, m in enumerate(batch_models):
-        d = mujoco.MjData(m)
-        d.qpos[idx.gripper_qpos], d.qpos[idx.finger_qpos] = home[:6], home[6:]
-        d.qpos[idx.object_qpos:idx.object_qpos + 7] = np.r_[pos0[e], quat0[e]]
-        d.ctrl[idx.gripper_act], d.ctrl[idx.finger_act] = home[:6], home[6:]
+        d = parked_data(m, idx, pos0[e], quat0[e])
         bad_start.append(not np.isfinite(d.qpos).all())
         mujoco.mj_forward(m, d)
         penetration.append(max([0.0] + [-float(c.dist) for c in _contacts(d, obj, scenery)]))
@@ -164,6 +160,18 @@ def c_traces(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: s
                   unsafe=(touching & unsafe_mask).any(axis=1), penetration=np.array(penetration, np.float32),
                   gripper_contact=np.array(gripper_contact), saturated=np.zeros(n, bool))
     return trace, action
+
+
+def parked_data(m: mujoco.MjModel, idx, pos, quat) -> mujoco.MjData:
+    """MuJoCo C data of model m (its scene.ModelIndex idx) with the gripper parked at home, its
+    controls holding it there, and the object at pos (3,) m, quat (4,) wxyz: where every C
+    episode starts before it settles."""
+    d = mujoco.MjData(m)
+    home = np.asarray(HOME_GRIPPER)
+    d.qpos[idx.gripper_qpos], d.qpos[idx.finger_qpos] = home[:6], home[6:]
+    d.qpos[idx.object_qpos:idx.object_qpos + 7] = np.r_[pos, quat]
+    d.ctrl[idx.gripper_act], d.ctrl[idx.finger_act] = home[:6], home[6:]
+    return d
 
 
 def c_outcomes(sim: Simulator, models: list[mujoco.MjModel], ep: Episodes, kind: str,

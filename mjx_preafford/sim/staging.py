@@ -30,7 +30,8 @@ import numpy as np
 from mjx_preafford.core.errors import PreAffordError
 from mjx_preafford.objects.record import ObjectAsset
 from mjx_preafford.sim.placement import FEATURES, Pose, _drop, _feature_pose, _rot_z, collision_points
-from mjx_preafford.sim.scene import HOME_GRIPPER, ModelIndex, SceneFeatures, build_model
+from mjx_preafford.sim.reference import parked_data
+from mjx_preafford.sim.scene import ModelIndex, SceneFeatures, build_model
 from mjx_preafford.sim.kinematics import mat_to_quat
 
 
@@ -105,15 +106,9 @@ def settle(obj: ObjectAsset, scene: str, pose: Pose, *, seconds: float = 1.0, re
     object rests. model: the compiled scene with this object (built when None)."""
     m = model if model is not None else build_model(scene, obj, representation)
     idx = ModelIndex.from_model(m, scene)
-    d = mujoco.MjData(m)
-    home = np.asarray(HOME_GRIPPER)
-    d.qpos[idx.gripper_qpos] = home[:6]
-    d.qpos[idx.finger_qpos] = home[6:]
-    d.ctrl[idx.gripper_act] = home[:6]
-    d.ctrl[idx.finger_act] = home[6:]
     a = idx.object_qpos
     pos0, quat0 = np.asarray(pose.pos, np.float64), np.asarray(pose.quat, np.float64)
-    d.qpos[a:a + 3], d.qpos[a + 3:a + 7] = pos0, quat0 / np.linalg.norm(quat0)
+    d = parked_data(m, idx, pos0, quat0 / np.linalg.norm(quat0))
     for _ in range(int(round(seconds / m.opt.timestep))):
         mujoco.mj_step(m, d)
     pos, quat = d.qpos[a:a + 3].copy(), d.qpos[a + 3:a + 7].copy()
