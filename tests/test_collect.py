@@ -13,6 +13,7 @@ import subprocess
 import sys
 
 import jax
+import mujoco
 import numpy as np
 import pytest
 
@@ -825,6 +826,24 @@ def test_a_batch_that_cannot_fit_is_refused_before_any_program_compiles(tmp_path
 
 
 @pytest.mark.slow
+def test_the_memory_estimate_puts_jitted_engines_on_the_device_and_c_on_the_host():
+    """memory.collection_bytes by engine, hand-checked against its parts: mjx and warp run a
+    jitted rollout on the device (the larger of sampler and simulator, nothing on the host); c
+    keeps only the sampler on the device and its trajectories in the host's RAM."""
+    import types
+    from mjx_preafford.data import memory
+    m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>")
+    sim = lambda engine: types.SimpleNamespace(engine=engine, settle_steps=10, grasp_steps=20, push_steps=30,
+                                               index=types.SimpleNamespace(object_geoms=np.arange(4)), c_models=[m])
+    for engine in ("mjx", "warp"):
+        out = memory.collection_bytes(sim(engine), "grasp", 0, 0)
+        assert out["simulator"] == memory.mjx_bytes(4) and out["host"] == 0.0
+        assert out["device"] == max(memory.sampler_bytes("grasp", 4), memory.mjx_bytes(4))
+    out = memory.collection_bytes(sim("c"), "grasp", 0, 0)
+    assert out["host"] == out["simulator"] == memory.c_bytes(m, 30)
+    assert out["device"] == memory.sampler_bytes("grasp", 4)
+
+
 def test_the_memory_estimate_tracks_what_xla_allocates():
     """memory.collection_bytes against XLA's own accounting (temp + output bytes per episode at
     batch 8) of TINY's pre-grasp sampler (1 box: one of the two points of its fit, so a sampler

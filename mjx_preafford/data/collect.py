@@ -456,7 +456,8 @@ def check_memory(cfg: CollectConfig, groups: Groups, what: str = "--batch") -> N
 def compile_note(cfg: CollectConfig, groups: Groups) -> str:
     """The line printed before the collection's programs compile."""
     engine = groups.groups[0].mix.first.sim.shared.engine
-    programs = "sampler" + (" and MJX simulator" if engine == "mjx" else " (MuJoCo C runs the physics)")
+    programs = "sampler" + ({"mjx": " and MJX simulator", "warp": " and MJX-Warp simulator"}.get(engine)
+                             or " (MuJoCo C runs the physics)")
     cache = jax.config.jax_compilation_cache_dir
     return (f"compiling the {programs} of {len(groups)} object group(s) for batches of {cfg.batch} (minutes "
             f"on a CPU; {f'later runs of this setting load it from {cache}' if cache else 'compilation cache off'})")

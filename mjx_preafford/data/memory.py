@@ -9,7 +9,8 @@ Per episode, what each stage holds at once (bytes):
              candidate pose and action against each box), fitted to the compiled samplers'
              working sets (below);
   simulator  mjx: SIM_BYTES = (base, per box) bytes, linear in the boxes too (contacts, and
-             with them the solver's rows, grow with them), fitted likewise; c: the trajectories
+             with them the solver's rows, grow with them), fitted likewise; warp: the same
+             estimate (its own program is not measured); c: the trajectories
              MuJoCo C returns, float64, of the settle phase and the primitive (states, sensors,
              controls), twice (the labels read copies of them);
   clouds     with --clouds: the rendered clouds, float32 (cloud_points x 4 each).
@@ -112,9 +113,10 @@ def collection_bytes(sim, task: str, clouds: int, cloud_points: int) -> dict[str
     steps = sim.settle_steps + (sim.grasp_steps if task == "grasp" else sim.push_steps)
     boxes = len(sim.index.object_geoms)  # every object of the program padded to as many
     out = {"sampler": sampler_bytes(task, boxes), "clouds": cloud_bytes(cloud_points, clouds)}
-    if sim.engine == "mjx":
+    on_device = sim.engine in ("mjx", "warp")  # a jitted rollout program (warp: MJX-JAX's fit, its own unmeasured)
+    if on_device:
         out["simulator"], out["host"] = mjx_bytes(boxes), 0.0
     else:
         out["simulator"] = out["host"] = c_bytes(sim.c_models[0], steps)  # every object's model: one structure
-    out["device"] = max(out["sampler"], out["simulator"] if sim.engine == "mjx" else 0.0) + out["clouds"]
+    out["device"] = max(out["sampler"], out["simulator"] if on_device else 0.0) + out["clouds"]
     return out
