@@ -88,7 +88,8 @@ class CollectConfig:
     engine: Literal["auto", "mjx", "warp", "c"] = "auto"
     """Physics engine: mjx (MJX's JAX implementation, the GPU engine), warp (MJX's Warp
     implementation, MuJoCo Warp; needs pip install -e ".[warp]"), c (MuJoCo C on every CPU core);
-    the same episodes, samplers and labels; auto = mjx where JAX has a GPU, else c. Each session
+    the same episodes, samplers and labels; auto = warp on one GPU with warp-lang, mjx on a GPU
+    otherwise, else c (sim.resolve_engine). Each session
     of a dataset records the engine that wrote it."""
     max_contacts: int = MAX_CONTACTS
     """MJX contacts sent to the solver per episode (the deepest ones; 0 = all candidate slots):

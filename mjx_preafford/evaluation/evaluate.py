@@ -135,8 +135,8 @@ class EvalConfig:
     as collect --grasp-pinch, whose default it shares)."""
     engine: Literal["auto", "mjx", "warp", "c"] = "auto"
     """Physics engine of the rollouts (as collect --engine): mjx, warp (MJX's Warp
-    implementation; needs pip install -e ".[warp]"), c (MuJoCo C on every core), auto = mjx
-    where JAX has a GPU, else c. results.json names it."""
+    implementation; needs pip install -e ".[warp]"), c (MuJoCo C on every core), auto = warp
+    on one GPU with warp-lang, mjx on a GPU otherwise, else c. results.json names it."""
     representation: Literal["boxes", "hulls"] = "boxes"
     """Collision geometry of the objects (as collect --representation)."""
     signature: int = 0
