@@ -57,6 +57,14 @@ def test_net_config_json_with_unknown_fields_is_an_error():
         ck.net_config_from_json({**ck.net_config_to_json(SMOKE), "action": "throw"})
 
 
+def test_a_net_config_saved_before_the_length_unit_reads_lengths_in_metres():
+    """Modules saved without `length_unit` were trained on lengths in metres: they load with 1.0."""
+    d = ck.net_config_to_json(SMOKE)
+    assert d["backbone"]["length_unit"] == 0.1
+    del d["backbone"]["length_unit"]
+    assert ck.net_config_from_json(d).backbone.length_unit == 1.0
+
+
 def test_module_round_trip(state, tmp_path):
     params, opt_state = state
     path = ck.save_module(tmp_path / "m", params, SMOKE, step=17, meta={"data": "runs/x", "lr": 1e-3},

@@ -12,6 +12,7 @@ from mjx_preafford.learning import losses as L
 from mjx_preafford.nets.networks import (ModuleNetConfig, ModuleNets, init_params,
                                     matrix_to_rotation_6d, rotation_6d_to_matrix)
 from mjx_preafford.nets.pointnet2 import gather_points
+import dataclasses
 
 KINDS = ["push", "grasp"]
 B, N = 6, 128
@@ -415,3 +416,31 @@ def test_a_stage_trains_its_own_network_alone(separate):
     with pytest.raises(ValueError, match="needs separate backbones"):
         L.make_train_step(ModuleNetConfig.smoke("grasp"), L.TrainConfig.smoke(terms=("critic",),
                                                                                only_terms_networks=True))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_networks_read_lengths_in_their_unit(kind):
+    """A module whose unit is 0.1 m, given a cloud in metres, computes exactly what the same parameters
+    compute in a unit of 1 given the cloud in decimetres with radii in decimetres (geometry is
+    scale-free: FPS, ball query and inverse-distance weights), and a push decoded in m is the
+    decimetre module's output / 10."""
+    cfg = ModuleNetConfig.smoke(kind)
+    assert cfg.backbone.length_unit == 0.1
+    dm = dataclasses.replace(cfg, backbone=dataclasses.replace(
+        cfg.backbone, length_unit=1.0, radii=tuple(10 * r for r in cfg.backbone.radii)))
+    params = init_params(cfg, jax.random.key(3))
+    b = _batch(kind, seed=4)
+    xyz, flag, idx, action = b["xyz"], b["flag"], b["contact_idx"], b["action"]
+    act_dm = 10 * action if kind == "push" else action
+    f_m = ModuleNets(cfg).apply(params, xyz, flag, method=ModuleNets.features)
+    f_dm = ModuleNets(dm).apply(params, 10 * xyz, flag, method=ModuleNets.features)
+    np.testing.assert_allclose(f_m, f_dm, rtol=1e-4, atol=1e-5)
+    p = gather_points(xyz, idx)
+    f_s = gather_points(f_m, idx)
+    c_m = ModuleNets(cfg).apply(params, f_s, p, action, method=ModuleNets.critic)
+    c_dm = ModuleNets(dm).apply(params, f_s, 10 * p, act_dm, method=ModuleNets.critic)
+    np.testing.assert_allclose(c_m, c_dm, rtol=1e-4, atol=1e-5)
+    z = jax.random.normal(jax.random.key(5), (len(idx), cfg.latent_dim))
+    d_m = ModuleNets(cfg).apply(params, f_s, p, z, method=ModuleNets.decode_raw)
+    d_dm = ModuleNets(dm).apply(params, f_s, 10 * p, z, method=ModuleNets.decode_raw)
+    np.testing.assert_allclose(d_m, d_dm / 10 if kind == "push" else d_dm, rtol=1e-4, atol=1e-6)

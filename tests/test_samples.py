@@ -245,6 +245,9 @@ def test_stored_clouds_are_used_in_their_frame(tmp_path):
     assert (b["weight"] == 1).all()
     with pytest.raises(PreAffordError, match="stores clouds of 512 points, not 256"):
         samples.BatchMaker(rec, samples.SampleConfig(points=256, resolution=RES))
+    # the module's meta names the resolution that the relay and evaluation render at: it must be the clouds'
+    with pytest.raises(PreAffordError, match=f"rendered at {RES} px, not {RES + 16}"):
+        samples.BatchMaker(rec, samples.SampleConfig(points=N, resolution=RES + 16))
     rendered = samples.BatchMaker(rec, samples.SampleConfig(points=256, resolution=RES, stored_clouds=False))
     assert rendered([0, 1], jax.random.key(0))[0]["xyz"].shape == (2, 256, 3)
 

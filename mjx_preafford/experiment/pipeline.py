@@ -145,7 +145,9 @@ def _cpu() -> PipelineConfig:
     nets = dict(net_size="cpu", points=1024, resolution=128, batch=16, steps=2000, lr_decay_every=1000,
                 eval_every=250, val_batches=16, checkpoint_every=250, log_every=10)
     return PipelineConfig(
-        grasp_data=CollectConfig(task="grasp", **data),
+        # The clouds are stored (1,024 points at 128 px, the networks'): the grasp module's training
+        # then costs the network alone, about half of a step that renders its clouds.
+        grasp_data=CollectConfig(task="grasp", clouds=True, cloud_points=1024, camera_resolution=128, **data),
         grasp_model=TrainRunConfig(task="grasp", **nets),
         # 12,000 random pushes, of which the relay finds a few hundred successes (graspability up
         # by > 40 %); the push module trains on up to 1,000 of them and 3 failures each.

@@ -81,7 +81,10 @@ def net_config_to_json(config: ModuleNetConfig) -> dict:
 def net_config_from_json(d: dict) -> ModuleNetConfig:
     """Inverse of `net_config_to_json`: equal (and equally hashed) to the config saved."""
     d = dict(d)
-    backbone = _build(BackboneConfig, d.pop("backbone", {}), "net_config.backbone")
+    stored = d.pop("backbone", {})
+    if isinstance(stored, dict) and "length_unit" not in stored:  # saved before the unit existed: metres
+        stored = dict(stored, length_unit=1.0)
+    backbone = _build(BackboneConfig, stored, "net_config.backbone")
     return dataclasses.replace(_build(ModuleNetConfig, d, "net_config"), backbone=backbone)
 
 

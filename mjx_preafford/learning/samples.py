@@ -384,6 +384,10 @@ class BatchMaker:
             if n_stored != config.points:
                 raise PreAffordError(f"{rec.path} stores clouds of {n_stored} points, not {config.points}: pass "
                                      f"--points {n_stored}, or --no-stored-clouds to render clouds of {config.points}")
+            if rec.collect.camera_resolution != config.resolution:  # the relay and evaluation render at --resolution
+                raise PreAffordError(f"{rec.path} stores clouds rendered at {rec.collect.camera_resolution} px, not "
+                                     f"{config.resolution}: pass --resolution {rec.collect.camera_resolution}, or "
+                                     f"--no-stored-clouds to render clouds at {config.resolution} px")
             res, self.cloud = rec.collect.camera_resolution, _FRAME_ONLY
         else:
             res, self.cloud = config.resolution, CloudConfig.for_points(config.points)

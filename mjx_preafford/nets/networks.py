@@ -32,7 +32,10 @@ Heads (hidden width 128, leaky-ReLU like the original):
   two Linear layers with no non-linearity in between, ours has leaky-ReLUs.)
 
 Point cloud input: ``xyz (B, N, 3)`` metres and ``flag (B, N)`` (1 = object,
-0 = environment); the backbone sees the per-point features ``(xyz, flag)``.
+0 = environment); the backbone sees the per-point features ``(xyz, flag)``.  Every length the
+networks read or write (positions, contact points, push displacements) passes through them in
+units of ``backbone.length_unit`` (0.1 m; pointnet2's docstring says why); the methods take and
+return metres.
 """
 
 from __future__ import annotations
@@ -231,10 +234,14 @@ class ModuleNets(nn.Module):
             action_encoder = getattr(self, f"action_encoder_{network}", None)  # none for the affordance
         else:
             point_encoder, action_encoder = self.point_encoder, self.action_encoder
-        parts = [f_s, point_encoder(p)]
+        parts = [f_s, point_encoder(p / self.config.backbone.length_unit)]
         if action is not None:
-            parts.append(action_encoder(canonical_action(action, self.config.action)))
+            parts.append(action_encoder(self._action_in(canonical_action(action, self.config.action))))
         return parts
+
+    def _action_in(self, action):
+        """What the encoders read of an action: a push's (dx, dy) in the backbone's length unit."""
+        return action / self.config.backbone.length_unit if self.config.action == "push" else action
 
     # -- backbone ------------------------------------------------------------
     def features(self, xyz, flag, valid=None):
@@ -242,7 +249,7 @@ class ModuleNets(nn.Module):
         flag = jnp.asarray(flag, jnp.float32)
         if flag.ndim == 2:
             flag = flag[..., None]
-        x = jnp.concatenate([xyz, flag], axis=-1)
+        x = jnp.concatenate([xyz / self.config.backbone.length_unit, flag], axis=-1)  # lengths in the unit
         if self.config.separate_backbones:
             return jnp.concatenate([getattr(self, f"backbone_{n}")(xyz, x, valid) for n in NETWORKS], axis=-1)
         return self.backbone(xyz, x, valid)
@@ -279,8 +286,9 @@ class ModuleNets(nn.Module):
         return self.proposal_encoder(jnp.concatenate(self._own("proposal", f_s, p, action), -1))
 
     def decode_raw(self, f_s, p, z):
-        """``(..., F), (..., 3), (..., L) -> (..., A)`` raw (not orthonormalised)."""
-        return self.proposal_decoder(jnp.concatenate([*self._own("proposal", f_s, p), z], axis=-1))
+        """``(..., F), (..., 3), (..., L) -> (..., A)`` raw (not orthonormalised; a push in m)."""
+        out = self.proposal_decoder(jnp.concatenate([*self._own("proposal", f_s, p), z], axis=-1))
+        return out * self.config.backbone.length_unit if self.config.action == "push" else out  # unit -> m
 
     def decode(self, f_s, p, z):
         """Decoded action ``(..., A)``: push (dx, dy) m / grasp orthonormal 6-D."""

@@ -23,11 +23,24 @@ concatenates these 4 raw channels (``128 + 4``).  :class:`PointNet2SSG` takes th
 per-point features as an argument; ``networks.ModuleNets`` passes
 ``concat(xyz, flag)`` exactly like the original.
 
-Normalisation: the original uses BatchNorm.  We use LayerNorm over channels
-(``BackboneConfig.norm = "layer"``, or ``"none"``) so that there is no mutable
-batch-statistics state: ``apply`` stays a pure function of ``params`` and the
-train step needs no ``batch_stats`` collection.  LayerNorm is per point, so it
-keeps the backbone permutation-equivariant and batch-size independent.
+Normalisation: the original uses BatchNorm, which keeps mutable batch statistics.  Ours has
+none by default (``BackboneConfig.norm = "none"``), so ``apply`` stays a pure function of
+``params`` and the train step needs no ``batch_stats`` collection; ``"layer"`` (LayerNorm over
+channels, per point) is kept as an option.  LayerNorm is not a stand-in for BatchNorm here: it
+rescales each point's channel vector to unit variance, and a grouped neighbour's input is
+metre-scale geometry (~0.05) beside the 0/1 object flag, so the geometry that tells a phone
+lying flat from one overhanging an edge is squeezed out at the first layer.  Measured on the
+CPU preset's grasp data (scripts/study_grasp_critic.py, docs/cpu-preset.md "The third run"):
+the grasp critic alone at 1000 steps reaches a validation BCE of 0.40 without normalisation
+against 0.57 with LayerNorm (the base rate's entropy 0.59), and with LayerNorm it does not
+separate flat from overhanging pinches at all.
+
+Lengths: the geometry (sampling, ball query, interpolation) runs in metres, but every length an
+MLP reads is in units of ``BackboneConfig.length_unit`` (0.1 m): neighbour offsets of a few
+centimetres then enter as ~0.5, beside the object flag's 1, instead of ~0.05.  The same
+measurement: 0.32 validation BCE at 1250 steps in decimetres against 0.36 in metres.
+(``networks.ModuleNets`` feeds the point positions and encodes contact points and push
+displacements in the same unit.)
 """
 
 from __future__ import annotations
@@ -268,7 +281,8 @@ class BackboneConfig:
     fp_mlps: tuple[tuple[int, ...], ...] = (
         (128, 128, 128), (256, 128), (256, 256), (256, 256))
     feat_dim: int = 160
-    norm: str = "layer"  # "layer" (LayerNorm over channels) or "none"
+    norm: str = "none"  # "none" or "layer" (LayerNorm over channels): see the module docstring
+    length_unit: float = 0.1  # m: the MLPs read lengths in this unit (see the module docstring)
 
     def __post_init__(self):
         n = len(self.n_centres)
@@ -277,6 +291,8 @@ class BackboneConfig:
             raise ValueError("all per-level tuples must have the same length")
         if self.norm not in ("layer", "none"):
             raise ValueError(f"norm must be 'layer' or 'none', got {self.norm!r}")
+        if not self.length_unit > 0:
+            raise ValueError(f"length_unit must be a positive length in m, got {self.length_unit!r}")
         if min(self.n_centres) < 3:
             raise ValueError("3-NN interpolation needs >= 3 centres per level")
 
@@ -307,10 +323,10 @@ class BackboneConfig:
 
 
 class SharedMLP(nn.Module):
-    """Point-wise MLP (the 1x1 convolutions of the original): Dense-norm-ReLU."""
+    """Point-wise MLP (the 1x1 convolutions of the original): Dense-(norm)-ReLU."""
 
     features: Sequence[int]
-    norm: str = "layer"
+    norm: str = "none"
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
@@ -347,7 +363,7 @@ class PointNet2SSG(nn.Module):
             centre_idx = farthest_point_sample(src_xyz, cfg.n_centres[lvl], valid=v)
             centres = gather_points(src_xyz, centre_idx)  # (B, S, 3)
             nbr = ball_query(src_xyz, centres, cfg.radii[lvl], cfg.n_neighbours[lvl], v)
-            rel = gather_points(src_xyz, nbr) - centres[:, :, None, :]  # (B, S, K, 3)
+            rel = (gather_points(src_xyz, nbr) - centres[:, :, None, :]) / cfg.length_unit  # (B, S, K, 3)
             grouped = jnp.concatenate([rel, gather_points(src_feats, nbr)], axis=-1)
             h = SharedMLP(cfg.sa_mlps[lvl], cfg.norm, name=f"sa_{lvl}")(grouped)
             l_xyz.append(centres)
