@@ -23,7 +23,9 @@ WHEELS=${WHEELS:-.whl}  # WHEELS=none: use the installed packages (a toy run on 
 mkdir -p "$OUT" "$RUN"
 if [ -d "$WHEELS" ]; then
   if [ ! -f /tmp/site/.installed ]; then
-    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site "$WHEELS"/*.whl \
+    # the wheels may come in parts (.whl/p1, .whl/p2: bench/run_gpu.sh's layout)
+    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site \
+      $(find "$WHEELS" -name '*.whl') \
       || { echo "wheel install failed"; exit 1; }
     touch /tmp/site/.installed
   fi
