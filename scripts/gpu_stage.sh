@@ -25,7 +25,7 @@ if [ -d "$WHEELS" ]; then
   if [ ! -f /tmp/site/.installed ]; then
     # the wheels may come in parts (.whl/p1, .whl/p2: bench/run_gpu.sh's layout)
     python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site \
-      $(find "$WHEELS" -name '*.whl') \
+      $(find "$WHEELS" -type f -name '*.whl') \
       || { echo "wheel install failed"; exit 1; }
     touch /tmp/site/.installed
   fi
