@@ -6,7 +6,8 @@
 # --checkpoint-every steps), so a call that ends mid-stage loses at most one checkpoint interval.
 #
 #   here, once:       ../shared/tools/device-wheels .whl -- $(cat bench/gpu-wheels.txt)
-#   each device call: carry [".whl", "runs/gpu"],
+#   each device call: carry [".whl", "runs/gpu"] (on a warm machine, whose /tmp/site holds the
+#                     installed wheels, ["runs/gpu"] alone: the 64 MiB limit),
 #                     command: COMMIT=<git rev-parse --short HEAD here> bash scripts/gpu_stage.sh [pipeline flags]
 #   back here:        cat FILES_AT/run.tar.part-* | tar -x      (restores runs/gpu)
 #   finally:          python -m mjx_preafford.report --run runs/gpu --out results/gpu
@@ -21,7 +22,9 @@ RUN=${RUN:-runs/gpu}
 BUDGET=${BUDGET:-540}
 WHEELS=${WHEELS:-.whl}  # WHEELS=none: use the installed packages (a toy run on this machine)
 mkdir -p "$OUT" "$RUN"
-if [ -d "$WHEELS" ]; then
+if [ -f /tmp/site/.installed ]; then  # a warm machine keeps what an earlier call installed: carry the run alone
+  export PYTHONPATH=/tmp/site:$PWD
+elif [ -d "$WHEELS" ]; then
   if [ ! -f /tmp/site/.installed ]; then
     # the wheels may come in parts (.whl/p1, .whl/p2: bench/run_gpu.sh's layout)
     python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site \
