@@ -9,6 +9,9 @@
 #   each device call: carry [".whl", "runs/gpu"] (on a warm machine, whose /tmp/site holds the
 #                     installed wheels, ["runs/gpu"] alone: the 64 MiB limit),
 #                     command: COMMIT=<git rev-parse --short HEAD here> bash scripts/gpu_stage.sh [pipeline flags]
+#   a cold machine whose call cannot carry both (wheels 44 MB + a run folder past ~20 MB):
+#                     carry [".whl"], command: INSTALL_ONLY=1 bash scripts/gpu_stage.sh; then,
+#                     while it stays warm, carry ["runs/gpu"] alone
 #   back here:        cat FILES_AT/run.tar.part-* | tar -x      (restores runs/gpu)
 #   finally:          python -m mjx_preafford.report --run runs/gpu --out results/gpu
 #
@@ -37,6 +40,10 @@ else
   export PYTHONPATH=$PWD
 fi
 export PYTHONUNBUFFERED=1
+if [ -n "${INSTALL_ONLY:-}" ]; then
+  [ -f /tmp/site/.installed ] && { echo "wheels installed in /tmp/site"; exit 0; }
+  echo "no wheels installed: carry .whl"; exit 1
+fi
 # The device's copy of the tree carries no git history of its own code: the caller names the commit.
 export MJX_PREAFFORD_COMMIT=${COMMIT:-}
 command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
@@ -46,6 +53,11 @@ timeout --signal=INT --kill-after=30 "$BUDGET" python3 -m mjx_preafford.pipeline
   | tr '\r' '\n' | grep -v "import warp\|import mujoco_warp" | awk 'NR % 20 == 1 || !/it\/s|rec\/s|ep\/s/' > "$OUT/stage.log"
 rc=${PIPESTATUS[0]}
 tail -n 40 "$OUT/stage.log"
+# Training keeps its two newest states; the stage stopped cleanly (SIGINT), so the newest is
+# whole and the older one only weighs on the next call's carry.
+for d in "$RUN"/*/state; do
+  [ -d "$d" ] && ls -d "$d"/[0-9]* 2>/dev/null | sort | head -n -1 | xargs -r rm -rf
+done
 # A call returns at most 8 files of 16 MiB, no deeper than 2 folders: the run folder (zarr
 # chunks and checkpoints lie deeper) comes back as one tar in 15 MiB parts.
 tar -c "$RUN" | split -b 15m -d - "$OUT/run.tar.part-"
