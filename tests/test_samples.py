@@ -267,3 +267,31 @@ def test_the_push_training_set_is_balanced_as_the_paper_keeping_the_ratio_when_s
     np.testing.assert_array_equal(samples.balance(rec, idx, 5, 15, seed=3)[0], samples.balance(rec, idx, 5, 15, seed=3)[0])
     assert not np.array_equal(np.sort(samples.balance(rec, idx, 5, 15, seed=3)[0]),
                               np.sort(samples.balance(rec, idx, 5, 15, seed=4)[0]))
+
+
+def test_push_rounds_train_as_one_records_in_order(pregrasp, tmp_path):
+    """load_records(more=...): a second pre-grasp dataset of the same settings but the seed (a
+    pipeline push round) follows the first; its relay rows join its own records; a dataset of
+    other settings is refused by name."""
+    import dataclasses
+    cfg = dataclasses.replace(tiny_config("pregrasp"), seed=5)
+    raw = make_records(cfg, 4, seed=5)
+    write_dataset(tmp_path / "ds2", cfg, raw)
+    write_relay(tmp_path / "relay2", [3, 0, 1], [0.4, 0.1, -0.2], [True, True, True], success=[True, False, False])
+    root = pregrasp["root"]
+    rec = samples.load_records(root / "ds", root / "relay", task="pregrasp",
+                               more=[(tmp_path / "ds2", tmp_path / "relay2")])
+    assert len(rec) == 10 and len(rec.dataset) == 10 and rec.relay_records == 8
+    np.testing.assert_array_equal(rec.usable, [0, 1, 4, 5, 6, 7, 9])
+    assert rec.excluded == {"no relay row": 2, "relay invalid": 1}
+    np.testing.assert_allclose(rec.target[6:], [0.1, -0.2, np.nan, 0.4])
+    np.testing.assert_array_equal(rec.good[6:], [False, False, False, True])
+    np.testing.assert_array_equal(rec.columns["action"][6:], raw["action"].astype(np.float32))
+    # The chain reads across the two datasets.
+    np.testing.assert_array_equal(rec.dataset.read("action", 4, 8),
+                                  np.concatenate([pregrasp["raw"]["action"][4:], raw["action"][:2]]).astype(np.float32))
+    other = dataclasses.replace(cfg, instances=2)
+    write_dataset(tmp_path / "ds3", other, make_records(other, 2))
+    with pytest.raises(PreAffordError, match=r"ds3 was collected with other settings than .*ds "
+                                              r"\(differing: instances\)"):
+        samples.load_records(root / "ds", root / "relay", more=[(tmp_path / "ds3", tmp_path / "relay2")])

@@ -35,7 +35,7 @@ from zarr.codecs import ZstdCodec
 from mjx_preafford.core.errors import PreAffordError
 from mjx_preafford.core.versions import package_versions
 
-__all__ = ["Column", "Dataset", "DatasetError", "DatasetWriter", "open_dataset"]
+__all__ = ["Column", "Dataset", "DatasetChain", "DatasetError", "DatasetWriter", "open_dataset"]
 
 FORMAT = "mjx_preafford.dataset"
 FORMAT_VERSION = 1
@@ -519,3 +519,43 @@ class Dataset:
 def open_dataset(path) -> Dataset:
     """The dataset at `path` for reading; DatasetError if `path` is missing or not a dataset."""
     return Dataset(path)
+
+
+class DatasetChain:
+    """Read side of several datasets of the same columns as one: their committed records one
+    after another (record i of part k is record offsets[k] + i of the chain).
+
+    `parts` (the Datasets), `path` and `manifest` (the first part's: what the columns are),
+    `columns`, `len(chain)`, `chain[name]`, `chain.read(name, start, stop)` as `Dataset`'s; a
+    slice across parts is read from each. The pipeline's push rounds are such parts (one
+    collection each, experiment/pipeline.py)."""
+
+    def __init__(self, parts):
+        self.parts = [p if isinstance(p, Dataset) else Dataset(p) for p in parts]
+        if not self.parts:
+            raise DatasetError("a dataset chain needs at least one dataset")
+        first = self.parts[0]
+        for p in self.parts[1:]:
+            if p.manifest["columns"] != first.manifest["columns"]:
+                diffs = _diff(first.manifest["columns"], p.manifest["columns"])
+                raise DatasetError(f"{p.path} stores other columns than {first.path}: " + "; ".join(diffs))
+        self.path, self.manifest, self.columns = first.path, first.manifest, first.columns
+        self.offsets = np.cumsum([0] + [len(p) for p in self.parts])  # (parts + 1,) int
+
+    def __len__(self) -> int:
+        return int(self.offsets[-1])
+
+    def __contains__(self, name) -> bool:
+        return name in self.columns
+
+    def read(self, name: str, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Records [start, stop) of column `name` over the chain (clipped to its length): (n, *shape)."""
+        lo, hi, _ = slice(start, stop).indices(len(self))
+        pieces = [p.read(name, max(lo, a) - a, min(hi, b) - a)
+                  for p, a, b in zip(self.parts, self.offsets[:-1], self.offsets[1:]) if max(lo, a) < min(hi, b)]
+        if not pieces:
+            return self.parts[0].read(name, 0, 0)
+        return pieces[0] if len(pieces) == 1 else np.concatenate(pieces)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.read(name)

@@ -35,13 +35,13 @@ from mjx_preafford.perception import frames
 from mjx_preafford.perception.banks import make_object_bank, make_scene_bank
 from mjx_preafford.perception.camera import Camera, Intrinsics
 from mjx_preafford.data.config import CollectConfig
-from mjx_preafford.data.dataset import Column, Dataset, open_dataset
+from mjx_preafford.data.dataset import Column, Dataset, DatasetChain, open_dataset
 from mjx_preafford.core.errors import SEED_MAX, PreAffordError
 from mjx_preafford.objects import VISUAL_FINGERPRINT, table_mismatches
 from mjx_preafford.perception.pointcloud import CloudConfig, render_clouds
 
 __all__ = ["KINDS", "TRACES", "Records", "SampleConfig", "Sampler", "BatchMaker", "collect_config",
-           "balance", "eval_batches", "load_records", "make_batch", "split_by_object"]
+           "balance", "concat_records", "eval_batches", "load_records", "make_batch", "split_by_object"]
 
 KINDS = {"grasp": "grasp", "pregrasp": "push"}  # dataset task -> network action kind
 FOVY = 35.0  # degrees: the collector's camera (world.World.clouds)
@@ -124,7 +124,7 @@ class Records:
     target: np.ndarray
     usable: np.ndarray
     excluded: dict
-    dataset: Dataset
+    dataset: Dataset | DatasetChain  # a chain of several datasets: concat_records
     cloud_column: str | None  # stored clouds (R, N, 4) float16, or None
     relay: Path | None = None
     relay_records: int = 0
@@ -138,11 +138,19 @@ class Records:
         return len(self.target)
 
 
-def load_records(data, relay=None, *, task: str | None = None, need_targets: bool = True) -> Records:
+def load_records(data, relay=None, *, task: str | None = None, need_targets: bool = True, more=()) -> Records:
     """Open the dataset at `data` (and for pre-grasp the relay dataset at `relay`).
 
     need_targets=False opens a pre-grasp dataset without its relay (targets NaN): what the
-    relay itself does to render and score the records."""
+    relay itself does to render and score the records. more: further (dataset, relay) pairs
+    whose records follow `data`'s in one Records (`concat_records`): the pipeline's later push
+    rounds, collected with the first one's settings and another seed."""
+    if more:
+        pairs = ((data, relay), *more)
+        first = open_dataset(data)
+        for d, _ in more:  # before any objects are built
+            _check_same_settings(first, open_dataset(d))
+        return concat_records([load_records(d, r, task=task, need_targets=need_targets) for d, r in pairs])
     from mjx_preafford.data.world import load_objects
     ds = open_dataset(data)
     man = ds.manifest
@@ -213,6 +221,46 @@ def _join_relay(rec: Records, relay: Path) -> None:
     rec.relay, rec.relay_records = relay, len(rd)
     if rec.usable.size == 0:
         raise PreAffordError(f"{relay} gives no valid target for any record of {rec.path}")
+
+
+# Dataset keys that may differ between the parts of one Records (concat_records): the seed and
+# the totals make another collection of the same objects, scenes and cameras.
+_PART_FREE = ("seed", "successes", "failures")
+
+
+def _check_same_settings(first: Dataset, other: Dataset) -> None:
+    """A PreAffordError naming the settings (dataset keys) that differ between two datasets,
+    but the seed and the totals (`_PART_FREE`)."""
+    key0, key = ({k: v for k, v in (d.manifest.get("config") or {}).items() if k not in _PART_FREE}
+                 for d in (first, other))
+    if diffs := sorted(k for k in set(key0) | set(key) if key0.get(k) != key.get(k)):
+        raise PreAffordError(f"{other.path} was collected with other settings than {first.path} (differing: "
+                             f"{', '.join(diffs)}); only the seed and the totals may differ between the datasets "
+                             "trained on together")
+
+
+def concat_records(parts: list[Records]) -> Records:
+    """One Records of several datasets collected with the same settings but the seed and the
+    totals (so the same objects, scenes, categories and stored columns: object and scene ids
+    mean the same in each): their records one after another, record i of part k becoming
+    sum(len(parts[:k])) + i; the dataset a `DatasetChain` of theirs; exclusions and relay rows
+    summed. A part collected otherwise is a PreAffordError naming the differing settings."""
+    first = parts[0]
+    for p in parts[1:]:
+        _check_same_settings(first.dataset, p.dataset)
+        if (p.task, p.categories, p.scenes, p.cloud_column) != (first.task, first.categories, first.scenes,
+                                                                first.cloud_column):
+            raise PreAffordError(f"{p.path} holds other categories, scenes or stored clouds than {first.path}")
+    offsets = np.cumsum([0] + [len(p) for p in parts])
+    excluded = collections.Counter()
+    for p in parts:
+        excluded.update(p.excluded)
+    cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
+    return dataclasses.replace(
+        first, columns={k: np.concatenate([p.columns[k] for p in parts]) for k in first.columns},
+        target=cat("target"), good=cat("good"), usable=np.concatenate([p.usable + o for p, o in zip(parts, offsets)]),
+        excluded=dict(excluded), dataset=DatasetChain([p.dataset for p in parts]),
+        relay_records=sum(p.relay_records for p in parts))
 
 
 def split_by_object(rec: Records, val_fraction: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray, list[str]]:
