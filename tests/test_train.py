@@ -297,6 +297,9 @@ def test_two_local_devices_train_and_relay_as_one(data, full_run, tmp_path):
                                                       "got 3"),
     (["--schedule", "staged", "--steps", "4", "--stage-steps", "2", "2"],
      "--steps 4 leaves no step to the affordance stage after --stage-steps 2 2"),
+    (["--more-data", "{root}/pregrasp"], r"--more-data is only for --task pregrasp"),
+    (["--task", "pregrasp", "--data", "{root}/pregrasp", "--relay", "{root}/relay", "--more-data", "{root}/pregrasp"],
+     r"--more-relays names 0 relay dataset\(s\) for the 1 of --more-data: give one per dataset"),
 ])
 def test_bad_inputs_are_clear_errors(data, tmp_path, args, message):
     argv = ["--preset", "smoke", "--data", f"{data}/grasp", "--out", str(tmp_path / "o"), "--no-progress"]

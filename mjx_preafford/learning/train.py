@@ -57,9 +57,10 @@ GPU_BATCH, CPU_BATCH = 64, 8
 _RUN_ONLY = ("out", "steps", "eval_every", "checkpoint_every", "log_every", "val_batches", "progress")
 # What a training state written before --schedule existed was trained with (it resumes as such).
 # ... and before --net-size existed (the paper's sizes, or --smoke-sized-nets).
-# (--push-successes / --push-failures change nothing for the grasp task.)
+# (--push-successes / --push-failures change nothing for the grasp task.) ... and before
+# --more-data existed (one dataset).
 _BEFORE_SCHEDULES = {"schedule": "joint", "stage_steps": [], "stage_starts": {"all": 0}, "net_size": "paper",
-                     "push_successes": 10_000, "push_failures": 30_000}
+                     "push_successes": 10_000, "push_failures": 30_000, "more_data": [], "more_relays": []}
 _COMPILED = LRUCache(maxsize=4)  # (net, train) -> jitted (train step, eval): tests and notebooks reuse them
 
 
@@ -73,6 +74,11 @@ class TrainRunConfig:
     """Dataset folder written by `python -m mjx_preafford.collect`."""
     relay: Path | None = None
     """pregrasp only: relay-target dataset written by `python -m mjx_preafford.relay`."""
+    more_data: tuple[Path, ...] = ()
+    """pregrasp only: further pre-grasp datasets trained on together with --data, collected with
+    its settings but another seed (the pipeline's later push rounds: push_data_round2, ...)."""
+    more_relays: tuple[Path, ...] = ()
+    """Their relay datasets, one per --more-data, in the same order."""
     out: Path = Path("runs/train")
     """Output folder (metrics.jsonl, state/, final/); resumed if it holds a training state."""
     steps: int = 20_000
@@ -153,6 +159,11 @@ class TrainRunConfig:
                                  f"got {self.affordance_topk}")
         if self.task == "grasp" and self.relay is not None:
             raise PreAffordError("--relay is only for --task pregrasp")
+        if self.task == "grasp" and self.more_data:
+            raise PreAffordError("--more-data is only for --task pregrasp (the push rounds of the pipeline)")
+        if len(self.more_relays) != len(self.more_data):
+            raise PreAffordError(f"--more-relays names {len(self.more_relays)} relay dataset(s) for the "
+                                 f"{len(self.more_data)} of --more-data: give one per dataset, in the same order")
         if self.task == "pregrasp" and self.relay is None:
             raise PreAffordError("--task pregrasp needs relay targets: run `python -m mjx_preafford.relay` on the "
                                  "pre-grasp dataset first and pass its output with --relay")
@@ -268,6 +279,8 @@ def resume_key(cfg: TrainRunConfig, rec: samples.Records, batch: int) -> dict:
     d = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg) if f.name not in _RUN_ONLY}
     relay = str(Path(cfg.relay).resolve()) if cfg.relay else None
     d.update(batch=batch, data=str(Path(cfg.data).resolve()), relay=relay, dataset_records=len(rec),
+             more_data=[str(Path(p).resolve()) for p in cfg.more_data],
+             more_relays=[str(Path(p).resolve()) for p in cfg.more_relays],
              relay_records=rec.relay_records, stage_starts=cfg.stage_starts())  # thirds move with --steps
     return json.loads(json.dumps(d, default=str))
 
@@ -301,7 +314,7 @@ def train(cfg: TrainRunConfig) -> dict:
     final (module folder), val (last validation metrics), history (this call's train metrics),
     masked (samples masked out so far, by reason)."""
     cfg = cfg.validate()
-    rec = samples.load_records(cfg.data, cfg.relay, task=cfg.task)
+    rec = samples.load_records(cfg.data, cfg.relay, task=cfg.task, more=tuple(zip(cfg.more_data, cfg.more_relays)))
     train_idx, val_idx, held = samples.split_by_object(rec, cfg.val_fraction, cfg.split_seed)
     if cfg.task == "pregrasp":  # validation keeps the same balance, so its losses read like training's
         train_idx, balanced = samples.balance(rec, train_idx, cfg.push_successes, cfg.push_failures, cfg.split_seed)
@@ -358,7 +371,8 @@ def train(cfg: TrainRunConfig) -> dict:
         return on_local_device(tree)  # run reuses a fresh run's program
 
     params, opt_state = place((params, opt_state))
-    print(f"{cfg.task}: {len(rec)} records ({len(train_idx)} train, {len(val_idx)} validation on held-out "
+    print(f"{cfg.task}: {len(rec)} records{f' of {1 + len(cfg.more_data)} datasets' if cfg.more_data else ''} "
+          f"({len(train_idx)} train, {len(val_idx)} validation on held-out "
           f"{held}; excluded {rec.excluded or 'none'}), clouds {'stored' if maker.stored else 'rendered'}, "
           f"batch {batch}{f' over {jax.local_device_count()} devices' if shardings else ''}, {cfg.schedule} "
           f"schedule{'' if cfg.schedule == 'joint' else ' (stages from steps ' + str(starts) + ')'}, "
