@@ -65,3 +65,30 @@ def test_the_relay_figure_counts_valid_records_and_successes(tmp_path):
     assert line == ("Relay: 6 push records, 5 valid, 2 successes (40.0 % of valid); target mean 0.0600, "
                     "2 above 0; c2_before mean 0.240.")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_run_md_says_how_many_push_rounds_ran_and_what_they_found(tmp_path):
+    """push_rounds.json (the pipeline's push rounds) -> run.md's line; the relay figure counts
+    every round's relay rows."""
+    import numpy as np
+    from mjx_preafford.data.dataset import DatasetWriter
+    from mjx_preafford.experiment import pipeline
+    from mjx_preafford.policy.relay import COLUMNS
+    run = tmp_path / "run"
+    assert report.rounds_line(tmp_path).startswith("Push rounds: no push_rounds.json")
+    done = [dict(round=1, push_data="push_data", relay="relay", records=4, valid=4, successes=1),
+            dict(round=2, push_data="push_data_round2", relay="relay_round2", records=4, valid=3, successes=1)]
+    pipeline.write_rounds(run, pipeline.rounds_summary(done, 5, 2, "--push-rounds 2 reached", complete=True))
+    assert report.rounds_line(run) == (
+        "Push rounds: 2 of at most 2 (`--push-rounds`), 8 push records, 2 relay successes of the 5 asked "
+        "(`--push-model.push-successes`): target not reached (--push-rounds 2 reached).\n"
+        "- round 1 (`push_data`, `relay`): 4 records, 4 valid, successes: 1\n"
+        "- round 2 (`push_data_round2`, `relay_round2`): 4 records, 3 valid, successes: 1")
+    for name, valid in (("relay", [True] * 4), ("relay_round2", [True, True, True, False])):
+        rows = dict(record=np.arange(4), target=np.array([0.0, 0.2, 0.1, 0.0]), score_before=np.full(4, 0.1),
+                    score_after=np.array([0.1, 0.4, 0.2, 0.1]), p_d=np.ones(4), p_r=np.ones(4), p_s=np.ones(4),
+                    success=np.array([False, True, False, False]), valid=np.array(valid))
+        with DatasetWriter(run / name, {"relay": name}, COLUMNS, seed=0) as w:
+            w.append(0, {k: np.asarray(v, COLUMNS[k].dtype) for k, v in rows.items()}, {})
+    line = report.relay_figure(run, tmp_path / "relay.png")
+    assert line.startswith("Relay: 8 push records in 2 push rounds, 7 valid, 2 successes")

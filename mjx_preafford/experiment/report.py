@@ -1,8 +1,9 @@
 """`python -m mjx_preafford.report --run runs/cpu --out results/cpu`: a pipeline run's results,
 ready to commit: the evaluation's tables.md and results.json, learning curves (PNG) of both
-modules, the relay's push targets (relay.png), affordance maps (PNG) of both modules on
-evaluation-like scenes, and run.md with the
-command, commit, machine and wall time of every stage (from the run's pipeline_runs.jsonl).
+modules, the relay's push targets over every push round (relay.png), affordance maps (PNG) of
+both modules on evaluation-like scenes, and run.md with the command, commit, machine and wall
+time of every stage (from the run's pipeline_runs.jsonl) and the push rounds (push_rounds.json:
+how many ran, their records and successes, whether the push module's target was reached).
 
 Needs matplotlib (`pip install -e ".[report]"`). Reads only what the pipeline wrote; the maps
 render fresh clouds of held-out instances (--first-instance, the evaluation's default 10).
@@ -99,15 +100,39 @@ def affordance_map(view, out: dict, path: pathlib.Path, title: str) -> None:
     plt.close(fig)
 
 
+def push_rounds(run: pathlib.Path) -> dict | None:
+    """The run's push_rounds.json (pipeline.push_rounds), or None for a run from before the push
+    rounds (its one relay is OUT/relay)."""
+    from mjx_preafford.experiment.pipeline import ROUNDS_FILE
+    path = run / ROUNDS_FILE
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def rounds_line(run: pathlib.Path) -> str:
+    """Markdown: how many push rounds ran, their records and successes, and whether the push
+    module's target (--push-model.push-successes) was reached; one line per round after it."""
+    s = push_rounds(run)
+    if s is None:
+        return "Push rounds: no push_rounds.json (a run from before the push rounds: one push collection and relay)."
+    n = len(s["rounds"])
+    verdict = "reached" if s["reached"] else f"not reached ({s['stopped'] or 'the rounds were still running'})"
+    rows = "".join(f"\n- round {x['round']} (`{x['push_data']}`, `{x['relay']}`): {x['records']:,} records, "
+                   f"{x['valid']:,} valid, successes: {x['successes']:,}" for x in s["rounds"])
+    return (f"Push rounds: {n} of at most {s['max_rounds']} (`--push-rounds`), {s['records']:,} push records, "
+            f"{s['successes']:,} relay successes of the {s['target']:,} asked (`--push-model.push-successes`): "
+            f"target {verdict}.{rows}")
+
+
 def relay_figure(run: pathlib.Path, path: pathlib.Path) -> str:
-    """The relay's push targets: a histogram of C1's target over the valid push records and the
-    grasp module's score after against before, successes marked -> PNG; -> a markdown line
-    with the counts (valid, successes, mean target)."""
+    """The relay's push targets over every push round: a histogram of C1's target over the
+    valid push records and the grasp module's score after against before, successes marked ->
+    PNG; -> a markdown line with the counts (valid, successes, mean target)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from mjx_preafford.data.dataset import open_dataset
-    rd = open_dataset(run / "relay")
+    from mjx_preafford.data.dataset import DatasetChain
+    rounds = push_rounds(run)
+    rd = DatasetChain([run / x["relay"] for x in rounds["rounds"]] if rounds and rounds["rounds"] else [run / "relay"])
     valid, success = rd["valid"].astype(bool), rd["success"].astype(bool)
     target, before, after = rd["target"][valid], rd["score_before"][valid], rd["score_after"][valid]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
@@ -125,7 +150,8 @@ def relay_figure(run: pathlib.Path, path: pathlib.Path) -> str:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    return (f"Relay: {len(valid)} push records, {int(valid.sum())} valid, {int(ok.sum())} successes "
+    where = f" in {len(rd.parts)} push rounds" if len(rd.parts) > 1 else ""
+    return (f"Relay: {len(valid)} push records{where}, {int(valid.sum())} valid, {int(ok.sum())} successes "
             f"({100 * ok.mean():.1f} % of valid); target mean {target.mean():.4f}, "
             f"{int((target > 0).sum())} above 0; c2_before mean {before.mean():.3f}.")
 
@@ -180,7 +206,8 @@ def report(cfg: ReportConfig) -> list[pathlib.Path]:
             affordance_map(view, m, path, f"{cat} (instance {cfg.first_instance}) in the {scene} scene")
             written.append(path)
     (out / "run.md").write_text(f"# Run `{run}`\n\nStages as pipeline_runs.jsonl recorded them (a resumed stage "
-                                "has one row per session).\n\n" + run_table(run) + "\n\n" + relay_line + "\n\nRegenerate this folder: "
+                                "has one row per session).\n\n" + run_table(run) + "\n\n" + rounds_line(run) + "\n\n"
+                                + relay_line + "\n\nRegenerate this folder: "
                                 f"`python -m mjx_preafford.report --run {run} --out {out}`.\n")
     written.append(out / "run.md")
     return written
