@@ -142,7 +142,8 @@ def test_staged_training_runs_the_authors_stages_and_resumes_at_a_stage_boundary
 
 def test_a_training_state_from_before_the_schedules_resumes_as_joint(data, full_run, tmp_path):
     """States written before --schedule existed lack its fields in their config: they were joint
-    runs, and resume as such (an old run must not be refused over fields it could not know)."""
+    runs, and resume as such (an old run must not be refused over fields it could not know); so
+    do states written before --more-data (one dataset)."""
     full_dir, _ = full_run
     old = tmp_path / "old"
     shutil.copytree(full_dir, old)
@@ -150,6 +151,7 @@ def test_a_training_state_from_before_the_schedules_resumes_as_joint(data, full_
         doc = json.loads((state / checkpoint.STATE_JSON).read_text())
         assert doc["config"].pop("stage_starts") == {"all": 0}
         assert doc["config"].pop("schedule") == "joint" and doc["config"].pop("stage_steps") == []
+        assert doc["config"].pop("more_data") == [] and doc["config"].pop("more_relays") == []
         (state / checkpoint.STATE_JSON).write_text(json.dumps(doc))
     assert train(_cfg(data, old, steps=7))["step"] == 7
     with pytest.raises(PreAffordError, match="differing fields: schedule: checkpoint 'joint', now 'staged'"):
