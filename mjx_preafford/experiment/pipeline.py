@@ -75,9 +75,9 @@ class PipelineConfig:
     seed: int = 0
     """Seed of every stage (each stage derives its own streams from it)."""
     push_rounds: int = 5
-    """At most this many push rounds (module docstring): rounds of --push-data's size (its
-    --successes + --failures records) go on until the relay has found --push-model.push-successes
-    successful pushes over all of them, or this many ran. 1: one collection and relay."""
+    """At most this many push rounds (module docstring): rounds of the push data's size (its
+    successes + failures records) go on until the relay has found --push-model.push-successes
+    successful pushes over all of them, or this many ran; 1: one collection and relay."""
     grasp_data: CollectConfig = CollectConfig(task="grasp")
     """Stage 1, python -m mjx_preafford.collect --task grasp (task, out and seed set by the pipeline)."""
     grasp_model: TrainRunConfig = TrainRunConfig(task="grasp")
