@@ -28,13 +28,11 @@ mkdir -p "$OUT" "$RUN"
 if [ -f /tmp/site/.installed ]; then  # a warm machine keeps what an earlier call installed: carry the run alone
   export PYTHONPATH=/tmp/site:$PWD
 elif [ -d "$WHEELS" ]; then
-  if [ ! -f /tmp/site/.installed ]; then
-    # the wheels may come in parts (.whl/p1, .whl/p2: bench/run_gpu.sh's layout)
-    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site \
-      $(find "$WHEELS" -type f -name '*.whl') \
-      || { echo "wheel install failed"; exit 1; }
-    touch /tmp/site/.installed
-  fi
+  # the wheels may come in parts (.whl/p1, .whl/p2: bench/run_gpu.sh's layout)
+  python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site \
+    $(find "$WHEELS" -type f -name '*.whl') \
+    || { echo "wheel install failed"; exit 1; }
+  touch /tmp/site/.installed
   export PYTHONPATH=/tmp/site:$PWD
 else
   export PYTHONPATH=$PWD

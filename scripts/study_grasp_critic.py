@@ -21,7 +21,6 @@ import json
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import optax
 
@@ -29,21 +28,9 @@ from mjx_preafford.learning import samples
 from mjx_preafford.learning.losses import bce_with_logits, weighted_mean
 from mjx_preafford.nets.networks import ModuleNetConfig, ModuleNets, init_params
 from mjx_preafford.nets.pointnet2 import gather_points
+from probe_grasp_critic import auc  # scripts/: the probe's (continuous scores here: ties do not arise)
 
 STATES = {-1: "open", 0: "edge", 1: "wall", 2: "slope", 3: "slot"}
-
-
-def auc(score: np.ndarray, positive: np.ndarray) -> float:
-    """Area under the ROC curve of `score` for boolean labels (average ranks for ties)."""
-    order = np.argsort(score, kind="stable")
-    ranks = np.empty(len(score))
-    ranks[order] = np.arange(1, len(score) + 1)
-    for v in np.unique(score):  # ties share their mean rank
-        tie = score == v
-        ranks[tie] = ranks[tie].mean()
-    n_pos, n_neg = positive.sum(), (~positive).sum()
-    return float("nan") if not n_pos or not n_neg else float(
-        (ranks[positive].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
 
 
 def build(rec, idx: np.ndarray, maker, seed: int, chunk: int = 64) -> dict:

@@ -236,12 +236,14 @@ class ModuleNets(nn.Module):
             point_encoder, action_encoder = self.point_encoder, self.action_encoder
         parts = [f_s, point_encoder(p / self.config.backbone.length_unit)]
         if action is not None:
-            parts.append(action_encoder(self._action_in(canonical_action(action, self.config.action))))
+            parts.append(action_encoder(canonical_action(action, self.config.action) / self._action_unit))
         return parts
 
-    def _action_in(self, action):
-        """What the encoders read of an action: a push's (dx, dy) in the backbone's length unit."""
-        return action / self.config.backbone.length_unit if self.config.action == "push" else action
+    @property
+    def _action_unit(self) -> float:
+        """The unit the networks read and write actions in: a push's (dx, dy) in the backbone's
+        length unit (m), a grasp's 6-D rotation as it is (1)."""
+        return self.config.backbone.length_unit if self.config.action == "push" else 1.0
 
     # -- backbone ------------------------------------------------------------
     def features(self, xyz, flag, valid=None):
@@ -288,7 +290,7 @@ class ModuleNets(nn.Module):
     def decode_raw(self, f_s, p, z):
         """``(..., F), (..., 3), (..., L) -> (..., A)`` raw (not orthonormalised; a push in m)."""
         out = self.proposal_decoder(jnp.concatenate([*self._own("proposal", f_s, p), z], axis=-1))
-        return out * self.config.backbone.length_unit if self.config.action == "push" else out  # unit -> m
+        return out * self._action_unit  # a push: unit -> m
 
     def decode(self, f_s, p, z):
         """Decoded action ``(..., A)``: push (dx, dy) m / grasp orthonormal 6-D."""
